@@ -1,0 +1,62 @@
+"""The ``vlmexplore`` command line. Each sub-command lives in its own module with ``register()``."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import logging
+import sys
+from collections.abc import Sequence
+
+from . import __version__
+from .errors import UserError
+
+# Modules that add sub-commands: each defines register(subparsers) and sets ``func`` on its parser.
+COMMAND_MODULES = (
+    "vlmexplore.worlds.cli",  # worlds list / show
+    "vlmexplore.explore_cli",  # explore
+    "vlmexplore.oracle_cli",  # oracle
+    "vlmexplore.eval.cli",  # bench, report
+    "vlmexplore.ros.cli",  # ros, ros-sim
+)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="vlmexplore",
+        description="Autonomous exploration of unknown buildings with a VLM picking the next frontier.",
+    )
+    parser.add_argument("--version", action="version", version=f"vlmexplore {__version__}")
+    parser.add_argument("-v", "--verbose", action="count", default=0, help="more log output (-vv: debug)")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name in COMMAND_MODULES:
+        try:
+            module = importlib.import_module(name)
+        except ModuleNotFoundError as exc:
+            if exc.name == name:  # a command not built yet; any other missing module is a real error
+                continue
+            raise
+        module.register(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    level = logging.WARNING - 10 * min(int(args.verbose), 2)
+    logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 2
+    try:
+        return int(args.func(args) or 0)
+    except UserError as exc:
+        print(f"vlmexplore: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("vlmexplore: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

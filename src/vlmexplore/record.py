@@ -1,0 +1,105 @@
+"""What an exploration strategy reports while it runs (decisions, scan points, overlays).
+
+The episode runner owns the recorder and writes the episode folder from it; strategies only
+call these methods. ``decisions.jsonl`` is streamed (one flushed line per decision) so that a
+crash or Ctrl-C loses nothing that was decided.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import IO, Any
+
+import numpy as np
+
+from .ports import Frontier
+
+# A StopCheck returns a termination reason ("max_distance", "max_time", "interrupted", ...) or None.
+StopCheck = Callable[[], str | None]
+
+
+def _jsonable(obj: Any) -> Any:
+    if isinstance(obj, dict):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return _jsonable(obj.tolist())
+    if isinstance(obj, (np.floating, float)):
+        f = float(obj)
+        return round(f, 6) if math.isfinite(f) else None
+    if isinstance(obj, (np.integer,)):
+        return int(obj)
+    if isinstance(obj, (np.bool_,)):
+        return bool(obj)
+    return obj
+
+
+@dataclass
+class VlmTotals:
+    calls: int = 0
+    wait_s: float = 0.0
+    tokens_in: int = 0
+    tokens_out: int = 0
+    fallbacks: int = 0
+
+
+@dataclass
+class EpisodeRecorder:
+    out_dir: Path | None = None
+    decisions: int = 0
+    scan_points: list[tuple[float, float]] = field(default_factory=list)
+    frontiers: list[Frontier] = field(default_factory=list)  # the last candidates (drawn on map.png)
+    decision_points: list[tuple[float, float]] = field(default_factory=list)
+    blacklist: list[tuple[float, float]] = field(default_factory=list)
+    goal: tuple[float, float] | None = None
+    vlm: VlmTotals = field(default_factory=VlmTotals)
+    extra: dict[str, Any] = field(default_factory=dict)  # method-specific numbers for result.json
+    _fh: IO[str] | None = None
+
+    def open(self) -> None:
+        if self.out_dir is not None and self._fh is None:
+            self.out_dir.mkdir(parents=True, exist_ok=True)
+            self._fh = (self.out_dir / "decisions.jsonl").open("w", encoding="utf-8")
+
+    def close(self) -> None:
+        if self._fh is not None:
+            self._fh.close()
+            self._fh = None
+
+    def decision(self, entry: dict[str, Any]) -> None:
+        """One line of decisions.jsonl: pose, candidates, choice, reason, selector, and any events."""
+        self.decisions += 1
+        entry = {"decision": self.decisions, **entry}
+        if self._fh is not None:
+            self._fh.write(json.dumps(_jsonable(entry)) + "\n")
+            self._fh.flush()
+
+    def event(self, entry: dict[str, Any]) -> None:
+        """A line in decisions.jsonl that is not a decision (a fault, a backtrack, a blacklist)."""
+        if self._fh is not None:
+            self._fh.write(json.dumps(_jsonable(entry)) + "\n")
+            self._fh.flush()
+
+    def scan_point(self, x: float, y: float) -> None:
+        self.scan_points.append((float(x), float(y)))
+
+    def add_vlm(self, calls: int, wait_s: float, tokens_in: int, tokens_out: int, fallback: bool) -> None:
+        self.vlm.calls += calls
+        self.vlm.wait_s += wait_s
+        self.vlm.tokens_in += tokens_in
+        self.vlm.tokens_out += tokens_out
+        self.vlm.fallbacks += int(fallback)
+
+
+def frontier_summary(f: Frontier) -> dict[str, Any]:
+    return {
+        "index": f.index,
+        "goal": [round(f.goal[0], 3), round(f.goal[1], 3)],
+        "size": f.size,
+        "distance_m": round(f.distance_m, 3),
+    }

@@ -1,0 +1,73 @@
+"""The ground truth of a simulated building."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import UserError
+from ..grid import OccupancyGrid
+
+# Ground-truth cell classes (uint8).
+FREE = 0
+WALL = 1
+OUT_OF_BOUNDS = 2  # cells the map marks unknown, or outside the building: not traversable, opaque
+
+
+class WorldError(UserError):
+    """A world that cannot be loaded or used (message is one line, for the user)."""
+
+
+@dataclass
+class World:
+    """A building: free / wall / out-of-bounds cells on a grid (row 0 at the lowest y)."""
+
+    name: str
+    cells: np.ndarray  # uint8 (height, width) of FREE / WALL / OUT_OF_BOUNDS
+    resolution: float  # metres per cell
+    origin: tuple[float, float, float] = (0.0, 0.0, 0.0)  # world pose of cell (0, 0)'s corner
+    start: tuple[float, float, float] | None = None  # default start pose (x, y, yaw), if the source gives one
+    labels: np.ndarray | None = None  # int32 (height, width): room id per cell, 0 = none
+    label_names: dict[int, str] = field(default_factory=dict)  # room id -> category ("Bedroom", "corridor")
+    source: str = ""  # file path, or "generated:STYLE:SEED:WxH"
+    license: str = ""
+
+    @property
+    def height(self) -> int:
+        return int(self.cells.shape[0])
+
+    @property
+    def width(self) -> int:
+        return int(self.cells.shape[1])
+
+    @property
+    def free(self) -> np.ndarray:
+        return self.cells == FREE
+
+    @property
+    def blocked(self) -> np.ndarray:
+        """Walls and out-of-bounds: what the robot cannot enter and sensors cannot see through."""
+        return self.cells != FREE
+
+    def as_occupancy(self) -> OccupancyGrid:
+        """The ground truth as a nav_msgs-style grid (free 0, wall 100, out of bounds -1)."""
+        data = np.full(self.cells.shape, -1, dtype=np.int8)
+        data[self.cells == FREE] = 0
+        data[self.cells == WALL] = 100
+        return OccupancyGrid(data, self.resolution, self.origin)
+
+    def world_to_cell(self, x: float, y: float) -> tuple[int, int]:
+        col = int(np.floor((x - self.origin[0]) / self.resolution))
+        row = int(np.floor((y - self.origin[1]) / self.resolution))
+        return row, col
+
+    def cell_to_world(self, row: float, col: float) -> tuple[float, float]:
+        return (
+            self.origin[0] + (float(col) + 0.5) * self.resolution,
+            self.origin[1] + (float(row) + 0.5) * self.resolution,
+        )
+
+    @property
+    def size_m(self) -> tuple[float, float]:
+        return self.width * self.resolution, self.height * self.resolution
