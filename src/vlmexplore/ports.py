@@ -73,7 +73,9 @@ class Robot(Protocol):
         ...
 
     def wait(self, seconds: float) -> None:
-        """Stand still for ``seconds`` (for example while a VLM answers); counts as robot time."""
+        """Account for ``seconds`` the robot stood still (for example while a VLM answered).
+
+        The simulator advances its clock; a real robot's clock already ran, so it returns at once."""
         ...
 
     def now(self) -> float:

@@ -1,0 +1,114 @@
+"""Frontier detection and filtering, as the paper (Section III-B) and its code do it.
+
+A frontier cell is a free cell with an unknown cell in its 3 x 3 neighbourhood (8-connected).
+Frontier cells are grouped with ``cv2.findContours`` (external contours, every point kept); a
+contour with ``min_contour_points`` points or fewer is dropped (the code's "more than 20").
+A frontier's goal is the moment centroid of its contour, snapped onto the nearest contour point
+(the centroid of a curved frontier can fall off it). Filtering keeps goals within
+``max_distance_m`` (Euclidean) of the robot, nearest first, minus blacklisted ones, at most
+``max_frontiers``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from .config import FrontierConfig
+from .grid import FREE, UNKNOWN, OccupancyGrid
+from .ports import Frontier
+
+_KERNEL = np.ones((3, 3), np.uint8)
+
+
+@dataclass(frozen=True)
+class RawFrontier:
+    """A frontier contour before filtering (world coordinates)."""
+
+    goal: tuple[float, float]
+    centroid: tuple[float, float]
+    points: np.ndarray  # (N, 2) world xy
+    size: int  # contour points
+
+
+def frontier_mask(grid: OccupancyGrid) -> np.ndarray:
+    """uint8 mask (255 = frontier): free cells with an unknown cell among their 8 neighbours."""
+    unknown = (grid.data == UNKNOWN).astype(np.uint8)
+    near_unknown = cv2.dilate(unknown, _KERNEL, borderType=cv2.BORDER_CONSTANT, borderValue=0)
+    mask = (grid.data == FREE) & (near_unknown > 0)
+    return mask.astype(np.uint8) * 255
+
+
+def detect_frontiers(grid: OccupancyGrid, min_contour_points: int = 20, snap: bool = True) -> list[RawFrontier]:
+    """All frontiers of the map whose contour has more than ``min_contour_points`` points."""
+    mask = frontier_mask(grid)
+    if not mask.any():
+        return []
+    contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    out: list[RawFrontier] = []
+    for c in contours:
+        n = int(len(c))
+        if n <= min_contour_points:
+            continue
+        pts = c.reshape(-1, 2)  # (col, row)
+        m = cv2.moments(c)
+        if abs(m["m00"]) > 1e-9:
+            ccol, crow = m["m10"] / m["m00"], m["m01"] / m["m00"]
+        else:  # a degenerate (line-like) contour: its point mean
+            ccol, crow = float(pts[:, 0].mean()), float(pts[:, 1].mean())
+        rc = np.stack([pts[:, 1], pts[:, 0]], axis=1)
+        world_pts = grid.cells_to_world(rc)
+        cx, cy = grid.cell_to_world(crow, ccol)
+        if snap:
+            k = int(np.argmin((world_pts[:, 0] - cx) ** 2 + (world_pts[:, 1] - cy) ** 2))
+            goal = (float(world_pts[k, 0]), float(world_pts[k, 1]))
+        else:
+            goal = (cx, cy)
+        out.append(RawFrontier(goal=goal, centroid=(cx, cy), points=world_pts, size=n))
+    return out
+
+
+def filter_frontiers(
+    frontiers: list[RawFrontier],
+    x: float,
+    y: float,
+    max_distance_m: float = 3.0,
+    max_frontiers: int = 5,
+    is_blacklisted: Callable[[tuple[float, float]], bool] | None = None,
+) -> list[Frontier]:
+    """Goals within ``max_distance_m`` of (x, y), nearest first, minus blacklisted, at most N.
+
+    The returned frontiers are numbered 0..n-1 in that order (the numbers the selector sees).
+    """
+    scored = []
+    for f in frontiers:
+        d = math.hypot(f.goal[0] - x, f.goal[1] - y)
+        if d <= max_distance_m:
+            scored.append((d, f))
+    scored.sort(key=lambda t: t[0])
+    out: list[Frontier] = []
+    for d, f in scored:
+        if is_blacklisted is not None and is_blacklisted(f.goal):
+            continue
+        out.append(Frontier(index=len(out), goal=f.goal, centroid=f.centroid, points=f.points, size=f.size, distance_m=d))
+        if len(out) >= max_frontiers:
+            break
+    return out
+
+
+def find_frontiers(
+    grid: OccupancyGrid,
+    x: float,
+    y: float,
+    cfg: FrontierConfig,
+    is_blacklisted: Callable[[tuple[float, float]], bool] | None = None,
+    max_distance_m: float | None = None,
+) -> tuple[list[Frontier], list[RawFrontier]]:
+    """Detect and filter; returns (candidates, all detected frontiers)."""
+    raw = detect_frontiers(grid, cfg.min_contour_points, cfg.snap_goal)
+    radius = cfg.max_distance_m if max_distance_m is None else max_distance_m
+    return filter_frontiers(raw, x, y, radius, cfg.max_frontiers, is_blacklisted), raw

@@ -1,0 +1,153 @@
+"""Drive a MobileBase to a goal: global plan on the inflated map, a pure-pursuit follower within
+the robot's limits, replanning when the map shows the path blocked, and failure with a reason.
+
+Failure reasons (NavResult.reason): ``no_path`` (no plan on the current map), ``no_progress``
+(moved less than ``progress_min_m`` in ``progress_window_s``: the paper's stuck check),
+``timeout`` (``goal_timeout_s`` on one goal), ``blocked`` (repeated collisions), ``cancelled``
+(the monitor asked). Success: ``reached``.
+"""
+
+from __future__ import annotations
+
+import math
+import weakref
+from typing import Any
+
+from ..config import NavConfig
+from ..ports import MobileBase, NavMonitor, NavResult
+from .costmap import Costmap
+from .planner import Planner
+
+_CACHE: weakref.WeakKeyDictionary[Any, tuple[int, tuple[Any, ...], Planner]] = weakref.WeakKeyDictionary()
+
+
+def wrap_angle(a: float) -> float:
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def planner_for(base: MobileBase, cfg: NavConfig, robot_radius_m: float) -> Planner:
+    """A planner on the base's current map, rebuilt only when the map version changes."""
+    key = (robot_radius_m, cfg.inflation_m, cfg.allow_unknown, cfg.cost_near_wall)
+    version = base.map_version()
+    try:
+        hit = _CACHE.get(base)
+    except TypeError:  # not weak-referenceable
+        hit = None
+    if hit is not None and hit[0] == version and hit[1] == key:
+        return hit[2]
+    cm = Costmap.build(base.occupancy(), robot_radius_m, cfg.inflation_m, cfg.allow_unknown, cfg.cost_near_wall)
+    planner = Planner(cm)
+    try:
+        _CACHE[base] = (version, key, planner)
+    except TypeError:
+        pass
+    return planner
+
+
+class Navigator:
+    def __init__(self, base: MobileBase, cfg: NavConfig, robot_radius_m: float, max_speed_mps: float = 0.28,
+                 max_yaw_rate_rps: float = 0.6, control_dt_s: float = 0.1) -> None:
+        self.base = base
+        self.cfg = cfg
+        self.radius = robot_radius_m
+        self.vmax = max_speed_mps
+        self.wmax = max_yaw_rate_rps
+        self.dt = control_dt_s
+
+    def _snap_goal(self, planner: Planner, x: float, y: float) -> tuple[int, int] | None:
+        return planner.cm.nearest_traversable(x, y, max_m=max(self.cfg.goal_tolerance_m, 0.5))
+
+    def go(self, x: float, y: float, yaw: float | None = None, monitor: NavMonitor | None = None) -> NavResult:
+        base, cfg = self.base, self.cfg
+        t0, d0 = base.now(), base.odometer()
+
+        def result(ok: bool, reason: str) -> NavResult:
+            return NavResult(ok, reason, base.odometer() - d0, base.now() - t0)
+
+        planner = planner_for(base, cfg, self.radius)
+        goal_cell = self._snap_goal(planner, x, y)
+        if goal_cell is None:
+            return result(False, "no_path")
+        p = base.pose()
+        path = planner.plan((p.x, p.y), goal_cell)
+        if path is None:
+            return result(False, "no_path")
+        gx, gy = planner.cm.grid.cell_to_world(*goal_cell)
+        idx = 0
+        version = base.map_version()
+        next_check = base.now() + cfg.replan_period_s
+        win_t, win_x, win_y = base.now(), p.x, p.y
+        collisions = 0
+        replans = 0
+        tol = cfg.goal_tolerance_m
+        look = cfg.lookahead_m
+        while True:
+            if monitor is not None and monitor():
+                return result(False, "cancelled")
+            p = base.pose()
+            now = base.now()
+            if now - t0 > cfg.goal_timeout_s:
+                return result(False, "timeout")
+            if now - win_t >= cfg.progress_window_s:
+                if math.hypot(p.x - win_x, p.y - win_y) < cfg.progress_min_m:
+                    return result(False, "no_progress")
+                win_t, win_x, win_y = now, p.x, p.y
+            dgoal = math.hypot(gx - p.x, gy - p.y)
+            if dgoal <= tol:
+                break
+            need_replan = collisions > 0
+            if now >= next_check:
+                next_check = now + cfg.replan_period_s
+                v = base.map_version()
+                if v != version:
+                    version = v
+                    planner = planner_for(base, cfg, self.radius)
+                    if not planner.cm.traversable[goal_cell]:
+                        goal_cell = self._snap_goal(planner, x, y)
+                        if goal_cell is None:
+                            return result(False, "no_path")
+                        gx, gy = planner.cm.grid.cell_to_world(*goal_cell)
+                        need_replan = True
+                    elif not all(planner.cm.is_traversable_xy(qx, qy) for qx, qy in path[idx:]):
+                        need_replan = True
+            if need_replan:
+                replans += 1
+                if replans > cfg.max_replans:
+                    return result(False, "blocked")
+                planner = planner_for(base, cfg, self.radius)
+                new = planner.plan((p.x, p.y), goal_cell)
+                if new is None:
+                    return result(False, "no_path")
+                path, idx = new, 0
+            # Advance along the path: skip waypoints already close.
+            n = len(path)
+            while idx < n - 1 and math.hypot(path[idx][0] - p.x, path[idx][1] - p.y) < look * 0.5:
+                idx += 1
+            j = idx
+            while j < n - 1 and math.hypot(path[j][0] - p.x, path[j][1] - p.y) < look:
+                j += 1
+            tx, ty = path[j]
+            err = wrap_angle(math.atan2(ty - p.y, tx - p.x) - p.yaw)
+            if abs(err) > 0.5:
+                v_cmd, w_cmd = 0.0, max(-self.wmax, min(self.wmax, err / self.dt))
+            else:
+                v_cmd = min(self.vmax * max(0.3, math.cos(err)), dgoal / self.dt)
+                w_cmd = max(-self.wmax, min(self.wmax, 1.5 * err / max(self.dt * 5, 1e-3)))
+            moved_ok = base.drive(v_cmd, w_cmd, self.dt)
+            if moved_ok:
+                collisions = 0
+            else:
+                collisions += 1
+                if collisions > 8:
+                    return result(False, "blocked")
+        if yaw is not None:
+            err = wrap_angle(yaw - base.pose().yaw)
+            for _ in range(int(2 * math.pi / max(self.wmax * self.dt, 1e-3)) + 10):
+                if abs(err) <= 1e-3:
+                    break
+                if monitor is not None and monitor():
+                    return result(False, "cancelled")
+                w = max(-self.wmax, min(self.wmax, err / self.dt))
+                base.drive(0.0, w, min(self.dt, abs(err) / self.wmax) if abs(w) >= self.wmax else self.dt)
+                err = wrap_angle(yaw - base.pose().yaw)
+        return result(True, "reached")

@@ -1,0 +1,101 @@
+"""Global planning on a costmap: shortest paths with scikit-image's MCP (Dijkstra on the grid).
+
+The search runs on a window around the known part of the map (plus a margin and the endpoints),
+which keeps plans cheap early in an episode when most of the grid is unknown.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from skimage.graph import MCP_Geometric
+
+from ..grid import UNKNOWN
+from .costmap import Costmap
+
+
+def _window(cm: Costmap, cells: list[tuple[int, int]], margin_cells: int) -> tuple[int, int, int, int]:
+    known = cm.grid.data != UNKNOWN
+    rows = np.flatnonzero(known.any(axis=1))
+    cols = np.flatnonzero(known.any(axis=0))
+    rs = [r for r, _ in cells]
+    cs = [c for _, c in cells]
+    if rows.size:
+        rs += [int(rows[0]), int(rows[-1])]
+        cs += [int(cols[0]), int(cols[-1])]
+    h, w = cm.grid.data.shape
+    return (
+        max(0, min(rs) - margin_cells),
+        min(h, max(rs) + margin_cells + 1),
+        max(0, min(cs) - margin_cells),
+        min(w, max(cs) + margin_cells + 1),
+    )
+
+
+class Planner:
+    """Shortest paths for the robot's centre on one costmap (build a new one when the map changes)."""
+
+    def __init__(self, costmap: Costmap, margin_m: float = 1.5) -> None:
+        self.cm = costmap
+        self.margin = int(math.ceil(margin_m / costmap.grid.resolution))
+
+    def _start_cell(self, x: float, y: float) -> tuple[int, int] | None:
+        # The robot may sit in the inflated zone (the map discretises walls); start from the
+        # nearest traversable cell close by, as move_base's planner clears the robot's footprint.
+        g = self.cm.grid
+        r, c = g.world_to_cell(x, y)
+        if g.in_bounds(r, c) and self.cm.traversable[r, c]:
+            return r, c
+        return self.cm.nearest_traversable(x, y, max_m=0.3)
+
+    def _search(
+        self, start: tuple[int, int], ends: list[tuple[int, int]], uniform: bool
+    ) -> tuple[MCP_Geometric, np.ndarray, tuple[int, int]]:
+        r0, r1, c0, c1 = _window(self.cm, [start, *ends], self.margin)
+        cost = self.cm.cost[r0:r1, c0:c1]
+        if uniform:
+            cost = np.where(np.isfinite(cost), 1.0, np.inf)
+        mcp = MCP_Geometric(cost, fully_connected=True)
+        local_ends = [(r - r0, c - c0) for r, c in ends]
+        costs, _ = mcp.find_costs([(start[0] - r0, start[1] - c0)], local_ends, find_all_ends=True)
+        return mcp, costs, (r0, c0)
+
+    def plan(
+        self, start_xy: tuple[float, float], goal_cell: tuple[int, int]
+    ) -> list[tuple[float, float]] | None:
+        """World waypoints from the start to the centre of ``goal_cell`` (which must be traversable)."""
+        start = self._start_cell(*start_xy)
+        if start is None or not self.cm.traversable[goal_cell]:
+            return None
+        if start == goal_cell:
+            return [self.cm.grid.cell_to_world(*goal_cell)]
+        mcp, costs, (r0, c0) = self._search(start, [goal_cell], uniform=False)
+        if not np.isfinite(costs[goal_cell[0] - r0, goal_cell[1] - c0]):
+            return None
+        cells = np.asarray(mcp.traceback((goal_cell[0] - r0, goal_cell[1] - c0)), dtype=float)
+        cells[:, 0] += r0
+        cells[:, 1] += c0
+        return [tuple(p) for p in self.cm.grid.cells_to_world(cells).tolist()]  # type: ignore[misc]
+
+    def path_lengths(self, start_xy: tuple[float, float], goals_xy: list[tuple[float, float]], snap_m: float) -> list[float]:
+        """Shortest path length (metres) to each goal (snapped to traversable within ``snap_m``); inf if none."""
+        start = self._start_cell(*start_xy)
+        out = [math.inf] * len(goals_xy)
+        if start is None or not goals_xy:
+            return out
+        cells: list[tuple[int, int] | None] = [self.cm.nearest_traversable(x, y, snap_m) for x, y in goals_xy]
+        ends = [c for c in cells if c is not None]
+        if not ends:
+            return out
+        _, costs, (r0, c0) = self._search(start, ends, uniform=True)
+        res = self.cm.grid.resolution
+        for i, c in enumerate(cells):
+            if c is not None:
+                v = costs[c[0] - r0, c[1] - c0]
+                out[i] = float(v) * res if np.isfinite(v) else math.inf
+        return out
+
+
+def path_length(path: list[tuple[float, float]]) -> float:
+    return float(sum(math.hypot(b[0] - a[0], b[1] - a[1]) for a, b in zip(path, path[1:], strict=False)))
