@@ -1,0 +1,144 @@
+import math
+
+import numpy as np
+
+from vlmexplore.config import NavConfig
+from vlmexplore.grid import OccupancyGrid
+from vlmexplore.nav.costmap import Costmap
+from vlmexplore.nav.navigator import Navigator
+from vlmexplore.nav.planner import Planner, path_length
+from vlmexplore.ports import Pose
+
+
+class PerfectBase:
+    """A MobileBase whose map is the truth; unicycle motion, stops before entering a lethal cell."""
+
+    def __init__(self, data: np.ndarray, res: float, pose: Pose, radius: float = 0.18):
+        self.grid = OccupancyGrid(data.astype(np.int8), res)
+        self.p = pose
+        self.t = 0.0
+        self.odo = 0.0
+        self.radius = radius
+        self.cm = Costmap.build(self.grid, radius, cost_near_wall=0.0)
+        self.path = [(pose.x, pose.y)]
+
+    def pose(self):
+        return self.p
+
+    def occupancy(self):
+        return self.grid
+
+    def map_version(self):
+        return 0
+
+    def now(self):
+        return self.t
+
+    def odometer(self):
+        return self.odo
+
+    def drive(self, v, w, duration):
+        v = max(-0.28, min(0.28, v))
+        w = max(-0.6, min(0.6, w))
+        yaw = self.p.yaw + w * duration
+        nx = self.p.x + v * duration * math.cos(yaw)
+        ny = self.p.y + v * duration * math.sin(yaw)
+        self.t += duration
+        r, c = self.grid.world_to_cell(nx, ny)
+        if self.grid.data[r, c] == 100:
+            self.p = Pose(self.p.x, self.p.y, yaw)
+            return False
+        self.odo += math.hypot(nx - self.p.x, ny - self.p.y)
+        self.p = Pose(nx, ny, yaw)
+        self.path.append((nx, ny))
+        return True
+
+
+def _room_with_wall():
+    # 6 x 4 m room at 0.05 m, a wall at x = 3 m from y = 0 to 3 m: the way round is at the top.
+    d = np.zeros((80, 120), np.int8)
+    d[0, :] = d[-1, :] = 100
+    d[:, 0] = d[:, -1] = 100
+    d[:60, 59:61] = 100
+    return d
+
+
+def test_costmap_inflates_by_robot_radius():
+    d = np.zeros((40, 40), np.int8)
+    d[:, 20] = 100
+    cm = Costmap.build(OccupancyGrid(d, 0.05), 0.18, cost_near_wall=0.0)
+    # cells whose centre is within 0.18 m of the wall cell's edge are lethal
+    assert not cm.traversable[10, 17] and not cm.traversable[10, 23]
+    assert cm.traversable[10, 15] and cm.traversable[10, 25]
+    assert not cm.traversable[10, 20]
+
+
+def test_planner_goes_around_the_wall_and_unknown_is_allowed():
+    d = _room_with_wall()
+    d[70:79, 90:110] = -1  # unknown patch: plannable (move_base default)
+    g = OccupancyGrid(d, 0.05)
+    pl = Planner(Costmap.build(g, 0.18, cost_near_wall=0.0))
+    goal = pl.cm.nearest_traversable(5.0, 3.7, 0.3)
+    assert goal is not None
+    path = pl.plan((1.0, 1.0), goal)
+    assert path is not None
+    assert max(y for _, y in path) > 3.0  # it went over the top of the wall
+    L = path_length(path)
+    assert 5.0 < L < 6.5  # straight-line bound via the wall top (3, 3.2): 5.03 m
+    (Lq,) = pl.path_lengths((1.0, 1.0), [(5.0, 3.7)], snap_m=0.3)
+    assert abs(Lq - L) < 0.5
+    cm_known = Costmap.build(g, 0.18, allow_unknown=False, cost_near_wall=0.0)
+    assert not cm_known.traversable[75, 100]
+
+
+def test_planner_reports_no_path():
+    d = _room_with_wall()
+    d[:, 59:61] = 100  # the wall now closes the room
+    pl = Planner(Costmap.build(OccupancyGrid(d, 0.05), 0.18))
+    goal = pl.cm.nearest_traversable(5.0, 1.0, 0.3)
+    assert goal is not None
+    assert pl.plan((1.0, 1.0), goal) is None
+    assert math.isinf(pl.path_lengths((1.0, 1.0), [(5.0, 1.0)], 0.3)[0])
+
+
+def test_navigator_reaches_goal_within_limits():
+    base = PerfectBase(_room_with_wall(), 0.05, Pose(1.0, 1.0, 0.0))
+    res = Navigator(base, NavConfig(), 0.18).go(5.0, 1.0, yaw=math.pi / 2)
+    assert res.success and res.reason == "reached"
+    assert math.hypot(base.p.x - 5.0, base.p.y - 1.0) <= NavConfig().goal_tolerance_m + 1e-6
+    assert abs(((base.p.yaw - math.pi / 2) + math.pi) % (2 * math.pi) - math.pi) < 1e-2
+    assert res.distance_m == base.odo and res.distance_m > 5.9  # round the wall: >= 2 x hypot(2, 2.2)
+    assert res.duration_s >= res.distance_m / 0.28 - 1e-6  # never faster than the speed limit
+
+
+def test_navigator_fails_with_reasons():
+    d = _room_with_wall()
+    d[:, 59:61] = 100
+    base = PerfectBase(d, 0.05, Pose(1.0, 1.0, 0.0))
+    res = Navigator(base, NavConfig(), 0.18).go(5.0, 1.0)
+    assert not res.success and res.reason == "no_path"
+    base = PerfectBase(_room_with_wall(), 0.05, Pose(1.0, 1.0, 0.0))
+    calls = []
+
+    def monitor():
+        calls.append(1)
+        return len(calls) > 5
+
+    res = Navigator(base, NavConfig(), 0.18).go(5.0, 1.0, monitor=monitor)
+    assert res.reason == "cancelled" and res.distance_m < 0.5
+    base = PerfectBase(_room_with_wall(), 0.05, Pose(1.0, 1.0, 0.0))
+    res = Navigator(base, NavConfig(goal_timeout_s=5.0), 0.18).go(5.0, 1.0)
+    assert res.reason == "timeout" and 5.0 <= res.duration_s <= 5.3
+
+
+class StuckBase(PerfectBase):
+    def drive(self, v, w, duration):  # wheels spin, nothing moves
+        self.t += duration
+        return True
+
+
+def test_navigator_no_progress_after_window():
+    base = StuckBase(_room_with_wall(), 0.05, Pose(1.0, 1.0, 0.0))
+    res = Navigator(base, NavConfig(progress_window_s=60.0), 0.18).go(2.5, 1.0)
+    assert res.reason == "no_progress"
+    assert 60.0 <= res.duration_s <= 61.0
