@@ -1,0 +1,107 @@
+"""The paper's privileged coverage measure (Habitat's fog of war on the top-down map).
+
+At each pose every cell within ``coverage_radius_m`` (5.0 m) that is in line of sight is revealed,
+over 360 degrees (the paper's setting) or a field of view centred on the heading (90 degrees,
+Habitat's ``FogOfWarConfig`` default). Walls and out-of-bounds cells block the view (they are
+revealed themselves, as the face you see). Coverage = revealed navigable cells / navigable cells.
+
+Line of sight is traced from the centre of the cell holding the robot along 4-connected cell
+walks toward every cell of the disc (a walk cannot slip between blocked cells that touch at a
+corner). A cell is revealed when its centre is within the radius and in the field of view.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..worlds.world import World
+from .raycast import DiscTable, PaddedGrid, disc_table
+
+
+def _wrap(a: np.ndarray) -> np.ndarray:
+    return (a + np.pi) % (2.0 * np.pi) - np.pi
+
+
+class CoverageTracker:
+    """Accumulates the revealed mask and the coverage fraction, incrementally."""
+
+    def __init__(self, padded: PaddedGrid, resolution: float, origin: tuple[float, float, float],
+                 navigable: np.ndarray, radius_m: float, fov_deg: float) -> None:
+        self.padded = padded
+        self.res = float(resolution)
+        self.ox, self.oy = float(origin[0]), float(origin[1])
+        self.fov = math.radians(fov_deg)
+        self.full_circle = fov_deg >= 360.0 - 1e-9
+        self.table: DiscTable = disc_table(radius_m / self.res)
+        if padded.pad < int(math.ceil(radius_m / self.res)) + 2:
+            raise ValueError("padding too small for the coverage radius")
+        self.flat_off = padded.flat_offsets(self.table.dr, self.table.dc)
+        n = padded.hp * padded.wp
+        self._revealed = np.zeros(n, dtype=bool)
+        p = padded.pad
+        h, w = navigable.shape
+        self._nav = np.zeros(n, dtype=bool)
+        self._nav.reshape(padded.hp, padded.wp)[p : p + h, p : p + w] = navigable
+        self.nav_total = int(navigable.sum())
+        self.nav_revealed = 0
+        self._last_cell: tuple[int, int] | None = None
+        self._shape = (h, w)
+
+    def _rows_for(self, yaw: float) -> np.ndarray | None:
+        if self.full_circle:
+            return None
+        return np.flatnonzero(np.abs(_wrap(self.table.angles - yaw)) <= self.fov / 2.0 + 1e-9)
+
+    def update(self, x: float, y: float, yaw: float) -> bool:
+        """Reveal from pose; returns False when skipped (same cell with a 360-degree view)."""
+        r = int(math.floor((y - self.oy) / self.res))
+        c = int(math.floor((x - self.ox) / self.res))
+        if self.full_circle and self._last_cell == (r, c):
+            return False
+        self._last_cell = (r, c)
+        rows = self._rows_for(yaw)
+        off = self.flat_off if rows is None else self.flat_off[rows]
+        idx = off + np.int32(self.padded.flat(r, c))
+        blk = self.padded.blocked[idx]
+        # Visible: every cell before it on the walk is open (the first blocked cell itself is seen).
+        seen = np.ones(idx.shape, dtype=bool)
+        np.logical_not(np.logical_or.accumulate(blk[:, :-1], axis=1), out=seen[:, 1:])
+        cells = idx[seen]
+        new = cells[~self._revealed[cells]]
+        if new.size:
+            new = np.unique(new)
+            self._revealed[new] = True
+            self.nav_revealed += int(np.count_nonzero(self._nav[new]))
+        return True
+
+    @property
+    def coverage(self) -> float:
+        return self.nav_revealed / self.nav_total if self.nav_total else 0.0
+
+    def revealed_mask(self) -> np.ndarray:
+        p = self.padded.pad
+        h, w = self._shape
+        return self._revealed.reshape(self.padded.hp, self.padded.wp)[p : p + h, p : p + w].copy()
+
+
+def reveal_along(world: World, xy_yaw: np.ndarray, radius_m: float = 5.0, fov_deg: float = 360.0,
+                 navigable: np.ndarray | None = None) -> np.ndarray:
+    """Revealed bool mask (H, W) of the fog of war along a trajectory of (x, y, yaw) rows.
+
+    A pure function for recomputing coverage from ``trajectory.csv``; with 360 degrees repeated
+    cells are skipped. ``navigable`` is only used to report nothing outside it when given.
+    Coverage = ``(mask & navigable).sum() / navigable.sum()``.
+    """
+    poses = np.asarray(xy_yaw, dtype=np.float64).reshape(-1, 3) if np.size(xy_yaw) else np.zeros((0, 3))
+    pad = int(math.ceil(radius_m / world.resolution)) + 4
+    padded = PaddedGrid(np.asarray(world.cells != 0), pad)
+    nav = navigable if navigable is not None else np.zeros(world.cells.shape, dtype=bool)
+    tracker = CoverageTracker(padded, world.resolution, world.origin, nav, radius_m, fov_deg)
+    for x, y, yaw in poses:
+        tracker.update(float(x), float(y), float(yaw))
+    mask = tracker.revealed_mask()
+    if navigable is not None:
+        mask &= navigable
+    return mask

@@ -1,0 +1,130 @@
+"""A forward depth camera turned into a laser scan, the way ``depthimage_to_laserscan`` does it.
+
+The camera is a pinhole with ``camera_hfov_deg`` horizontal field of view and ``scan_beams``
+image columns. ``depthimage_to_laserscan`` takes the middle rows of the depth image and turns each
+column ``u`` into one beam at angle ``-atan((u - cx) / fx)`` (so the beams are *not* uniformly
+spaced) with range ``hypot(x, z)``. In a 2D world with vertical walls every row of the strip sees
+the same wall, so one ray per column gives the same scan. The camera clips *depth* (z, along the
+optical axis) at ``depth_range_m``, as Habitat's depth sensor does, so a side beam reaches
+``depth_range_m / cos(angle)``. A beam with no wall within range gives no return (``inf``): it
+still clears the cells it crossed, but marks no hit.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..config import SimConfig
+from .geometry import Geometry
+from .raycast import PaddedGrid, RayTable, first_blocked, uniform_table
+
+N_DIRECTIONS = 4096  # angular resolution of the ray table (0.088 degrees)
+
+
+def pinhole_beam_angles(n_beams: int, hfov_rad: float) -> np.ndarray:
+    """Beam angles (radians, robot frame, CCW positive) of the image columns, increasing order.
+
+    Column ``u`` (0 = left) has its centre at ``u + 0.5``; ``cx = n / 2``; ``fx = cx / tan(hfov/2)``.
+    """
+    cx = n_beams / 2.0
+    fx = cx / math.tan(hfov_rad / 2.0)
+    u = np.arange(n_beams, dtype=np.float64) + 0.5
+    ang = -np.arctan((u - cx) / fx)  # left columns look left (positive yaw)
+    return ang[::-1].copy()  # right to left, like a LaserScan from angle_min to angle_max
+
+
+@dataclass
+class Scan:
+    """One laser scan and the cell walks behind it (what the mapper needs)."""
+
+    angles: np.ndarray  # float64 (n,) beam angles in the world frame
+    ranges: np.ndarray  # float64 (n,) metres; inf = no return
+    origin: tuple[float, float]  # sensor position (x, y)
+    end_xy: np.ndarray  # float64 (n, 2) beam end points (returns: hit point; no return: at reach)
+    hit_idx: np.ndarray  # padded flat indices of the cells marked occupied (returns only)
+    miss_idx: np.ndarray  # padded flat indices of the cells the beams crossed (free)
+
+
+class DepthScanner:
+    """Casts the scan on the ground truth through precomputed integer cell walks."""
+
+    def __init__(self, geom: Geometry, cfg: SimConfig, padded: PaddedGrid | None = None) -> None:
+        self.geom = geom
+        self.res = float(geom.world.resolution)
+        self.ox, self.oy = float(geom.world.origin[0]), float(geom.world.origin[1])
+        self.range_max = float(cfg.depth_range_m)
+        self.range_min = float(cfg.depth_min_range_m)
+        self.noise_std = float(cfg.range_noise_std_m)
+        hfov = math.radians(cfg.camera_hfov_deg)
+        if not (0 < hfov < math.pi):
+            raise ValueError("camera_hfov_deg must lie in (0, 180)")
+        self.rel_angles = pinhole_beam_angles(int(cfg.scan_beams), hfov)
+        # Depth (z) is clipped at range_max: a beam at angle a reaches range_max / cos(a).
+        self.reach_m = self.range_max / np.cos(self.rel_angles)
+        self.reach_cells = (self.reach_m / self.res).astype(np.float32)
+        reach = int(math.ceil(float(self.reach_cells.max()))) + 2
+        self.table: RayTable = uniform_table(N_DIRECTIONS, reach)
+        pad = self.table.length + 2
+        self.padded = padded if padded is not None and padded.pad >= pad else PaddedGrid(geom.blocked, pad)
+        self.flat_off = self.padded.flat_offsets(self.table.dr, self.table.dc)
+        self.cos_t = np.cos(self.table.angles)
+        self.sin_t = np.sin(self.table.angles)
+        self._cols = np.arange(self.table.length, dtype=np.int32)
+
+    def cast(self, x: float, y: float, yaw: float, rng: np.random.Generator | None = None) -> Scan:
+        res = self.res
+        px = (x - self.ox) / res  # position in cell units
+        py = (y - self.oy) / res
+        r0 = int(math.floor(py))
+        c0 = int(math.floor(px))
+        base = self.padded.flat(r0, c0)
+        angles = yaw + self.rel_angles
+        dirs = self.table.direction_index(angles)
+        first = first_blocked(self.padded.blocked, self.flat_off, dirs, base)
+        first = np.where(first < 0, self.table.length - 1, first)  # cannot happen: the padding is blocked
+        m = int(first.max()) + 1
+        idx = self.flat_off[dirs, :m] + np.int32(base)  # (n, m): only as far as the longest beam
+        rows = np.arange(dirs.size)
+        te_first = self.table.t_enter[dirs, first].astype(np.float64)
+        side = self.table.side[dirs, first]
+        hit_flat = idx[rows, first]
+        hr, hc = self.padded.unflat(hit_flat)
+        ca = np.cos(angles)
+        sa = np.sin(angles)
+        # Exact distance from the true position to the crossed face line of the hit cell.
+        with np.errstate(divide="ignore", invalid="ignore"):
+            xb = hc + (self.cos_t[dirs] < 0)
+            yb = hr + (self.sin_t[dirs] < 0)
+            t_face = np.where(side == 0, (xb - px) / ca, (yb - py) / sa)
+        # Fallback (grazing rays, direction quantisation): the table distance from the cell centre.
+        t_table = te_first - ((px - (c0 + 0.5)) * ca + (py - (r0 + 0.5)) * sa)
+        ok = np.isfinite(t_face) & (t_face >= 0) & (np.abs(t_face - t_table) <= 1.5)
+        t_cells = np.where(ok, t_face, t_table)
+        t_cells = np.maximum(t_cells, 0.0)
+        ranges = t_cells * res
+        has_return = ranges <= self.reach_m + 1e-9
+        noisy = self.noise_std > 0 and rng is not None
+        if noisy:
+            assert rng is not None
+            ranges = ranges + rng.normal(0.0, self.noise_std, size=ranges.shape)
+            ranges = np.minimum(ranges, self.reach_m)
+        has_return &= ranges >= self.range_min
+        ranges = np.where(has_return, ranges, np.inf)
+        # The cells each beam crossed (misses) and its end cell (hit).
+        if noisy:
+            r_centre = ranges / res + ((px - (c0 + 0.5)) * ca + (py - (r0 + 0.5)) * sa)
+            lim = np.where(has_return, r_centre, self.reach_cells)[:, None]
+            end = np.count_nonzero(self.table.t_enter[dirs, :m] < lim, axis=1) - 1
+            end = np.clip(np.minimum(end, first), 0, None)
+        else:
+            end_nr = np.count_nonzero(self.table.t_enter[dirs, :m] < self.reach_cells[:, None], axis=1)
+            end = np.where(has_return, first, np.minimum(end_nr, first))
+        miss_mask = self._cols[None, :m] < end[:, None]
+        miss_idx = idx[miss_mask]
+        hit_idx = idx[rows, end][has_return]
+        d = np.where(has_return, ranges, self.reach_m)
+        end_xy = np.stack([x + d * ca, y + d * sa], axis=1)
+        return Scan(angles, ranges, (x, y), end_xy, hit_idx, miss_idx)

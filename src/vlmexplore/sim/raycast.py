@@ -1,0 +1,183 @@
+"""Precomputed ray tables: integer cell walks shared by the depth camera, mapper, renderer, coverage.
+
+A table holds, for ``n`` directions, the 4-connected walk of cells (an exact grid traversal, the
+Amanatides-Woo DDA) that a ray from a cell's centre crosses, as (row, col) offsets, with the
+distance along the ray at which it enters each cell and which kind of cell face it crossed. A
+4-connected walk cannot slip between two blocked cells that touch only at a corner, so a
+rasterised diagonal wall stays opaque.
+
+Rays are cast from the centre of the cell holding the sensor; hit distances are then measured
+exactly from the true position to the crossed face line (exact for straight walls).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class RayTable:
+    angles: np.ndarray  # float64 (n,) direction of each ray, radians CCW from +x
+    dr: np.ndarray  # int16 (n, L) row offsets of the cells walked
+    dc: np.ndarray  # int16 (n, L) column offsets
+    t_enter: np.ndarray  # float32 (n, L) distance (cells) at which the ray enters the cell
+    side: np.ndarray  # int8 (n, L): 0 crossed a vertical face (x = const), 1 a horizontal one, -1 start
+
+    @property
+    def n(self) -> int:
+        return int(self.angles.shape[0])
+
+    @property
+    def length(self) -> int:
+        return int(self.dr.shape[1])
+
+    def direction_index(self, angles: np.ndarray) -> np.ndarray:
+        """Index of the table direction nearest to each angle (table directions are uniform)."""
+        k = np.rint(np.asarray(angles) * (self.n / (2.0 * math.pi))).astype(np.int64)
+        return np.mod(k, self.n)
+
+
+def _walk(angles: np.ndarray, length: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    n = angles.shape[0]
+    dx = np.cos(angles)
+    dy = np.sin(angles)
+    eps = 1e-12
+    step_x = np.where(dx >= 0, 1, -1).astype(np.int16)
+    step_y = np.where(dy >= 0, 1, -1).astype(np.int16)
+    with np.errstate(divide="ignore"):
+        t_dx = np.where(np.abs(dx) > eps, 1.0 / np.abs(dx), np.inf)
+        t_dy = np.where(np.abs(dy) > eps, 1.0 / np.abs(dy), np.inf)
+    t_mx = 0.5 * t_dx
+    t_my = 0.5 * t_dy
+    cx = np.zeros(n, dtype=np.int16)
+    cy = np.zeros(n, dtype=np.int16)
+    dr = np.zeros((n, length), dtype=np.int16)
+    dc = np.zeros((n, length), dtype=np.int16)
+    te = np.zeros((n, length), dtype=np.float32)
+    sd = np.full((n, length), -1, dtype=np.int8)
+    for k in range(1, length):
+        go_x = t_mx < t_my
+        t = np.where(go_x, t_mx, t_my)
+        cx = np.where(go_x, cx + step_x, cx).astype(np.int16)
+        cy = np.where(go_x, cy, cy + step_y).astype(np.int16)
+        t_mx = np.where(go_x, t_mx + t_dx, t_mx)
+        t_my = np.where(go_x, t_my, t_my + t_dy)
+        dr[:, k] = cy
+        dc[:, k] = cx
+        te[:, k] = t
+        sd[:, k] = np.where(go_x, 0, 1)
+    return dr, dc, te, sd
+
+
+@lru_cache(maxsize=8)
+def uniform_table(n_dirs: int, reach_cells: int) -> RayTable:
+    """``n_dirs`` uniform directions, walks long enough to reach ``reach_cells`` in any direction."""
+    angles = np.arange(n_dirs, dtype=np.float64) * (2.0 * math.pi / n_dirs)
+    length = int(math.ceil(reach_cells * math.sqrt(2.0))) + 3
+    dr, dc, te, sd = _walk(angles, length)
+    for a in (dr, dc, te, sd):
+        a.setflags(write=False)
+    return RayTable(angles, dr, dc, te, sd)
+
+
+@dataclass(frozen=True)
+class DiscTable:
+    """Rays from a cell centre to every cell of the disc of radius ``radius_cells`` (inclusive).
+
+    Every cell whose centre lies within the radius appears on at least one ray; entries past a
+    ray's end repeat its last cell (harmless duplicates), so the table is rectangular.
+    """
+
+    angles: np.ndarray  # (n,)
+    dr: np.ndarray  # int16 (n, L)
+    dc: np.ndarray  # int16 (n, L)
+    radius_cells: float
+
+
+@lru_cache(maxsize=8)
+def disc_table(radius_cells: float) -> DiscTable:
+    r_int = max(1, int(math.ceil(radius_cells)))
+    # Rays toward every cell of the square's perimeter cover the whole square.
+    side = np.arange(-r_int, r_int + 1)
+    tx = np.concatenate([side, np.full(side.size, r_int), side[::-1], np.full(side.size, -r_int)])
+    ty = np.concatenate([np.full(side.size, -r_int), side, np.full(side.size, r_int), side[::-1]])
+    pts = np.unique(np.stack([tx, ty], axis=1), axis=0)
+    angles = np.arctan2(pts[:, 1], pts[:, 0]).astype(np.float64)
+    order = np.argsort(angles)
+    angles = angles[order]
+    length = 2 * r_int + 3
+    dr, dc, _, _ = _walk(angles, length)
+    inside = dr.astype(np.int32) ** 2 + dc.astype(np.int32) ** 2 <= radius_cells**2 + 1e-9
+    inside = np.logical_and.accumulate(inside, axis=1)
+    last = inside.sum(axis=1) - 1  # >= 0: the start cell is always inside
+    rows = np.arange(angles.size)
+    fill_r = dr[rows, last][:, None]
+    fill_c = dc[rows, last][:, None]
+    dr = np.where(inside, dr, fill_r).astype(np.int16)
+    dc = np.where(inside, dc, fill_c).astype(np.int16)
+    # Trim columns that are pure padding.
+    keep = int(last.max()) + 1
+    dr = np.ascontiguousarray(dr[:, :keep])
+    dc = np.ascontiguousarray(dc[:, :keep])
+    for a in (angles, dr, dc):
+        a.setflags(write=False)
+    return DiscTable(angles, dr, dc, float(radius_cells))
+
+
+class PaddedGrid:
+    """A blocked mask padded with a blocked border wide enough that no table walk leaves the array.
+
+    ``flat(r, c)`` gives the flat index of grid cell (r, c) in the padded array; table offsets
+    become flat offsets with :meth:`flat_offsets`.
+    """
+
+    def __init__(self, blocked: np.ndarray, pad: int) -> None:
+        self.pad = int(pad)
+        self.h, self.w = blocked.shape
+        self.wp = self.w + 2 * self.pad
+        self.hp = self.h + 2 * self.pad
+        padded = np.ones((self.hp, self.wp), dtype=bool)
+        padded[self.pad : self.pad + self.h, self.pad : self.pad + self.w] = blocked
+        self.blocked = padded.ravel()
+
+    def flat(self, r: int, c: int) -> int:
+        return (r + self.pad) * self.wp + (c + self.pad)
+
+    def flat_offsets(self, dr: np.ndarray, dc: np.ndarray) -> np.ndarray:
+        return (dr.astype(np.int32) * np.int32(self.wp) + dc.astype(np.int32)).astype(np.int32)
+
+    def unflat(self, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Padded flat indices -> grid (row, col) (may lie outside the grid)."""
+        r, c = np.divmod(idx, self.wp)
+        return r - self.pad, c - self.pad
+
+    def inner_flat(self, idx: np.ndarray) -> np.ndarray:
+        """Padded flat indices of cells inside the grid -> flat indices of the unpadded grid."""
+        r, c = self.unflat(idx)
+        return r * self.w + c
+
+
+def first_blocked(blocked_flat: np.ndarray, flat_off: np.ndarray, dirs: np.ndarray, base: int,
+                  chunk: int = 64) -> np.ndarray:
+    """Index along each walk ``flat_off[dirs[i]]`` (from flat cell ``base``) of the first blocked
+    cell; -1 when the walk has none. Walks are tested in growing chunks, so rays that stop early
+    (most, indoors) cost little."""
+    length = flat_off.shape[1]
+    first = np.full(dirs.shape[0], -1, dtype=np.int64)
+    todo = np.arange(dirs.shape[0])
+    start = 0
+    b = np.int32(base)
+    while todo.size and start < length:
+        stop = min(length, start + chunk)
+        blk = blocked_flat[flat_off[dirs[todo], start:stop] + b]
+        k = np.argmax(blk, axis=1)
+        found = blk[np.arange(todo.size), k]
+        first[todo[found]] = start + k[found]
+        todo = todo[~found]
+        start = stop
+        chunk *= 2
+    return first
