@@ -50,6 +50,8 @@ class SimConfig:
     coverage_fov_deg: float = 360.0  # 360 (the paper's main setting) or 90
     coverage_log_every_m: float = 0.5  # one coverage.csv row per ... metres (the paper's log)
     trajectory_log_every_m: float = 0.05
+    render_range_m: float = 30.0  # RGB render: walls farther than this are not drawn (fog)
+    render_fog_m: float = 12.0  # RGB render: fog distance scale (colour fades as exp(-d / fog))
 
 
 @dataclass
