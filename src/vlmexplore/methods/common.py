@@ -1,0 +1,259 @@
+"""Helpers shared by the baseline methods (explore_lite, nbv, tour), the gain selector and the oracle.
+
+Pure functions on :class:`~vlmexplore.grid.OccupancyGrid` arrays: traversability with the robot's
+radius, geodesic (path) distances on the grid, nearest reachable cells, unknown area around points,
+and small robot-side routines (the 360-degree spin, method parameters with defaults).
+
+Path lengths use :class:`skimage.graph.MCP_Geometric` (8-connected, diagonal steps cost sqrt(2)),
+a C implementation of Dijkstra on a cost raster. That keeps a whole distance field on a
+500 x 500 grid under 0.1 s. The lead's nav planner plans the robot's actual path; these distances
+are the methods' own *estimates*, as each original method makes its own.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import cv2
+import numpy as np
+from skimage.graph import MCP_Geometric
+
+from ..grid import OccupancyGrid
+from ..ports import Pose, Robot
+from ..record import EpisodeRecorder, StopCheck
+
+
+def params(defaults: dict[str, Any], overrides: dict[str, Any] | None, prefix: str) -> dict[str, Any]:
+    """Method parameters: ``defaults`` updated by ``cfg.method`` entries.
+
+    ``cfg.method`` may hold either ``{"explore_lite": {"potential_scale": 2.0}}`` or flat keys
+    ``{"potential_scale": 2.0}`` / ``{"explore_lite.potential_scale": 2.0}``. Unknown keys that
+    belong to this method (prefixed) raise ``ConfigError``; unprefixed unknown keys are ignored
+    because they may belong to another method.
+    """
+    from ..config import ConfigError
+
+    out = dict(defaults)
+    for key, value in (overrides or {}).items():
+        if key == prefix and isinstance(value, dict):
+            for k, v in value.items():
+                if k not in defaults:
+                    raise ConfigError(f"unknown parameter method.{prefix}.{k}; known: {', '.join(sorted(defaults))}")
+                out[k] = _like(v, defaults[k], f"{prefix}.{k}")
+        elif key.startswith(prefix + "."):
+            k = key[len(prefix) + 1 :]
+            if k not in defaults:
+                raise ConfigError(f"unknown parameter method.{key}; known: {', '.join(sorted(defaults))}")
+            out[k] = _like(value, defaults[k], key)
+        elif key in defaults:
+            out[key] = _like(value, defaults[key], key)
+    return out
+
+
+def _like(value: Any, default: Any, key: str) -> Any:
+    from ..config import ConfigError
+
+    if isinstance(default, bool):
+        if isinstance(value, bool):
+            return value
+        raise ConfigError(f"method.{key}: expected true/false, got {value!r}")
+    if isinstance(default, (int, float)) and not isinstance(value, bool):
+        try:
+            out = type(default)(value)
+        except (TypeError, ValueError):
+            raise ConfigError(f"method.{key}: expected a number, got {value!r}") from None
+        if isinstance(out, float) and not math.isfinite(out):
+            raise ConfigError(f"method.{key}: expected a finite number, got {value!r}")
+        return out
+    if isinstance(default, str):
+        return str(value)
+    return value
+
+
+def wrap_angle(a: float) -> float:
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def disk(radius_cells: float) -> np.ndarray:
+    """A filled disk structuring element (uint8) of the given radius in cells."""
+    r = max(0, int(math.floor(radius_cells)))
+    yy, xx = np.mgrid[-r : r + 1, -r : r + 1]
+    return (xx * xx + yy * yy <= radius_cells * radius_cells + 1e-9).astype(np.uint8)
+
+
+def inflate(mask: np.ndarray, radius_cells: float) -> np.ndarray:
+    """Cells within ``radius_cells`` of a True cell of ``mask``."""
+    if radius_cells <= 0 or not mask.any():
+        return mask.copy()
+    return cv2.dilate(mask.astype(np.uint8), disk(radius_cells)).astype(bool)
+
+
+def blocked_mask(grid: OccupancyGrid, radius_m: float) -> np.ndarray:
+    """Occupied cells dilated by the robot radius (where the robot's centre cannot be)."""
+    return inflate(grid.occupied, radius_m / grid.resolution)
+
+
+def traversable(grid: OccupancyGrid, radius_m: float, allow_unknown: bool = True) -> np.ndarray:
+    """Where the robot's centre may go: not within ``radius_m`` of an obstacle, free (or unknown)."""
+    ok = ~blocked_mask(grid, radius_m)
+    if not allow_unknown:
+        ok &= grid.free
+    else:
+        ok &= grid.free | grid.unknown
+    return ok
+
+
+def clear_around(mask: np.ndarray, rc: tuple[int, int], radius_cells: float) -> np.ndarray:
+    """``mask`` with a disk around ``rc`` set True (the robot stands there, so it can leave)."""
+    out = mask.copy()
+    k = disk(radius_cells).astype(bool)
+    r = k.shape[0] // 2
+    h, w = mask.shape
+    r0, c0 = rc
+    rs, re = max(0, r0 - r), min(h, r0 + r + 1)
+    cs, ce = max(0, c0 - r), min(w, c0 + r + 1)
+    if rs >= re or cs >= ce:
+        return out
+    out[rs:re, cs:ce] |= k[rs - (r0 - r) : re - (r0 - r), cs - (c0 - r) : ce - (c0 - r)]
+    return out
+
+
+def distance_field(ok: np.ndarray, start_rc: tuple[int, int], resolution: float) -> np.ndarray:
+    """Shortest 8-connected path length (metres) from ``start_rc`` over True cells; inf elsewhere."""
+    h, w = ok.shape
+    r, c = start_rc
+    if not (0 <= r < h and 0 <= c < w) or not ok[r, c]:
+        return np.full(ok.shape, np.inf)
+    costs = np.where(ok, 1.0, np.inf)
+    mcp = MCP_Geometric(costs)
+    dist, _ = mcp.find_costs([(r, c)])
+    dist = np.asarray(dist, dtype=float) * resolution
+    dist[~ok] = np.inf
+    return dist
+
+
+def path_lengths(
+    ok: np.ndarray, start_rc: tuple[int, int], targets_rc: list[tuple[int, int]], resolution: float
+) -> np.ndarray:
+    """Path lengths (metres) from ``start_rc`` to each target over True cells (inf if unreachable).
+
+    Stops the Dijkstra wave as soon as every reachable target is reached.
+    """
+    out = np.full(len(targets_rc), np.inf)
+    h, w = ok.shape
+    r, c = start_rc
+    if not targets_rc or not (0 <= r < h and 0 <= c < w) or not ok[r, c]:
+        return out
+    valid = [i for i, (tr, tc) in enumerate(targets_rc) if 0 <= tr < h and 0 <= tc < w and ok[tr, tc]]
+    if not valid:
+        return out
+    costs = np.where(ok, 1.0, np.inf)
+    mcp = MCP_Geometric(costs)
+    dist, _ = mcp.find_costs([(r, c)], [targets_rc[i] for i in valid], find_all_ends=True)
+    for i in valid:
+        d = float(dist[targets_rc[i]])
+        out[i] = d * resolution if math.isfinite(d) else math.inf
+    return out
+
+
+def nearest_true(mask: np.ndarray, rc: tuple[float, float]) -> tuple[int, int] | None:
+    """The True cell of ``mask`` nearest (Euclidean, in cells) to ``rc``; None if there is none."""
+    idx = np.argwhere(mask)
+    if idx.size == 0:
+        return None
+    d2 = (idx[:, 0] - rc[0]) ** 2 + (idx[:, 1] - rc[1]) ** 2
+    k = int(np.argmin(d2))
+    return int(idx[k, 0]), int(idx[k, 1])
+
+
+def unknown_count_map(grid: OccupancyGrid, radius_m: float) -> np.ndarray:
+    """For every cell, the number of unknown cells whose centre lies within ``radius_m`` of its centre."""
+    k = disk(radius_m / grid.resolution).astype(np.float32)
+    unk = grid.unknown.astype(np.float32)
+    counts = cv2.filter2D(unk, -1, k, borderType=cv2.BORDER_CONSTANT)
+    return np.rint(counts).astype(np.int32)
+
+
+def unknown_area_at(grid: OccupancyGrid, points_xy: np.ndarray, radius_m: float) -> np.ndarray:
+    """Unknown area (m^2) within ``radius_m`` of each world point (rrt_exploration's informationGain).
+
+    Counts unknown cells whose centre is within ``radius_m`` of the point itself (not of the cell
+    holding it), like the original's ``norm(point - point_of_index(i)) <= r``.
+    """
+    pts = np.asarray(points_xy, dtype=float).reshape(-1, 2)
+    out = np.zeros(len(pts))
+    res = grid.resolution
+    rr = int(math.ceil(radius_m / res)) + 1
+    unk = grid.unknown
+    for i, (x, y) in enumerate(pts):
+        r0, c0 = grid.world_to_cell(x, y)
+        rs, re = max(0, r0 - rr), min(grid.height, r0 + rr + 1)
+        cs, ce = max(0, c0 - rr), min(grid.width, c0 + rr + 1)
+        if rs >= re or cs >= ce:
+            continue
+        rows = np.arange(rs, re)
+        cols = np.arange(cs, ce)
+        cy = grid.origin[1] + (rows + 0.5) * res
+        cx = grid.origin[0] + (cols + 0.5) * res
+        d2 = (cy[:, None] - y) ** 2 + (cx[None, :] - x) ** 2
+        out[i] = float(np.count_nonzero(unk[rs:re, cs:ce] & (d2 <= radius_m * radius_m))) * res * res
+    return out
+
+
+def robot_cell(grid: OccupancyGrid, pose: Pose) -> tuple[int, int]:
+    r, c = grid.world_to_cell(pose.x, pose.y)
+    return min(max(r, 0), grid.height - 1), min(max(c, 0), grid.width - 1)
+
+
+def reachable_field(
+    grid: OccupancyGrid, pose: Pose, radius_m: float, allow_unknown: bool = True
+) -> tuple[np.ndarray, np.ndarray]:
+    """(traversable mask, path-length field from the robot). The robot's own disk counts as traversable."""
+    ok = traversable(grid, radius_m, allow_unknown)
+    rc = robot_cell(grid, pose)
+    ok = clear_around(ok, rc, radius_m / grid.resolution)
+    return ok, distance_field(ok, rc, grid.resolution)
+
+
+def reachable_goal(
+    grid: OccupancyGrid, dist: np.ndarray, xy: tuple[float, float], prefer_free: bool = True
+) -> tuple[float, float] | None:
+    """The cell nearest (Euclidean) to ``xy`` that the robot can reach (finite ``dist``), preferring
+    known free cells; its centre in world coordinates, or None when nothing is reachable."""
+    reach = np.isfinite(dist)
+    r, c = grid.world_to_cell(*xy)
+    fr = (xy[1] - grid.origin[1]) / grid.resolution - 0.5
+    fc = (xy[0] - grid.origin[0]) / grid.resolution - 0.5
+    if prefer_free:
+        cand = reach & grid.free
+        if grid.in_bounds(r, c) and cand[r, c]:
+            return grid.cell_to_world(r, c)
+        rc = nearest_true(cand, (fr, fc))
+        if rc is not None:
+            return grid.cell_to_world(*rc)
+    rc = nearest_true(reach, (fr, fc))
+    return None if rc is None else grid.cell_to_world(*rc)
+
+
+def spin(robot: Robot, rec: EpisodeRecorder, turns: int, step_rad: float, stop: StopCheck) -> str | None:
+    """The 360-degree scan: ``turns`` in-place turns of ``step_rad``. Returns a stop reason or None."""
+    p = robot.pose()
+    rec.scan_point(p.x, p.y)
+    for _ in range(max(0, turns)):
+        reason = stop()
+        if reason is not None:
+            return reason
+        robot.rotate(step_rad)
+    return stop()
+
+
+def frontier_cells_free_side(grid: OccupancyGrid, connectivity: int = 4) -> np.ndarray:
+    """Known free cells with an unknown neighbour (4- or 8-connected)."""
+    unk = grid.unknown.astype(np.uint8)
+    if connectivity == 8:
+        k = np.ones((3, 3), np.uint8)
+    else:
+        k = np.array([[0, 1, 0], [1, 1, 1], [0, 1, 0]], np.uint8)
+    near_unknown = cv2.dilate(unk, k, borderType=cv2.BORDER_CONSTANT, borderValue=0).astype(bool)
+    return grid.free & near_unknown

@@ -1,0 +1,343 @@
+"""``explore_lite`` (hrnr/m-explore): greedy frontier exploration, the paper's "Greedy" baseline.
+
+Follows ``explore/src/frontier_search.cpp`` and ``explore/src/explore.cpp`` (ROS 1, with the
+values of its shipped ``explore.launch``); docs/baselines.md lists each rule and each departure.
+
+Frontier search (:func:`search_frontiers`):
+- the costmap's FREE cells are our free cells outside the robot's inscribed radius of an obstacle
+  (move_base's inflation layer marks those cells INSCRIBED, also unknown ones, so they are neither
+  FREE nor NO_INFORMATION);
+- BFS from the robot cell (or the nearest FREE cell when it is not FREE) over 4-neighbours with the
+  "descending" rule; from a FREE start that is the 4-connected FREE component;
+- a frontier cell is an UNKNOWN cell with a 4-neighbour FREE cell (the unknown side of the
+  boundary, unlike the paper's free side); frontiers grow over 8-neighbours;
+- ``size`` counts cells, ``min_distance`` is Euclidean from the robot cell, the centroid is the
+  mean point; kept when ``size * resolution >= min_frontier_size``;
+- ``cost = potential_scale * min_distance * res - gain_scale * size * res``, ascending.
+
+Two code quirks are kept by default and can be switched off: the doubled resolution factor
+(``min_distance`` is metres already) and the centroid that divides the sum of all cells but the
+first by the full size (pulling it toward the map frame's origin, which in a SLAM run is where the
+robot started).
+
+Orchestration (:class:`ExploreLite`): ``makePlan`` at ``planner_frequency`` through the navigate
+monitor (a new best goal cancels the current one and is sent), the goal is the best
+non-blacklisted centroid (made reachable, see docs), the ±5-cell blacklist box, the progress
+timeout, ABORTED -> blacklist, and the stop when no frontier is left or all are blacklisted.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+
+from ..config import Config
+from ..grid import OccupancyGrid
+from ..ports import Frontier, NavResult, Pose, Robot
+from ..record import EpisodeRecorder, StopCheck
+from .common import inflate, nearest_true, params, reachable_field, reachable_goal, spin
+
+DEFAULTS: dict[str, Any] = {
+    "planner_frequency": 0.33,  # Hz (explore.launch; code default 1.0)
+    "progress_timeout": 30.0,  # s
+    "potential_scale": 3.0,  # explore.launch (code default 1e-3)
+    "gain_scale": 1.0,
+    "min_frontier_size": 0.75,  # m (explore.launch)
+    "blacklist_tolerance_cells": 5,  # |dx|, |dy| < 5 * resolution
+    "double_resolution_quirk": True,  # cost uses min_distance (m) * resolution, as the code does
+    "centroid_quirk": True,  # centroid = sum of all cells but the initial / size, as the code does
+    "inscribed_clearance": True,  # cells within the robot radius of an obstacle are not FREE (costmap)
+    "initial_scan": True,  # one 360-degree spin at the start, as every method here does (not in the original)
+    "goal_yaw": False,  # the original sends orientation w=1 (yaw 0); False: let the follower keep its heading
+}
+
+_SAME_GOAL_M = 0.01  # explore.cpp operator== on points
+
+
+@dataclass
+class LiteFrontier:
+    """One explore_lite frontier (frontier_exploration::Frontier)."""
+
+    size: int
+    min_distance: float  # metres, Euclidean from the robot cell to the nearest frontier cell
+    centroid: tuple[float, float]
+    middle: tuple[float, float]
+    initial: tuple[float, float]
+    points: np.ndarray = field(repr=False)  # (N, 2) world xy of the cells
+    cost: float = 0.0
+
+
+_K4 = np.array([[0, 1, 0], [1, 1, 1], [0, 1, 0]], np.uint8)
+
+
+def search_frontiers(
+    grid: OccupancyGrid,
+    robot_xy: tuple[float, float],
+    *,
+    potential_scale: float = 3.0,
+    gain_scale: float = 1.0,
+    min_frontier_size: float = 0.75,
+    clearance_m: float = 0.0,
+    double_resolution_quirk: bool = True,
+    centroid_quirk: bool = True,
+    frame_origin: tuple[float, float] = (0.0, 0.0),
+) -> list[LiteFrontier]:
+    """``FrontierSearch::searchFrom`` on ``grid``: the frontiers reachable from ``robot_xy``, cheapest first."""
+    res = grid.resolution
+    near_obstacle = inflate(grid.occupied, clearance_m / res) if clearance_m > 0 else grid.occupied
+    free = grid.free & ~near_obstacle
+    unknown = grid.unknown & ~near_obstacle
+    if not free.any():
+        return []
+    r, c = grid.world_to_cell(*robot_xy)
+    if not grid.in_bounds(r, c):
+        return []  # "Robot out of costmap bounds"
+    pos = (r, c)
+    start = pos if free[r, c] else nearest_true(free, (float(r), float(c)))
+    if start is None:
+        return []
+    _, comp = cv2.connectedComponents(free.astype(np.uint8), connectivity=4)
+    reach = comp == comp[start]
+    # frontier cells: unknown with a 4-neighbour FREE cell (any FREE cell, as isNewFrontierCell)
+    fcell = unknown & cv2.dilate(free.astype(np.uint8), _K4, borderType=cv2.BORDER_CONSTANT, borderValue=0).astype(bool)
+    contact = fcell & cv2.dilate(reach.astype(np.uint8), _K4, borderType=cv2.BORDER_CONSTANT, borderValue=0).astype(bool)
+    if not contact.any():
+        return []
+    n, lab = cv2.connectedComponents(fcell.astype(np.uint8), connectivity=8)
+    ref = grid.cell_to_world(*pos)
+    out: list[LiteFrontier] = []
+    for k in np.unique(lab[contact]):
+        if k == 0:
+            continue
+        cells = np.argwhere(lab == k)
+        size = len(cells)
+        if size * res < min_frontier_size:
+            continue
+        xy = grid.cells_to_world(cells)
+        # the initial cell: the BFS reaches this frontier first through its contact cell nearest the start
+        cmask = contact[cells[:, 0], cells[:, 1]]
+        cidx = np.flatnonzero(cmask)
+        d_start = (cells[cidx, 0] - start[0]) ** 2 + (cells[cidx, 1] - start[1]) ** 2
+        i0 = int(cidx[int(np.argmin(d_start))])
+        rest = np.ones(size, bool)
+        rest[i0] = False
+        if centroid_quirk:
+            ox, oy = frame_origin
+            s = (xy[rest] - np.array([ox, oy])).sum(axis=0) / size
+            centroid = (float(ox + s[0]), float(oy + s[1]))
+        else:
+            m = xy.mean(axis=0)
+            centroid = (float(m[0]), float(m[1]))
+        if rest.any():
+            d = np.hypot(xy[rest, 0] - ref[0], xy[rest, 1] - ref[1])
+            j = int(np.argmin(d))
+            min_distance = float(d[j])
+            middle = (float(xy[rest][j, 0]), float(xy[rest][j, 1]))
+        else:
+            min_distance = math.inf
+            middle = (float(xy[i0, 0]), float(xy[i0, 1]))
+        dist_term = min_distance * res if double_resolution_quirk else min_distance
+        cost = potential_scale * dist_term - gain_scale * size * res
+        out.append(
+            LiteFrontier(
+                size=size,
+                min_distance=min_distance,
+                centroid=centroid,
+                middle=middle,
+                initial=(float(xy[i0, 0]), float(xy[i0, 1])),
+                points=xy,
+                cost=float(cost),
+            )
+        )
+    out.sort(key=lambda f: f.cost)
+    return out
+
+
+def on_blacklist(point: tuple[float, float], blacklist: list[tuple[float, float]], tolerance_m: float) -> bool:
+    """``Explore::goalOnBlacklist``: |dx| and |dy| both below the tolerance (an axis-aligned box)."""
+    return any(abs(point[0] - b[0]) < tolerance_m and abs(point[1] - b[1]) < tolerance_m for b in blacklist)
+
+
+@dataclass
+class _Plan:
+    kind: str  # "done", "same", "new"
+    target: tuple[float, float] | None = None
+    frontier: LiteFrontier | None = None
+    frontiers: list[LiteFrontier] = field(default_factory=list)
+    index: int = -1
+
+
+class ExploreLite:
+    """The explore_lite node driving a :class:`~vlmexplore.ports.Robot`."""
+
+    name = "explore_lite"
+
+    def __init__(self, cfg: Config, rng: np.random.Generator, out_dir: Path | None = None) -> None:
+        self.cfg = cfg
+        self.p = params(DEFAULTS, cfg.method, "explore_lite")
+        if self.p["planner_frequency"] <= 0:
+            from ..config import ConfigError
+
+            raise ConfigError("method.explore_lite.planner_frequency must be > 0")
+        self.rng = rng
+        self.blacklist: list[tuple[float, float]] = []
+        self.prev_goal: tuple[float, float] | None = None
+        self.prev_distance = 0.0
+        self.last_progress = 0.0
+        self.frame_origin = (0.0, 0.0)
+        self.switches = 0
+        self.plans = 0
+
+    # -- makePlan -------------------------------------------------------------------------
+    def _search(self, robot: Robot) -> tuple[OccupancyGrid, Pose, list[LiteFrontier]]:
+        grid = robot.occupancy()
+        pose = robot.pose()
+        fr = search_frontiers(
+            grid,
+            (pose.x, pose.y),
+            potential_scale=self.p["potential_scale"],
+            gain_scale=self.p["gain_scale"],
+            min_frontier_size=self.p["min_frontier_size"],
+            clearance_m=self.cfg.sim.robot_radius_m if self.p["inscribed_clearance"] else 0.0,
+            double_resolution_quirk=self.p["double_resolution_quirk"],
+            centroid_quirk=self.p["centroid_quirk"],
+            frame_origin=self.frame_origin,
+        )
+        return grid, pose, fr
+
+    def make_plan(self, robot: Robot, rec: EpisodeRecorder) -> _Plan:
+        self.plans += 1
+        for _ in range(10000):  # makePlan() recursion after a progress-timeout blacklisting
+            grid, _pose, frontiers = self._search(robot)
+            if not frontiers:
+                return _Plan("done")
+            tol = self.p["blacklist_tolerance_cells"] * grid.resolution
+            idx = next((i for i, f in enumerate(frontiers) if not on_blacklist(f.centroid, self.blacklist, tol)), -1)
+            if idx < 0:
+                return _Plan("done", frontiers=frontiers)
+            f = frontiers[idx]
+            target = f.centroid
+            same = self.prev_goal is not None and math.hypot(target[0] - self.prev_goal[0], target[1] - self.prev_goal[1]) < _SAME_GOAL_M
+            self.prev_goal = target
+            now = robot.now()
+            if not same or self.prev_distance > f.min_distance:
+                self.last_progress = now
+                self.prev_distance = f.min_distance
+            if now - self.last_progress > self.p["progress_timeout"]:
+                self._add_blacklist(rec, target, "progress_timeout")
+                continue
+            if same:
+                return _Plan("same", target, f, frontiers, idx)
+            return _Plan("new", target, f, frontiers, idx)
+        return _Plan("done")
+
+    def _add_blacklist(self, rec: EpisodeRecorder, point: tuple[float, float], why: str) -> None:
+        self.blacklist.append(point)
+        rec.blacklist.append(point)
+        rec.event({"event": "blacklist", "method": self.name, "point": list(point), "reason": why})
+
+    # -- the node ------------------------------------------------------------------------
+    def run(self, robot: Robot, rec: EpisodeRecorder, stop: StopCheck) -> str:
+        start = robot.pose()
+        self.frame_origin = (start.x, start.y)
+        self.last_progress = robot.now()
+        if self.p["initial_scan"]:
+            reason = spin(robot, rec, self.cfg.loop.scan_turns, math.radians(self.cfg.loop.scan_step_deg), stop)
+            if reason is not None:
+                return reason
+        period = 1.0 / self.p["planner_frequency"]
+        plan = self.make_plan(robot, rec)
+        reason_first = "initial"
+        while True:
+            reason = stop()
+            if reason is not None:
+                return reason
+            if plan.kind == "done":
+                rec.event({"event": "stop", "method": self.name, "reason": "no frontier left" if not plan.frontiers else "all frontiers blacklisted",
+                           "blacklist": len(self.blacklist)})
+                return "complete"
+            if plan.kind == "same":
+                # nothing new to pursue: the robot idles until the next timer tick
+                robot.wait(period)
+                plan = self.make_plan(robot, rec)
+                continue
+            result, plan, why, stopped = self._pursue(robot, rec, stop, plan, period, reason_first)
+            if stopped is not None:
+                return stopped
+            reason_first = why
+
+    def _pursue(
+        self, robot: Robot, rec: EpisodeRecorder, stop: StopCheck, plan: _Plan, period: float, why: str
+    ) -> tuple[NavResult | None, _Plan, str, str | None]:
+        """Send ``plan``'s goal and drive until it ends or a timer tick picks another goal."""
+        assert plan.target is not None and plan.frontier is not None
+        grid = robot.occupancy()
+        pose = robot.pose()
+        _, dist = reachable_field(grid, pose, self.cfg.sim.robot_radius_m, self.cfg.nav.allow_unknown)
+        goal = reachable_goal(grid, dist, plan.target)
+        self._record(rec, pose, plan, goal, why)
+        if goal is None:
+            # move_base cannot plan to it: ABORTED
+            self._add_blacklist(rec, plan.target, "aborted:no_path")
+            return None, self.make_plan(robot, rec), "after_abort", None
+        state: dict[str, Any] = {"next": robot.now() + period, "plan": None, "stop": None}
+
+        def monitor() -> bool:
+            r = stop()
+            if r is not None:
+                state["stop"] = r
+                return True
+            if robot.now() >= state["next"]:
+                state["next"] = robot.now() + period
+                p = self.make_plan(robot, rec)
+                if p.kind in ("new", "done"):
+                    state["plan"] = p
+                    return True
+            return False
+
+        yaw = 0.0 if self.p["goal_yaw"] else None
+        result = robot.navigate(goal[0], goal[1], yaw, monitor)
+        if state["stop"] is not None:
+            return result, plan, why, state["stop"]
+        if state["plan"] is not None:
+            self.switches += int(state["plan"].kind == "new")
+            return result, state["plan"], "replan_switch", None
+        if not result.success and result.reason != "cancelled":
+            self._add_blacklist(rec, plan.target, f"aborted:{result.reason}")
+            return result, self.make_plan(robot, rec), "after_abort", None
+        # SUCCEEDED: makePlan immediately (the oneshot timer)
+        return result, self.make_plan(robot, rec), "after_reached", None
+
+    def _record(self, rec: EpisodeRecorder, pose: Pose, plan: _Plan, goal: tuple[float, float] | None, why: str) -> None:
+        shown = plan.frontiers[:10]
+        rec.frontiers = [
+            Frontier(index=i, goal=f.centroid, centroid=f.centroid, points=f.points, size=f.size, distance_m=f.min_distance)
+            for i, f in enumerate(shown[:5])
+        ]
+        rec.goal = goal
+        rec.extra["explore_lite_goal_switches"] = self.switches
+        rec.decision(
+            {
+                "method": self.name,
+                "selector": self.name,
+                "pose": [pose.x, pose.y, pose.yaw],
+                "candidates": [
+                    {"index": i, "centroid": list(f.centroid), "size": f.size, "min_distance": f.min_distance, "cost": f.cost}
+                    for i, f in enumerate(shown)
+                ],
+                "n_frontiers": len(plan.frontiers),
+                "choice": plan.index,
+                "target": list(plan.target) if plan.target else None,
+                "goal": list(goal) if goal else None,
+                "reason": why,
+            }
+        )
+
+
+def make_method(cfg: Config, rng: np.random.Generator, out_dir: Path | None = None) -> ExploreLite:
+    return ExploreLite(cfg, rng, out_dir)

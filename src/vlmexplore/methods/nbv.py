@@ -1,0 +1,362 @@
+"""``nbv``: rrt_exploration's "OpenCV + NBV" (hasauino/rrt_exploration), the paper's NBV baseline.
+
+Three nodes of the original, as one strategy:
+- ``scripts/getfrontier.py`` (:func:`opencv_frontier_points`): the map as an image (occupied 0,
+  free 255, unknown 205), ``Canny(img, 0, 255)``, obstacle contours drawn with thickness 5 as a
+  dilation mask, inverted and ANDed with the edges, the contours redrawn with thickness 2 to merge
+  fragments, and each contour's moment centroid becomes one world point (``c * res + origin``, no
+  half-cell offset, as the original). No size filter.
+- ``scripts/filter.py`` (:func:`filter_points`): the stored points plus the new detections are
+  clustered by mean shift with a flat kernel (bandwidth 0.3 m; sklearn's ``MeanShift`` is not a
+  dependency, :func:`mean_shift` implements the same flat-kernel iteration and the same
+  merging of centres closer than the bandwidth). A centre is dropped when it lies where the
+  costmap is above its clearing threshold (we use: within the robot's radius of an obstacle) or
+  when its information gain at ``info_radius * 0.5`` is below 0.2 m^2. The kept centres are the
+  stored points of the next round.
+- ``scripts/assigner.py`` (:func:`revenues`): ``info_multiplier * IG - ||robot - centroid||``, IG the
+  unknown area (m^2) within ``info_radius``, multiplied by ``hysteresis_gain`` within
+  ``hysteresis_radius`` of the robot; ``discount`` removes the unknown cells shared with the
+  assigned point; while the robot is busy, centres near its assigned point get the undiscounted
+  IG times the hysteresis gain (the original's busy-robot branch). The best is sent as the goal.
+
+Departures (docs/baselines.md): the assigner re-evaluates every ``reassign_period_s`` (the map's
+update period) instead of at 100 Hz, a winner within ``switch_tolerance_m`` of the current goal
+does not resend it, and points within ``blacklist_radius_m`` of a reached or failed goal are
+dropped (the original has no stopping rule and would re-pick them forever). It stops when no
+frontier point is left.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+from scipy.spatial import cKDTree
+
+from ..config import Config, ConfigError
+from ..grid import OccupancyGrid
+from ..ports import Frontier, Pose, Robot
+from ..record import EpisodeRecorder, StopCheck
+from .common import blocked_mask, params, reachable_field, reachable_goal, spin, unknown_area_at
+
+DEFAULTS: dict[str, Any] = {
+    "info_radius": 1.0,  # m
+    "info_multiplier": 3.0,
+    "hysteresis_radius": 3.0,  # m
+    "hysteresis_gain": 2.0,
+    "bandwidth": 0.3,  # m, filter.py MeanShift bandwidth
+    "min_gain_m2": 0.2,  # filter.py: drop a centre whose IG at info_radius * 0.5 is below this
+    "use_clearing_threshold": True,  # drop centres within the robot radius of an obstacle (costmap > 70)
+    "obstacle_thickness_px": 5,  # getfrontier.py: drawContours(o, ..., 5)
+    "merge_thickness_px": 2,  # getfrontier.py: drawContours(frontier, ..., 2)
+    "discount": True,  # assigner.py discount() of the unknown shared with the assigned point
+    "reassign_period_s": 1.0,  # s between assigner rounds while driving (original: 100 Hz + 0.5 s delay)
+    "switch_tolerance_m": 0.3,  # a winner this close to the current goal is the same goal
+    "blacklist_radius_m": 0.5,  # departure: forget points near reached / failed goals
+    "initial_scan": True,
+}
+
+
+def grid_to_image(grid: OccupancyGrid) -> np.ndarray:
+    """getfrontier.py's image: occupied 0, free 255, unknown 205 (row 0 = grid row 0)."""
+    img = np.full(grid.data.shape, 205, np.uint8)
+    img[grid.data == 100] = 0
+    img[grid.data == 0] = 255
+    return img
+
+
+def opencv_frontier_points(grid: OccupancyGrid, obstacle_thickness: int = 5, merge_thickness: int = 2) -> np.ndarray:
+    """getfrontier.py: (N, 2) world points, one per merged frontier-edge contour."""
+    img = grid_to_image(grid)
+    obstacles = cv2.inRange(img, 0, 1)
+    edges = cv2.Canny(img, 0, 255)
+    contours, _ = cv2.findContours(obstacles.copy(), cv2.RETR_TREE, cv2.CHAIN_APPROX_SIMPLE)
+    cv2.drawContours(obstacles, contours, -1, 255, obstacle_thickness)
+    mask = cv2.bitwise_not(obstacles)
+    frontier = cv2.bitwise_and(mask, edges)
+    contours, _ = cv2.findContours(frontier.copy(), cv2.RETR_TREE, cv2.CHAIN_APPROX_SIMPLE)
+    cv2.drawContours(frontier, contours, -1, 255, merge_thickness)
+    contours, _ = cv2.findContours(frontier, cv2.RETR_TREE, cv2.CHAIN_APPROX_SIMPLE)
+    pts = []
+    for cnt in contours:
+        m = cv2.moments(cnt)
+        if m["m00"] == 0:
+            continue  # the original divides by zero here; such contours are degenerate lines
+        cx = int(m["m10"] / m["m00"])
+        cy = int(m["m01"] / m["m00"])
+        pts.append((cx * grid.resolution + grid.origin[0], cy * grid.resolution + grid.origin[1]))
+    return np.asarray(pts, dtype=float).reshape(-1, 2)
+
+
+def mean_shift(points: np.ndarray, bandwidth: float, max_iter: int = 300) -> np.ndarray:
+    """Flat-kernel mean shift seeded at every point (sklearn MeanShift's algorithm with
+    ``bin_seeding=False``): each seed moves to the mean of the points within ``bandwidth`` until it
+    stops; centres are ranked by how many points they hold and those within ``bandwidth`` of a
+    stronger one are dropped. Returns (K, 2) centres."""
+    pts = np.asarray(points, dtype=float).reshape(-1, 2)
+    if len(pts) <= 1:
+        return pts.copy()
+    tree = cKDTree(pts)
+    found: dict[tuple[float, float], int] = {}
+    stop_thresh = 1e-3 * bandwidth
+    for seed in pts:
+        c = seed.copy()
+        n = 0
+        for _ in range(max_iter):
+            idx = tree.query_ball_point(c, bandwidth)
+            if not idx:
+                break
+            new = pts[idx].mean(axis=0)
+            n = len(idx)
+            if np.linalg.norm(new - c) < stop_thresh:
+                c = new
+                break
+            c = new
+        if n:
+            key = (float(c[0]), float(c[1]))
+            found[key] = max(found.get(key, 0), n)
+    if not found:
+        return np.zeros((0, 2))
+    ranked = sorted(found.items(), key=lambda kv: (-kv[1], kv[0]))
+    centres = np.array([k for k, _ in ranked])
+    keep = np.ones(len(centres), bool)
+    for i in range(len(centres)):
+        if not keep[i]:
+            continue
+        d = np.linalg.norm(centres[i + 1 :] - centres[i], axis=1)
+        keep[i + 1 :][d < bandwidth] = False
+    return centres[keep]
+
+
+def filter_points(
+    grid: OccupancyGrid,
+    points: np.ndarray,
+    *,
+    bandwidth: float = 0.3,
+    info_radius: float = 1.0,
+    min_gain_m2: float = 0.2,
+    blocked: np.ndarray | None = None,
+) -> np.ndarray:
+    """filter.py: cluster, then drop centres on the (inflated) obstacles or with too little gain."""
+    pts = np.asarray(points, dtype=float).reshape(-1, 2)
+    if len(pts) == 0:
+        return pts
+    centres = mean_shift(pts, bandwidth) if len(pts) > 1 else pts
+    keep = np.ones(len(centres), bool)
+    if blocked is not None:
+        for i, (x, y) in enumerate(centres):
+            r, c = grid.world_to_cell(x, y)
+            if not grid.in_bounds(r, c) or blocked[r, c]:
+                keep[i] = False
+    gains = unknown_area_at(grid, centres, info_radius * 0.5)
+    keep &= gains >= min_gain_m2
+    return centres[keep]
+
+
+def discount(grid: OccupancyGrid, assigned: tuple[float, float], centres: np.ndarray, gains: np.ndarray, radius: float) -> np.ndarray:
+    """assigner/functions.py discount(): subtract the unknown area a centre shares with the assigned point."""
+    out = gains.copy()
+    res = grid.resolution
+    r0, c0 = grid.world_to_cell(*assigned)
+    rr = int(math.ceil(radius / res)) + 1
+    rs, re = max(0, r0 - rr), min(grid.height, r0 + rr + 1)
+    cs, ce = max(0, c0 - rr), min(grid.width, c0 + rr + 1)
+    if rs >= re or cs >= ce:
+        return out
+    rows, cols = np.mgrid[rs:re, cs:ce]
+    cx = grid.origin[0] + (cols + 0.5) * res
+    cy = grid.origin[1] + (rows + 0.5) * res
+    near_a = ((cx - assigned[0]) ** 2 + (cy - assigned[1]) ** 2 <= radius * radius) & grid.unknown[rs:re, cs:ce]
+    if not near_a.any():
+        return out
+    ux, uy = cx[near_a], cy[near_a]
+    for i, (x, y) in enumerate(centres):
+        shared = np.count_nonzero((ux - x) ** 2 + (uy - y) ** 2 <= radius * radius)
+        out[i] = max(0.0, out[i] - shared * res * res)
+    return out
+
+
+def revenues(
+    robot_xy: tuple[float, float],
+    centres: np.ndarray,
+    gains: np.ndarray,
+    *,
+    info_multiplier: float = 3.0,
+    hysteresis_radius: float = 3.0,
+    hysteresis_gain: float = 2.0,
+    assigned: tuple[float, float] | None = None,
+    raw_gains: np.ndarray | None = None,
+) -> np.ndarray:
+    """assigner.py revenue for each centre: ``info_multiplier * IG - distance``, IG boosted within
+    ``hysteresis_radius`` of the robot. With ``assigned`` (a busy robot), centres within
+    ``hysteresis_radius`` of the assigned point take ``raw_gains * hysteresis_gain`` instead."""
+    c = np.asarray(centres, dtype=float).reshape(-1, 2)
+    cost = np.hypot(c[:, 0] - robot_xy[0], c[:, 1] - robot_xy[1])
+    ig = np.asarray(gains, dtype=float).copy()
+    ig[cost <= hysteresis_radius] *= hysteresis_gain
+    if assigned is not None:
+        near = np.hypot(c[:, 0] - assigned[0], c[:, 1] - assigned[1]) < hysteresis_radius
+        base = raw_gains if raw_gains is not None else gains
+        ig[near] = np.asarray(base, dtype=float)[near] * hysteresis_gain
+    return ig * info_multiplier - cost
+
+
+@dataclass
+class _Round:
+    centres: np.ndarray
+    gains: np.ndarray
+    revenue: np.ndarray
+    best: int = -1
+    candidates: list[dict[str, Any]] = field(default_factory=list)
+
+
+class Nbv:
+    """rrt_exploration's OpenCV detector + filter + assigner on one robot."""
+
+    name = "nbv"
+
+    def __init__(self, cfg: Config, rng: np.random.Generator, out_dir: Path | None = None) -> None:
+        self.cfg = cfg
+        self.p = params(DEFAULTS, cfg.method, "nbv")
+        if self.p["bandwidth"] <= 0 or self.p["info_radius"] <= 0 or self.p["reassign_period_s"] <= 0:
+            raise ConfigError("method.nbv: bandwidth, info_radius and reassign_period_s must be > 0")
+        self.points = np.zeros((0, 2))
+        self.blacklist: list[tuple[float, float]] = []
+        self.assigned: tuple[float, float] | None = None
+        self.switches = 0
+
+    def _round(self, grid: OccupancyGrid, pose: Pose, busy: bool) -> _Round:
+        p = self.p
+        new = opencv_frontier_points(grid, p["obstacle_thickness_px"], p["merge_thickness_px"])
+        pts = np.vstack([self.points, new]) if len(self.points) else new
+        blocked = blocked_mask(grid, self.cfg.sim.robot_radius_m) if p["use_clearing_threshold"] else None
+        centres = filter_points(grid, pts, bandwidth=p["bandwidth"], info_radius=p["info_radius"], min_gain_m2=p["min_gain_m2"], blocked=blocked)
+        if self.blacklist and len(centres):
+            bl = np.asarray(self.blacklist)
+            d = np.min(np.hypot(centres[:, None, 0] - bl[None, :, 0], centres[:, None, 1] - bl[None, :, 1]), axis=1)
+            centres = centres[d >= p["blacklist_radius_m"]]
+        self.points = centres
+        raw = unknown_area_at(grid, centres, p["info_radius"])
+        gains = raw
+        if p["discount"] and self.assigned is not None and len(centres):
+            gains = discount(grid, self.assigned, centres, raw, p["info_radius"])
+        rev = revenues(
+            (pose.x, pose.y), centres, gains,
+            info_multiplier=p["info_multiplier"], hysteresis_radius=p["hysteresis_radius"], hysteresis_gain=p["hysteresis_gain"],
+            assigned=self.assigned if busy else None, raw_gains=raw,
+        )
+        best = int(np.argmax(rev)) if len(rev) else -1
+        cands: list[dict[str, Any]] = [
+            {"index": i, "point": [float(c[0]), float(c[1])], "gain_m2": float(gains[i]), "revenue": float(rev[i])}
+            for i, c in enumerate(centres)
+        ]
+        cands.sort(key=lambda d: -d["revenue"])
+        return _Round(centres, gains, rev, best, cands[:10])
+
+    def _blacklist(self, rec: EpisodeRecorder, point: tuple[float, float], why: str) -> None:
+        self.blacklist.append(point)
+        rec.blacklist.append(point)
+        rec.event({"event": "blacklist", "method": self.name, "point": list(point), "reason": why})
+
+    def run(self, robot: Robot, rec: EpisodeRecorder, stop: StopCheck) -> str:
+        if self.p["initial_scan"]:
+            r = spin(robot, rec, self.cfg.loop.scan_turns, math.radians(self.cfg.loop.scan_step_deg), stop)
+            if r is not None:
+                return r
+        why = "idle"
+        while True:
+            r = stop()
+            if r is not None:
+                return r
+            grid = robot.occupancy()
+            pose = robot.pose()
+            rnd = self._round(grid, pose, busy=False)
+            if rnd.best < 0:
+                rec.event({"event": "stop", "method": self.name, "reason": "no frontier point left", "blacklist": len(self.blacklist)})
+                return "complete"
+            target = (float(rnd.centres[rnd.best, 0]), float(rnd.centres[rnd.best, 1]))
+            why, stopped = self._drive(robot, rec, stop, grid, pose, rnd, target, why)
+            if stopped is not None:
+                return stopped
+
+    def _drive(
+        self, robot: Robot, rec: EpisodeRecorder, stop: StopCheck, grid: OccupancyGrid, pose: Pose, rnd: _Round,
+        target: tuple[float, float], why: str,
+    ) -> tuple[str, str | None]:
+        """Send ``target`` (and any target a later round switches to) until the robot is idle again.
+        Returns (the reason for the next decision, a stop reason or None)."""
+        period = self.p["reassign_period_s"]
+        while True:
+            _, dist = reachable_field(grid, pose, self.cfg.sim.robot_radius_m, self.cfg.nav.allow_unknown)
+            goal = reachable_goal(grid, dist, target, prefer_free=False)
+            self.assigned = target
+            self._record(rec, pose, rnd, target, goal, why)
+            if goal is None:
+                self._blacklist(rec, target, "no_path")
+                self.assigned = None
+                return "after_failure", None
+            state: dict[str, Any] = {"next": robot.now() + period, "switch": None, "stop": None}
+            current = target
+
+            def monitor(state: dict[str, Any] = state, current: tuple[float, float] = current) -> bool:
+                s = stop()
+                if s is not None:
+                    state["stop"] = s
+                    return True
+                if robot.now() >= state["next"]:
+                    state["next"] = robot.now() + period
+                    g = robot.occupancy()
+                    ps = robot.pose()
+                    rr = self._round(g, ps, busy=True)
+                    if rr.best >= 0:
+                        w = (float(rr.centres[rr.best, 0]), float(rr.centres[rr.best, 1]))
+                        if math.hypot(w[0] - current[0], w[1] - current[1]) >= self.p["switch_tolerance_m"]:
+                            state["switch"] = (w, rr, g, ps)
+                            return True
+                return False
+
+            result = robot.navigate(goal[0], goal[1], None, monitor)
+            if state["stop"] is not None:
+                return why, state["stop"]
+            if state["switch"] is not None:
+                target, rnd, grid, pose = state["switch"]
+                self.switches += 1
+                rec.extra["nbv_goal_switches"] = self.switches
+                why = "reassign_switch"
+                continue
+            if result.success:
+                self._blacklist(rec, target, "reached")
+                self.assigned = None
+                return "after_reached", None
+            self._blacklist(rec, target, f"failed:{result.reason}")
+            self.assigned = None
+            return "after_failure", None
+
+    def _record(self, rec: EpisodeRecorder, pose: Pose, rnd: _Round, target: tuple[float, float], goal: tuple[float, float] | None, why: str) -> None:
+        rec.frontiers = [
+            Frontier(index=i, goal=(c["point"][0], c["point"][1]), centroid=(c["point"][0], c["point"][1]),
+                     points=np.asarray([c["point"]]), size=1, distance_m=pose.dist(c["point"][0], c["point"][1]))
+            for i, c in enumerate(rnd.candidates[:5])
+        ]
+        rec.goal = goal
+        rec.decision(
+            {
+                "method": self.name,
+                "selector": self.name,
+                "pose": [pose.x, pose.y, pose.yaw],
+                "candidates": rnd.candidates,
+                "n_points": int(len(rnd.centres)),
+                "choice": rnd.best,
+                "target": list(target),
+                "goal": list(goal) if goal else None,
+                "reason": why,
+            }
+        )
+
+
+def make_method(cfg: Config, rng: np.random.Generator, out_dir: Path | None = None) -> Nbv:
+    return Nbv(cfg, rng, out_dir)

@@ -1,0 +1,480 @@
+"""``tour``: a frontier-tour planner in the manner of FUEL's global tour and TARE's global layer.
+
+It stands in for TARE and DSVP, the paper's hierarchical 3D planners, which need their own 3D
+stacks (CMU's development environment); see docs/baselines.md.
+
+Each plan (FUEL, ``frontier_finder`` + ``fast_exploration_manager``):
+1. frontier cells: known free cells with a 4-neighbour unknown cell, minus cells the method has
+   given up on; clusters are their 8-connected components, small ones dropped (``cluster_min_m``),
+   large ones split in two along their principal axis until every cell lies within
+   ``cluster_size_m / 2`` of the mean (FUEL ``splitHorizontally``, ``cluster_size_xy`` 2 m);
+2. viewpoints on rings around each cluster's mean (``ring_min_m`` .. ``ring_max_m``, 3 rings, 15
+   degree steps), on known free cells clear of obstacles and reachable, facing the mean direction
+   of the cluster cells, each scored by the cluster cells it sees (line of sight, range, field of
+   view); one must see at least ``min_visible_cells``; the best per cluster enters the tour;
+3. costs between the robot and viewpoints: FUEL's ``ViewNode::computeCost``,
+   ``max(path_length / v_max, |yaw change| / yaw_rate)``, path lengths on the current map;
+4. an open ATSP from the robot (FUEL's depot trick: every return to the robot costs 0) solved with
+   LKH through ``elkai``, with a nearest-neighbour + 2-opt fallback;
+5. the robot drives to the first viewpoint of the tour; it re-plans on arrival, on failure, and
+   when the map has observed ``replan_fraction`` of the target cluster's cells (or blocked its
+   viewpoint). It stops when no cluster with a viewpoint is left.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+
+from ..config import Config, ConfigError
+from ..grid import OccupancyGrid
+from ..ports import Frontier, Pose, Robot
+from ..record import EpisodeRecorder, StopCheck
+from .common import (
+    blocked_mask,
+    frontier_cells_free_side,
+    params,
+    reachable_field,
+    robot_cell,
+    spin,
+    wrap_angle,
+)
+
+DEFAULTS: dict[str, Any] = {
+    "cluster_size_m": 2.0,  # FUEL cluster_size_xy: split clusters wider than this
+    "cluster_min_m": 0.4,  # drop clusters with fewer than this / resolution cells
+    "ring_min_m": 1.0,
+    "ring_max_m": 2.0,
+    "rings": 3,
+    "ring_step_deg": 15.0,
+    "min_visible_cells": 10,  # FUEL: 15 voxels; capped at half the cluster for small clusters
+    "view_range_m": 4.0,  # counted visibility range (below the depth camera's range)
+    "fallback_viewpoint": True,  # a cluster with no ring viewpoint gets its nearest reachable cell
+    "replan_period_s": 1.0,  # how often the target cluster is checked while driving
+    "replan_fraction": 0.5,  # re-plan once this fraction of the target cluster is no longer frontier
+    "solver": "elkai",  # "elkai" or "greedy" (nearest neighbour + 2-opt)
+    "elkai_runs": 5,
+    "initial_scan": True,
+}
+
+
+@dataclass
+class Cluster:
+    cells: np.ndarray  # (N, 2) row, col
+    mean_xy: tuple[float, float]
+    viewpoint: tuple[float, float] | None = None
+    view_rc: tuple[int, int] | None = None
+    yaw: float = 0.0
+    visible: int = 0
+    visible_cells: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), int))
+
+
+def split_cluster(cells: np.ndarray, max_radius_cells: float) -> list[np.ndarray]:
+    """Split along the principal axis until every cell lies within ``max_radius_cells`` of the mean."""
+    out: list[np.ndarray] = []
+    stack = [cells]
+    while stack:
+        c = stack.pop()
+        mean = c.mean(axis=0)
+        if len(c) < 2 or np.max(np.hypot(*(c - mean).T)) <= max_radius_cells:
+            out.append(c)
+            continue
+        cov = np.cov((c - mean).T)
+        w, v = np.linalg.eigh(cov)
+        axis = v[:, int(np.argmax(w))]
+        proj = (c - mean) @ axis
+        a, b = c[proj >= 0], c[proj < 0]
+        if len(a) == 0 or len(b) == 0:
+            out.append(c)
+            continue
+        stack.extend([a, b])
+    return out
+
+
+def frontier_clusters(
+    grid: OccupancyGrid, ignored: np.ndarray | None, cluster_size_m: float, cluster_min_m: float
+) -> list[Cluster]:
+    """Frontier cells (free side, 4-neighbour unknown) grouped 8-connected, filtered and split."""
+    fc = frontier_cells_free_side(grid, 4)
+    if ignored is not None:
+        fc &= ~ignored
+    n, lab = cv2.connectedComponents(fc.astype(np.uint8), connectivity=8)
+    min_cells = max(1, int(math.ceil(cluster_min_m / grid.resolution)))
+    out: list[Cluster] = []
+    if n <= 1:
+        return out
+    rows, cols = np.nonzero(lab)
+    labels = lab[rows, cols]
+    order = np.argsort(labels, kind="stable")
+    rows, cols, labels = rows[order], cols[order], labels[order]
+    bounds = np.searchsorted(labels, np.arange(1, n + 1))
+    for k in range(1, n):
+        cells = np.stack([rows[bounds[k - 1] : bounds[k]], cols[bounds[k - 1] : bounds[k]]], axis=1)
+        if len(cells) < min_cells:
+            continue
+        for part in split_cluster(cells, 0.5 * cluster_size_m / grid.resolution):
+            if len(part) < max(1, min_cells // 2):
+                continue
+            m = grid.cells_to_world(part.mean(axis=0, keepdims=True))[0]
+            out.append(Cluster(cells=part, mean_xy=(float(m[0]), float(m[1]))))
+    return out
+
+
+def visible_mask(
+    opaque: np.ndarray, src_rc: tuple[float, float], cells: np.ndarray, max_range_cells: float
+) -> np.ndarray:
+    """Which ``cells`` (row, col) have a clear line of sight from ``src_rc`` (no opaque cell between)."""
+    src = np.asarray(src_rc, dtype=float)
+    d = cells.astype(float) - src
+    length = np.hypot(d[:, 0], d[:, 1])
+    ok = length <= max_range_cells
+    if not ok.any():
+        return ok
+    steps = int(math.ceil(float(length[ok].max()) * 2)) + 1
+    t = np.linspace(0.0, 1.0, steps)[None, :]
+    rr = np.floor(src[0] + 0.5 + d[:, 0:1] * t).astype(int)
+    cc = np.floor(src[1] + 0.5 + d[:, 1:2] * t).astype(int)
+    h, w = opaque.shape
+    np.clip(rr, 0, h - 1, out=rr)
+    np.clip(cc, 0, w - 1, out=cc)
+    hit = opaque[rr, cc]
+    # the target cell itself may be the boundary; ignore samples at the target cell
+    at_target = (rr == cells[:, 0:1]) & (cc == cells[:, 1:2])
+    blocked = np.any(hit & ~at_target, axis=1)
+    return ok & ~blocked
+
+
+def sample_viewpoints(
+    grid: OccupancyGrid,
+    cluster: Cluster,
+    dist: np.ndarray,
+    blocked: np.ndarray,
+    p: dict[str, Any],
+    hfov_rad: float,
+) -> None:
+    """Fill ``cluster``'s best viewpoint (ring samples, FUEL ``sampleViewpoints``)."""
+    res = grid.resolution
+    opaque = grid.occupied
+    mean_rc = cluster.cells.mean(axis=0)
+    need = max(1, min(int(p["min_visible_cells"]), int(math.ceil(0.5 * len(cluster.cells)))))
+    radii = np.linspace(p["ring_min_m"], p["ring_max_m"], max(1, int(p["rings"])))
+    angles = np.deg2rad(np.arange(0.0, 360.0, p["ring_step_deg"]))
+    best: tuple[int, float, tuple[int, int], float, np.ndarray] | None = None
+    for rad in radii:
+        for a in angles:
+            vr = mean_rc[0] + rad / res * math.sin(a)
+            vc = mean_rc[1] + rad / res * math.cos(a)
+            r, c = int(round(vr)), int(round(vc))
+            if not grid.in_bounds(r, c) or not grid.free[r, c] or blocked[r, c] or not math.isfinite(dist[r, c]):
+                continue
+            vis = visible_mask(opaque, (r, c), cluster.cells, p["view_range_m"] / res)
+            if not vis.any():
+                continue
+            dd = cluster.cells[vis] - np.array([r, c])
+            yaw = math.atan2(float(dd[:, 0].mean()), float(dd[:, 1].mean()))
+            ang = np.arctan2(dd[:, 0], dd[:, 1])
+            in_fov = np.abs((ang - yaw + np.pi) % (2 * np.pi) - np.pi) <= hfov_rad / 2
+            n = int(in_fov.sum())
+            score = (n, -float(dist[r, c]))
+            if n >= need and (best is None or score > (best[0], best[1])):
+                best = (n, -float(dist[r, c]), (r, c), yaw, cluster.cells[vis][in_fov])
+    if best is None and p["fallback_viewpoint"]:
+        cand = np.isfinite(dist) & grid.free & ~blocked
+        # nearest reachable free cell to the cluster mean
+        idx = np.argwhere(cand)
+        if len(idx):
+            d2 = (idx[:, 0] - mean_rc[0]) ** 2 + (idx[:, 1] - mean_rc[1]) ** 2
+            k = int(np.argmin(d2))
+            r, c = int(idx[k, 0]), int(idx[k, 1])
+            if math.sqrt(float(d2[k])) * res <= p["ring_max_m"]:
+                vis = visible_mask(opaque, (r, c), cluster.cells, p["view_range_m"] / res)
+                if vis.any():
+                    dd = cluster.cells[vis] - np.array([r, c])
+                    yaw = math.atan2(float(dd[:, 0].mean()), float(dd[:, 1].mean()))
+                    best = (int(vis.sum()), -float(dist[r, c]), (r, c), yaw, cluster.cells[vis])
+    if best is None:
+        return
+    n, _, (r, c), yaw, cells = best
+    cluster.view_rc = (r, c)
+    cluster.viewpoint = grid.cell_to_world(r, c)
+    cluster.yaw = yaw
+    cluster.visible = n
+    cluster.visible_cells = cells
+
+
+def view_cost(path_m: float, yaw_from: float, yaw_to: float, v_max: float, yaw_rate: float) -> float:
+    """FUEL ViewNode::computeCost without the current-velocity term: seconds."""
+    if not math.isfinite(path_m):
+        return math.inf
+    return max(path_m / v_max, abs(wrap_angle(yaw_to - yaw_from)) / yaw_rate)
+
+
+def _tour_cost(order: list[int], cost: np.ndarray) -> float:
+    return float(sum(cost[a, b] for a, b in zip(order[:-1], order[1:], strict=False)))
+
+
+def solve_open_tour(cost: np.ndarray, solver: str = "elkai", runs: int = 5) -> list[int]:
+    """Order of nodes 1..n-1 visited from node 0 (an open path): the ATSP with zero cost back to 0.
+
+    ``cost[i, j]`` is the cost of going from i to j. Returns [0, ...] without the return to 0.
+    """
+    n = len(cost)
+    if n <= 1:
+        return [0]
+    if n == 2:
+        return [0, 1]
+    big = float(np.nanmax(np.where(np.isfinite(cost), cost, np.nan))) if np.isfinite(cost).any() else 1.0
+    c = np.where(np.isfinite(cost), cost, 1e3 * (big + 1.0))
+    c = c.copy()
+    c[:, 0] = 0.0  # the depot trick
+    np.fill_diagonal(c, 0.0)
+    if n <= 8:
+        return _brute_force(c)
+    order: list[int] | None = None
+    if solver == "elkai":
+        try:
+            import elkai
+
+            scale = 1000.0 / max(1e-9, float(c.max())) if c.max() > 0 else 1.0
+            mat = np.rint(c * scale * 1000.0).astype(np.int64).tolist()
+            tour = elkai.DistanceMatrix(mat).solve_tsp(runs=runs)
+            if tour and tour[-1] == tour[0]:
+                tour = tour[:-1]
+            k = tour.index(0)
+            order = tour[k:] + tour[:k]
+        except Exception:  # noqa: BLE001 - any solver failure falls back to the heuristic
+            order = None
+    greedy = _two_opt(_nearest_neighbour(c), c)
+    if order is None or sorted(order) != list(range(n)) or _tour_cost(greedy, c) < _tour_cost(order, c) - 1e-9:
+        return greedy
+    return order
+
+
+def _brute_force(c: np.ndarray) -> list[int]:
+    import itertools
+
+    n = len(c)
+    best, best_cost = None, math.inf
+    for perm in itertools.permutations(range(1, n)):
+        order = [0, *perm]
+        v = _tour_cost(order, c)
+        if v < best_cost - 1e-12:
+            best, best_cost = order, v
+    assert best is not None
+    return best
+
+
+def _nearest_neighbour(c: np.ndarray) -> list[int]:
+    n = len(c)
+    order = [0]
+    left = set(range(1, n))
+    while left:
+        last = order[-1]
+        nxt = min(left, key=lambda j: (c[last, j], j))
+        order.append(nxt)
+        left.remove(nxt)
+    return order
+
+
+def _two_opt(order: list[int], c: np.ndarray, max_rounds: int = 50) -> list[int]:
+    """2-opt on an open path with fixed start (segment reversal; costs may be asymmetric)."""
+    best = list(order)
+    best_cost = _tour_cost(best, c)
+    for _ in range(max_rounds):
+        improved = False
+        for i in range(1, len(best) - 1):
+            for j in range(i + 1, len(best)):
+                cand = best[:i] + best[i : j + 1][::-1] + best[j + 1 :]
+                v = _tour_cost(cand, c)
+                if v < best_cost - 1e-12:
+                    best, best_cost, improved = cand, v, True
+        if not improved:
+            break
+    return best
+
+
+@dataclass
+class TourPlan:
+    clusters: list[Cluster]
+    order: list[int]  # indices into clusters, in tour order
+    cost_s: float
+
+
+class Tour:
+    """FUEL-style global frontier tour on the 2D map."""
+
+    name = "tour"
+
+    def __init__(self, cfg: Config, rng: np.random.Generator, out_dir: Path | None = None) -> None:
+        self.cfg = cfg
+        self.p = params(DEFAULTS, cfg.method, "tour")
+        if self.p["solver"] not in ("elkai", "greedy"):
+            raise ConfigError("method.tour.solver must be 'elkai' or 'greedy'")
+        if self.p["ring_step_deg"] <= 0 or self.p["cluster_size_m"] <= 0:
+            raise ConfigError("method.tour: ring_step_deg and cluster_size_m must be > 0")
+        self.ignored: np.ndarray | None = None
+        self._cache: dict[tuple[tuple[int, int], tuple[int, int]], float] = {}
+        self.replans = 0
+
+    def _ignored_for(self, grid: OccupancyGrid) -> np.ndarray:
+        if self.ignored is None or self.ignored.shape != grid.data.shape:
+            self.ignored = np.zeros(grid.data.shape, bool)
+        return self.ignored
+
+    def plan(self, grid: OccupancyGrid, pose: Pose) -> TourPlan:
+        p = self.p
+        radius = self.cfg.sim.robot_radius_m
+        ok, dist = reachable_field(grid, pose, radius, self.cfg.nav.allow_unknown)
+        blocked = blocked_mask(grid, radius)
+        clusters = frontier_clusters(grid, self._ignored_for(grid), p["cluster_size_m"], p["cluster_min_m"])
+        hfov = math.radians(self.cfg.sim.camera_hfov_deg)
+        good: list[Cluster] = []
+        for cl in clusters:
+            sample_viewpoints(grid, cl, dist, blocked, p, hfov)
+            if cl.viewpoint is not None:
+                good.append(cl)
+        if not good:
+            return TourPlan([], [], 0.0)
+        n = len(good) + 1
+        v, yd = self.cfg.sim.max_speed_mps, self.cfg.sim.max_yaw_rate_rps
+        cost = np.zeros((n, n))
+        yaws = [pose.yaw] + [cl.yaw for cl in good]
+        for j, cl in enumerate(good, start=1):
+            assert cl.view_rc is not None
+            cost[0, j] = view_cost(float(dist[cl.view_rc]), pose.yaw, cl.yaw, v, yd)
+        if n > 2:
+            lengths = self._pairwise(ok, [cl.view_rc for cl in good if cl.view_rc is not None], grid.resolution)
+            for i in range(1, n):
+                for j in range(1, n):
+                    if i != j:
+                        cost[i, j] = view_cost(lengths[i - 1, j - 1], yaws[i], yaws[j], v, yd)
+        order = solve_open_tour(cost, p["solver"], int(p["elkai_runs"]))
+        self.replans += 1
+        return TourPlan(good, [k - 1 for k in order[1:]], _tour_cost(order, np.where(np.isfinite(cost), cost, 0.0)))
+
+    def _pairwise(self, ok: np.ndarray, rcs: list[tuple[int, int]], res: float) -> np.ndarray:
+        """Symmetric path lengths between viewpoints; cached by cell pair (FUEL keeps them per cluster)."""
+        from .common import path_lengths
+
+        m = len(rcs)
+        out = np.zeros((m, m))
+        for i in range(m):
+            missing = [j for j in range(m) if j != i and (rcs[i], rcs[j]) not in self._cache]
+            if missing:
+                d = path_lengths(ok, rcs[i], [rcs[j] for j in missing], res)
+                for j, dj in zip(missing, d, strict=True):
+                    self._cache[(rcs[i], rcs[j])] = float(dj)
+                    self._cache[(rcs[j], rcs[i])] = float(dj)
+            for j in range(m):
+                if j != i:
+                    out[i, j] = self._cache[(rcs[i], rcs[j])]
+        if len(self._cache) > 200000:
+            self._cache.clear()
+        return out
+
+    def run(self, robot: Robot, rec: EpisodeRecorder, stop: StopCheck) -> str:
+        if self.p["initial_scan"]:
+            r = spin(robot, rec, self.cfg.loop.scan_turns, math.radians(self.cfg.loop.scan_step_deg), stop)
+            if r is not None:
+                return r
+        why = "initial"
+        last_cells: set[tuple[int, int]] = set()
+        while True:
+            r = stop()
+            if r is not None:
+                return r
+            grid = robot.occupancy()
+            pose = robot.pose()
+            tp = self.plan(grid, pose)
+            if not tp.order:
+                rec.event({"event": "stop", "method": self.name, "reason": "no frontier cluster with a viewpoint left"})
+                return "complete"
+            target = tp.clusters[tp.order[0]]
+            assert target.viewpoint is not None
+            self._record(rec, pose, tp, why)
+            tcells = {(int(a), int(b)) for a, b in target.cells}
+            state: dict[str, Any] = {"next": robot.now() + self.p["replan_period_s"], "replan": False, "stop": None}
+
+            def monitor(state: dict[str, Any] = state, target: Cluster = target, shape: tuple[int, ...] = grid.data.shape) -> bool:
+                s = stop()
+                if s is not None:
+                    state["stop"] = s
+                    return True
+                if robot.now() >= state["next"]:
+                    state["next"] = robot.now() + self.p["replan_period_s"]
+                    g = robot.occupancy()
+                    fc = frontier_cells_free_side(g, 4)
+                    still = fc[target.cells[:, 0], target.cells[:, 1]].mean() if g.data.shape == shape else 0.0
+                    vr, vc = target.view_rc if target.view_rc else (0, 0)
+                    vp_blocked = g.data.shape == shape and g.data[vr, vc] == 100
+                    if still <= 1.0 - self.p["replan_fraction"] or vp_blocked:
+                        state["replan"] = True
+                        return True
+                return False
+
+            vx, vy = target.viewpoint
+            result = robot.navigate(vx, vy, target.yaw, monitor)
+            if state["stop"] is not None:
+                return str(state["stop"])
+            if state["replan"]:
+                why = "target_changed"
+                continue
+            g = robot.occupancy()
+            ign = self._ignored_for(g)
+            if result.success:
+                # give up on cells the viewpoint should have seen but did not (guarantees progress)
+                fc = frontier_cells_free_side(g, 4)
+                vis = target.visible_cells
+                if len(vis):
+                    left = fc[vis[:, 0], vis[:, 1]]
+                    ign[vis[left, 0], vis[left, 1]] = True
+                why = "arrived"
+                if tcells == last_cells:
+                    ign[target.cells[:, 0], target.cells[:, 1]] = True
+                last_cells = tcells
+            else:
+                ign[target.cells[:, 0], target.cells[:, 1]] = True
+                rec.blacklist.append(target.viewpoint)
+                rec.event({"event": "blacklist", "method": self.name, "point": list(target.viewpoint), "reason": f"failed:{result.reason}"})
+                why = "after_failure"
+
+    def _record(self, rec: EpisodeRecorder, pose: Pose, tp: TourPlan, why: str) -> None:
+        first = tp.clusters[tp.order[0]]
+        rec.goal = first.viewpoint
+        grid_pts = [tp.clusters[k] for k in tp.order[:5]]
+        rec.frontiers = [
+            Frontier(index=i, goal=cl.viewpoint or cl.mean_xy, centroid=cl.mean_xy,
+                     points=np.asarray([cl.mean_xy]), size=len(cl.cells), distance_m=pose.dist(*cl.mean_xy))
+            for i, cl in enumerate(grid_pts)
+        ]
+        rec.extra["tour_replans"] = self.replans
+        rec.decision(
+            {
+                "method": self.name,
+                "selector": self.name,
+                "pose": [pose.x, pose.y, pose.yaw],
+                "candidates": [
+                    {"index": int(k), "cluster_mean": list(tp.clusters[k].mean_xy), "viewpoint": list(tp.clusters[k].viewpoint or ()),
+                     "yaw": tp.clusters[k].yaw, "visible": tp.clusters[k].visible, "cells": len(tp.clusters[k].cells)}
+                    for k in tp.order[:10]
+                ],
+                "n_clusters": len(tp.clusters),
+                "tour": [int(k) for k in tp.order],
+                "tour_cost_s": tp.cost_s,
+                "choice": int(tp.order[0]),
+                "goal": list(first.viewpoint or ()),
+                "reason": why,
+            }
+        )
+
+
+def make_method(cfg: Config, rng: np.random.Generator, out_dir: Path | None = None) -> Tour:
+    return Tour(cfg, rng, out_dir)
+
+
+__all__ = ["Tour", "solve_open_tour", "frontier_clusters", "split_cluster", "sample_viewpoints", "robot_cell"]
