@@ -1,0 +1,93 @@
+"""``vlmexplore bench`` and ``vlmexplore report``."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+
+from ..errors import UserError
+from .executors import DEFAULT_RUNNER
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    b = subparsers.add_parser(
+        "bench",
+        help="run worlds x methods x seeds (resumable), then write the report",
+        description="Run every world x method x seed into its own folder under --out, in parallel; "
+        "run again with the same --out to resume (finished episodes are skipped). Then writes "
+        "results.csv, table.md, figures/ and report.html.",
+    )
+    b.add_argument("--worlds", required=True, help="comma-separated world names or files, or a folder of *.yaml / *.json")
+    b.add_argument("--methods", default="nearest",
+                   help="comma-separated: a selector (nearest, gain, random, vlm) runs the paper's loop with it; "
+                   "a method (explore_lite, nbv, tour) runs that method (default: nearest)")
+    b.add_argument("--seeds", default="3", help="N (seeds 0..N-1) or a comma-separated list (default 3)")
+    b.add_argument("--workers", type=int, default=None, help=f"parallel episodes (default: cores, {os.cpu_count()})")
+    b.add_argument("--out", required=True, help="output folder (reused to resume)")
+    b.add_argument("--preset", default="default", choices=("default", "paper"))
+    b.add_argument("--config", dest="config_file", default=None, help="YAML config file for every episode")
+    b.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="config override for every episode (repeatable)")
+    b.add_argument("--max-distance", type=float, default=None, help="stop each episode after M metres")
+    b.add_argument("--executor", default="local", choices=("local", "ray"))
+    b.add_argument("--ray-address", default=None, help="Ray cluster address (default: $RAY_ADDRESS, else a local Ray)")
+    b.add_argument("--retry-failed", action="store_true", help="run failed episodes again")
+    b.add_argument("--no-report", action="store_true", help="skip results/table/plots/report")
+    b.add_argument("--no-animation", action="store_true", help="report without the GIFs")
+    b.add_argument("--embed", action="store_true", help="inline every image in report.html (one self-contained file)")
+    b.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    b.add_argument("--runner", default=DEFAULT_RUNNER, help=argparse.SUPPRESS)
+    b.set_defaults(func=_bench)
+
+    r = subparsers.add_parser(
+        "report",
+        help="results.csv, table.md, figures and report.html from episode folders",
+        description="Find every episode folder (with result.json) under DIR and write results.csv, "
+        "table.md (Table I), figures/ (Figures 4-9 and GIFs) and report.html into DIR (or --out).",
+    )
+    r.add_argument("dir", help="folder holding episode folders (searched recursively)")
+    r.add_argument("--out", default=None, help="where to write (default: DIR)")
+    r.add_argument("--no-animation", action="store_true")
+    r.add_argument("--embed", action="store_true", help="inline every image in report.html")
+    r.set_defaults(func=_report)
+
+
+def _write_report(root: Path, out: Path | None, animate: bool, embed: bool) -> Path:
+    from .report import build_report
+
+    made = build_report(root, out, animate=animate, embed=embed)
+    return Path(made["html"])
+
+
+def _bench(args: argparse.Namespace) -> int:
+    from .bench import plan_bench, run_bench
+
+    if args.workers is not None and args.workers < 1:
+        raise UserError("--workers must be at least 1")
+    plan = plan_bench(
+        args.worlds, args.methods, args.seeds, args.out, preset=args.preset, config_file=args.config_file,
+        overrides=args.overrides, max_distance=args.max_distance, retry_failed=args.retry_failed, runner=args.runner,
+    )
+    address = args.ray_address or os.environ.get("RAY_ADDRESS") or None
+    stats = run_bench(plan, workers=args.workers, executor=args.executor, ray_address=address,
+                      progress=not args.quiet)
+    for line in stats["failures"][:10]:
+        print(f"failed: {line}", file=sys.stderr)
+    tail = ""
+    if not args.no_report:
+        html = _write_report(plan.out, None, animate=not args.no_animation, embed=args.embed)
+        tail = f"; report: {html}"
+    print(f"bench: {stats['total']} episodes ({stats['skipped']} already done, {stats['ok']} ok, "
+          f"{stats['failed']} failed) in {stats['seconds']:.1f} s on {stats['workers']} workers{tail}")
+    return 1 if stats["failed"] else 0
+
+
+def _report(args: argparse.Namespace) -> int:
+    root = Path(args.dir)
+    if not root.is_dir():
+        raise UserError(f"not a folder: {root}")
+    html = _write_report(root, Path(args.out) if args.out else None, animate=not args.no_animation, embed=args.embed)
+    print(f"report: {html}")
+    return 0

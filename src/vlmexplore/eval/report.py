@@ -1,0 +1,312 @@
+"""Reports over any set of episode folders: results.csv, table.md, figures, GIFs, report.html.
+
+``build_report(root)`` finds every folder under ``root`` with a ``result.json`` (temp folders of
+a bench, whose names start with '.', are skipped) and writes into ``root`` (or ``out``):
+
+- ``results.csv``: one row per episode (the columns of :func:`metrics.episode_metrics`);
+- ``table.md``: the paper's Table I (mean ± std over seeds of distance and exploration %, per
+  world and method), then a table of the other metrics;
+- ``figures/``: ``fig4_scatter.png``, ``fig5_coverage.png``, ``paths_<world>.png``,
+  ``revisits_<world>.png``, and ``anim_<world>__<method>__seed<N>.gif``;
+- ``report.html``: all of it on one page that opens from disk (relative links, or every image
+  inlined as base64 with ``embed=True``).
+"""
+
+from __future__ import annotations
+
+import base64
+import csv
+import html
+import logging
+import math
+import re
+import statistics
+import time
+from pathlib import Path
+from typing import Any
+
+from .. import __version__
+from .metrics import Episode, EpisodeError, episode_metrics, find_episodes, load_episode
+from .plots import coverage_curves_figure, method_order, paths_figure, revisits_figure, scatter_figure
+
+log = logging.getLogger(__name__)
+
+COLUMNS = [
+    "world", "method", "selector", "preset", "seed", "status", "termination", "coverage", "distance_m",
+    "d90_m", "d95_m", "d99_m", "t90_s", "t95_s", "t99_s", "decisions", "sim_time_s", "wall_time_s",
+    "realtime_factor", "vlm_calls", "vlm_wait_s", "vlm_tokens_in", "vlm_tokens_out", "vlm_fallbacks",
+    "revisit_points", "revisited_frac", "revisit_max", "trajectory_distance_m", "error", "folder",
+]
+
+
+def slug(text: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_.-]+", "-", text).strip("-") or "x"
+
+
+def collect(root: Path) -> list[Episode]:
+    episodes = []
+    for folder in find_episodes(root):
+        try:
+            episodes.append(load_episode(folder))
+        except EpisodeError as exc:
+            log.warning("skipping %s", exc)
+    return episodes
+
+
+def _fmt(value: Any) -> str:
+    if isinstance(value, float):
+        return "" if not math.isfinite(value) else f"{value:.6g}"
+    return str(value)
+
+
+def write_results_csv(rows: list[dict[str, Any]], path: Path) -> Path:
+    tmp = path.with_name(f".{path.name}.tmp")
+    with tmp.open("w", newline="", encoding="utf-8") as fh:
+        wr = csv.writer(fh)
+        wr.writerow(COLUMNS)
+        for r in rows:
+            wr.writerow([_fmt(r.get(c, "")) for c in COLUMNS])
+    tmp.replace(path)
+    return path
+
+
+def _mean_std(values: list[float], scale: float = 1.0) -> str:
+    v = [x * scale for x in values if isinstance(x, (int, float)) and math.isfinite(x)]
+    if not v:
+        return "–"
+    if len(v) == 1:
+        return f"{v[0]:.2f}"
+    return f"{statistics.mean(v):.2f} ± {statistics.stdev(v):.2f}"
+
+
+def _mean(values: list[float], scale: float = 1.0, digits: int = 1) -> str:
+    v = [x * scale for x in values if isinstance(x, (int, float)) and math.isfinite(x)]
+    if not v:
+        return "–"
+    return f"{statistics.mean(v):.{digits}f}"
+
+
+def table_rows(rows: list[dict[str, Any]]) -> tuple[list[str], list[str]]:
+    worlds = sorted({str(r["world"]) for r in rows})
+    methods = method_order([str(r["method"]) for r in rows])
+    return worlds, methods
+
+
+def table_markdown(rows: list[dict[str, Any]], per_table: int = 3) -> str:
+    """Table I: rows are methods, column pairs are worlds (Dist. m, Expl. %), mean ± std over the
+    seeds that finished (failed episodes are counted apart). Best exploration per world in bold."""
+    worlds, methods = table_rows(rows)
+    out = ["# Total distance traveled vs. final exploration percentage", ""]
+    out.append("Mean ± sample standard deviation over seeds; failed episodes are left out and counted "
+               "under the table. Best mean exploration per world in bold.")
+    out.append("")
+    for i in range(0, len(worlds), per_table):
+        chunk = worlds[i : i + per_table]
+        head = "| Method | " + " | ".join(f"{w} Dist. (m) | {w} Expl. (%)" for w in chunk) + " |"
+        sep = "|---|" + "|".join(["---:", "---:"] * len(chunk)) + "|"
+        out += [head, sep]
+        best: dict[str, float] = {}
+        for w in chunk:
+            means = []
+            for m in methods:
+                v = [r["coverage"] for r in rows if r["world"] == w and r["method"] == m and r["status"] == "ok"]
+                v = [x for x in v if isinstance(x, float) and math.isfinite(x)]
+                if v:
+                    means.append(statistics.mean(v))
+            best[w] = max(means) if means else math.nan
+        for m in methods:
+            cells = []
+            for w in chunk:
+                sel = [r for r in rows if r["world"] == w and r["method"] == m and r["status"] == "ok"]
+                d = _mean_std([r["distance_m"] for r in sel])
+                cov = [r["coverage"] for r in sel if isinstance(r["coverage"], float) and math.isfinite(r["coverage"])]
+                c = _mean_std(cov, 100.0)
+                if cov and math.isclose(statistics.mean(cov), best[w]):
+                    c = f"**{c}**"
+                cells += [d, c]
+            out.append(f"| {m} | " + " | ".join(cells) + " |")
+        out.append("")
+    failed = [r for r in rows if r["status"] != "ok"]
+    n_seeds = {(r["world"], r["method"]): 0 for r in rows}
+    for r in rows:
+        if r["status"] == "ok":
+            n_seeds[(r["world"], r["method"])] += 1
+    counts = sorted(set(n_seeds.values()))
+    out.append(f"Seeds per cell: {', '.join(map(str, counts)) if counts else '0'}. "
+               f"Episodes: {len(rows)}, failed: {len(failed)}.")
+    out.append("")
+    out += ["## Other metrics (means over finished seeds)", ""]
+    out.append("| World | Method | ok/all | d90 (m) | d95 (m) | d99 (m) | t90 (s) | t99 (s) | decisions | "
+               "revisited (%) | VLM calls | wall (s) | real-time x | terminations |")
+    out.append("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|")
+    for w in worlds:
+        for m in methods:
+            sel_all = [r for r in rows if r["world"] == w and r["method"] == m]
+            if not sel_all:
+                continue
+            sel = [r for r in sel_all if r["status"] == "ok"]
+            terms: dict[str, int] = {}
+            for r in sel_all:
+                key = str(r["termination"] or r["status"])
+                terms[key] = terms.get(key, 0) + 1
+
+            def reach(col: str, sel: list[dict[str, Any]] = sel) -> str:
+                vals = [r[col] for r in sel]
+                hit = [v for v in vals if isinstance(v, float) and math.isfinite(v)]
+                text = _mean(hit)
+                return text if len(hit) == len(vals) else f"{text} ({len(hit)}/{len(vals)})"
+
+            out.append(
+                f"| {w} | {m} | {len(sel)}/{len(sel_all)} | {reach('d90_m')} | {reach('d95_m')} | {reach('d99_m')} | "
+                f"{reach('t90_s')} | {reach('t99_s')} | {_mean([r['decisions'] for r in sel])} | "
+                f"{_mean([r['revisited_frac'] for r in sel], 100.0)} | {_mean([r['vlm_calls'] for r in sel])} | "
+                f"{_mean([r['wall_time_s'] for r in sel], digits=2)} | {_mean([r['realtime_factor'] for r in sel], digits=0)} | "
+                f"{', '.join(f'{k} {v}' for k, v in sorted(terms.items()))} |"
+            )
+    out.append("")
+    out.append("dNN: distance driven when coverage first reached NN% (interpolated in coverage.csv); "
+               "tNN: sim time at that distance (trajectory.csv). (k/n): reached in k of n runs.")
+    if failed:
+        out += ["", "## Failed episodes", ""]
+        for r in failed:
+            err = str(r.get("error") or "").replace("|", "/").splitlines()
+            out.append(f"- {r['world']} / {r['method']} / seed {r['seed']}: {err[0] if err else 'no error text'}")
+    return "\n".join(out) + "\n"
+
+
+def _md_table_to_html(md: str) -> str:
+    """The tables and paragraphs of table.md as HTML (a small subset of Markdown)."""
+    parts: list[str] = []
+    lines = md.splitlines()
+    i = 0
+
+    def inline(text: str) -> str:
+        text = html.escape(text)
+        return re.sub(r"\*\*(.+?)\*\*", r"<b>\1</b>", text)
+
+    while i < len(lines):
+        line = lines[i]
+        if line.startswith("|"):
+            rows = []
+            while i < len(lines) and lines[i].startswith("|"):
+                rows.append([c.strip() for c in lines[i].strip().strip("|").split("|")])
+                i += 1
+            body = rows[2:] if len(rows) > 1 else []
+            parts.append("<table><thead><tr>" + "".join(f"<th>{inline(c)}</th>" for c in rows[0]) + "</tr></thead><tbody>"
+                         + "".join("<tr>" + "".join(f"<td>{inline(c)}</td>" for c in r) + "</tr>" for r in body)
+                         + "</tbody></table>")
+            continue
+        if line.startswith("## "):
+            parts.append(f"<h3>{inline(line[3:])}</h3>")
+        elif line.startswith("# "):
+            parts.append(f"<h2>{inline(line[2:])}</h2>")
+        elif line.startswith("- "):
+            parts.append(f"<li>{inline(line[2:])}</li>")
+        elif line.strip():
+            parts.append(f"<p>{inline(line)}</p>")
+        i += 1
+    return "\n".join(parts)
+
+
+def _img(path: Path, base: Path, embed: bool, alt: str) -> str:
+    if embed:
+        mime = "image/gif" if path.suffix == ".gif" else "image/png"
+        data = base64.b64encode(path.read_bytes()).decode("ascii")
+        src = f"data:{mime};base64,{data}"
+    else:
+        src = path.relative_to(base).as_posix()
+    return f'<figure><img src="{html.escape(src)}" alt="{html.escape(alt)}"><figcaption>{html.escape(alt)}</figcaption></figure>'
+
+
+CSS = """
+body{font-family:system-ui,-apple-system,Segoe UI,Roboto,sans-serif;margin:24px auto;max-width:1200px;color:#222}
+table{border-collapse:collapse;margin:8px 0 16px;font-size:13px}th,td{border:1px solid #ccc;padding:3px 7px}
+th{background:#f3f3f3}td{text-align:right}td:first-child,td:nth-child(2){text-align:left}
+figure{margin:12px 0}img{max-width:100%;border:1px solid #eee}figcaption{font-size:12px;color:#555}
+.small{font-size:12px;color:#666}
+"""
+
+
+def build_report(root: str | Path, out: str | Path | None = None, animate: bool = True, embed: bool = False,
+                 max_animations: int | None = None) -> dict[str, Any]:
+    """Write results.csv, table.md, figures and report.html for every episode under ``root``."""
+    t0 = time.perf_counter()
+    base = Path(root)
+    dest = Path(out) if out is not None else base
+    dest.mkdir(parents=True, exist_ok=True)
+    episodes = collect(base)
+    if not episodes:
+        raise EpisodeError(f"no episode folders (with result.json) under {base}")
+    rows = []
+    for ep in episodes:
+        row = episode_metrics(ep)
+        try:
+            row["folder"] = ep.path.resolve().relative_to(base.resolve()).as_posix()
+        except ValueError:
+            row["folder"] = str(ep.path)
+        rows.append(row)
+    order = method_order([str(x["method"]) for x in rows])
+    rows.sort(key=lambda r: (str(r["world"]), order.index(str(r["method"])), r["seed"]))
+    write_results_csv(rows, dest / "results.csv")
+    md = table_markdown(rows)
+    (dest / "table.md").write_text(md, encoding="utf-8")
+    figs = dest / "figures"
+    figs.mkdir(exist_ok=True)
+    made: dict[str, Any] = {"results": dest / "results.csv", "table": dest / "table.md", "world_figures": {}}
+    ok_rows = [r for r in rows if r["status"] == "ok"]
+    if ok_rows:
+        made["scatter"] = scatter_figure(rows, figs / "fig4_scatter.png")
+        made["coverage"] = coverage_curves_figure(episodes, figs / "fig5_coverage.png")
+    worlds = sorted({e.world for e in episodes})
+    anims: list[Path] = []
+    for w in worlds:
+        entry: dict[str, Path | None] = {
+            "paths": paths_figure(w, episodes, figs / f"paths_{slug(w)}.png"),
+            "revisits": revisits_figure(w, episodes, figs / f"revisits_{slug(w)}.png"),
+        }
+        made["world_figures"][w] = entry
+        if animate and (max_animations is None or len(anims) < max_animations):
+            from .animate import animate_episode
+            from .plots import pick_episode
+
+            methods = method_order([e.method for e in episodes if e.world == w and e.ok])
+            if methods:
+                shown = pick_episode([e for e in episodes if e.world == w and e.method == methods[0]])
+                if shown is not None:
+                    gif = animate_episode(shown, figs / f"anim_{slug(w)}__{slug(shown.method)}__seed{shown.seed}.gif")
+                    if gif is not None:
+                        anims.append(gif)
+    made["animations"] = anims
+    html_path = dest / "report.html"
+    body = [f"<h1>vlmexplore benchmark report</h1><p class='small'>{len(episodes)} episodes under "
+            f"<code>{html.escape(str(base.resolve()))}</code>; {len(ok_rows)} ok, {len(rows) - len(ok_rows)} failed. "
+            f"vlmexplore {__version__}, {time.strftime('%Y-%m-%d %H:%M')}. "
+            f"<a href='{'results.csv' if dest == base else html.escape((dest / 'results.csv').as_posix())}'>results.csv</a> · "
+            f"<a href='table.md'>table.md</a></p>"]
+    body.append(_md_table_to_html(md))
+    if "scatter" in made:
+        body.append("<h2>Final exploration vs. distance (Figure 4)</h2>")
+        body.append(_img(made["scatter"], dest, embed, "Final exploration % vs. total distance; marker per method, colour per world"))
+        body.append("<h2>Exploration vs. distance over the run (Figure 5)</h2>")
+        body.append(_img(made["coverage"], dest, embed, "Exploration % vs. distance traveled, mean over seeds per method"))
+    for w in worlds:
+        entry = made["world_figures"][w]
+        if entry["paths"] is None and entry["revisits"] is None:
+            continue
+        body.append(f"<h2>{html.escape(w)}</h2>")
+        if entry["paths"] is not None:
+            body.append(_img(entry["paths"], dest, embed, f"{w}: final paths per method (Figures 6 and 8)"))
+        if entry["revisits"] is not None:
+            body.append(_img(entry["revisits"], dest, embed, f"{w}: path revisit histograms (Figures 7 and 9)"))
+        for gif in anims:
+            if gif.name.startswith(f"anim_{slug(w)}__"):
+                body.append(_img(gif, dest, embed, f"{w}: animation of {gif.stem[5:]}"))
+    doc = ("<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><title>vlmexplore report</title>"
+           f"<style>{CSS}</style></head><body>\n" + "\n".join(body) + "\n</body></html>\n")
+    tmp = html_path.with_name(".report.html.tmp")
+    tmp.write_text(doc, encoding="utf-8")
+    tmp.replace(html_path)
+    made["html"] = html_path
+    made["episodes"] = len(episodes)
+    made["seconds"] = time.perf_counter() - t0
+    return made
