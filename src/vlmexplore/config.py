@@ -120,7 +120,7 @@ class VlmConfig:
     backoff_s: float = 2.0
     backoff_max_s: float = 30.0
     temperature: float = 0.0
-    max_output_tokens: int = 1024
+    max_output_tokens: int = 8192  # includes thinking tokens (gemini-2.5-pro thinks before answering)
     prompt_file: str = ""  # empty: the paper's prompt shipped with the package
     keep_images_turns: int = 3  # older turns keep their text, drop their images
     corrective_turn: bool = True  # one corrective turn on an invalid reply (paper: no)
@@ -129,7 +129,9 @@ class VlmConfig:
     map_image_px: int = 768  # longest side of the annotated map sent
     frontier_image_px: int = 512
     record: bool = True
-    replay_file: str = ""
+    replay_file: str = ""  # replay provider: an episode folder (or its vlm/exchanges.jsonl)
+    report_outcomes: bool = True  # tell the chat how the previous choice ended (paper: no)
+    skip_forced: bool = True  # no call when only one frontier is offered (the paper's rule)
 
 
 @dataclass

@@ -1,0 +1,147 @@
+"""The provider-neutral chat: turns made of text and PNG image parts, replies, and typed errors."""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass, field
+from typing import Literal
+
+Role = Literal["user", "model"]
+
+
+@dataclass(frozen=True)
+class TextPart:
+    text: str
+
+
+@dataclass(frozen=True)
+class ImagePart:
+    png: bytes
+    name: str = ""  # what it shows ("map", "frontier_0"), used for record file names
+
+    @property
+    def sha256(self) -> str:
+        return hashlib.sha256(self.png).hexdigest()
+
+
+Part = TextPart | ImagePart
+
+
+@dataclass
+class Turn:
+    role: Role
+    parts: list[Part] = field(default_factory=list)
+
+    @property
+    def text(self) -> str:
+        return "\n".join(p.text for p in self.parts if isinstance(p, TextPart))
+
+    @property
+    def n_images(self) -> int:
+        return sum(1 for p in self.parts if isinstance(p, ImagePart))
+
+
+@dataclass
+class Reply:
+    text: str
+    tokens_in: int = 0
+    tokens_out: int = 0
+    latency_s: float = 0.0
+    model: str = ""
+    finish: str = ""
+
+
+# ---- errors -----------------------------------------------------------------------------------
+
+
+class ProviderError(Exception):
+    """A request that did not produce a usable reply. ``kind`` is the short name recorded."""
+
+    kind = "provider_error"
+    retryable = False
+
+    def __init__(self, message: str, latency_s: float = 0.0) -> None:
+        super().__init__(message)
+        self.latency_s = latency_s
+
+
+class ProviderTimeout(ProviderError):
+    kind = "timeout"
+    retryable = True
+
+
+class NetworkError(ProviderError):
+    kind = "network"
+    retryable = True
+
+
+class ServerError(ProviderError):
+    kind = "server_error"
+    retryable = True
+
+
+class RateLimited(ProviderError):
+    kind = "rate_limited"
+    retryable = True
+
+    def __init__(self, message: str, retry_after: float | None = None, latency_s: float = 0.0) -> None:
+        super().__init__(message, latency_s)
+        self.retry_after = retry_after
+
+
+class ClientError(ProviderError):
+    """The request was rejected (400, 404, ...); sending it again will not help."""
+
+    kind = "client_error"
+
+
+class Refused(ClientError):
+    """The model declined (safety block, refusal)."""
+
+    kind = "refused"
+
+
+class AuthError(ClientError):
+    """The key was refused (401/403): no later request can succeed either."""
+
+    kind = "auth"
+
+
+class EmptyReply(ProviderError):
+    """The model answered with no text (treated like an unreadable reply)."""
+
+    kind = "empty"
+
+
+ERROR_TYPES: dict[str, type[ProviderError]] = {
+    cls.kind: cls
+    for cls in (ProviderError, ProviderTimeout, NetworkError, ServerError, RateLimited, ClientError, Refused,
+                AuthError, EmptyReply)
+}
+
+
+def parse_retry_after(value: str | None) -> float | None:
+    """Seconds from a Retry-After header (delta-seconds; an HTTP date is read too)."""
+    if not value:
+        return None
+    value = value.strip()
+    try:
+        return max(0.0, float(value))
+    except ValueError:
+        pass
+    try:
+        import email.utils
+        import time
+
+        when = email.utils.parsedate_to_datetime(value)
+        return max(0.0, when.timestamp() - time.time())
+    except (TypeError, ValueError, IndexError, OverflowError):
+        return None
+
+
+def scrub(text: str, secrets: list[str] | tuple[str, ...]) -> str:
+    """``text`` with every secret (API key) replaced by ``***``."""
+    for s in secrets:
+        if s and len(s) >= 4:
+            text = text.replace(s, "***")
+    return text

@@ -1,0 +1,141 @@
+"""Google Gemini through google-genai (the paper's model: gemini-2.5-pro).
+
+Key from ``GEMINI_API_KEY`` or ``GOOGLE_API_KEY``. ``vlm.base_url`` points the SDK elsewhere (a
+proxy, or a test server). The SDK's own retries are off; the session retries.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+from ...config import VlmConfig
+from ..chat import (
+    AuthError,
+    ClientError,
+    EmptyReply,
+    ImagePart,
+    NetworkError,
+    ProviderError,
+    ProviderTimeout,
+    RateLimited,
+    Refused,
+    Reply,
+    ServerError,
+    TextPart,
+    Turn,
+    parse_retry_after,
+)
+from .base import elapsed_error_message, key_from_env, require_sdk
+
+DEFAULT_MODEL = "gemini-2.5-pro"
+KEY_VARS = ("GEMINI_API_KEY", "GOOGLE_API_KEY")
+_BLOCKED = {"SAFETY", "PROHIBITED_CONTENT", "BLOCKLIST", "SPII", "RECITATION", "IMAGE_SAFETY",
+            "IMAGE_PROHIBITED_CONTENT", "LANGUAGE"}
+
+
+class GeminiProvider:
+    name = "gemini"
+    simulated = False
+
+    def __init__(self, cfg: VlmConfig) -> None:
+        require_sdk("google.genai", "gemini")
+        self._key = key_from_env(KEY_VARS, "gemini")
+        from google import genai
+        from google.genai import types
+
+        self._types = types
+        self.model = cfg.model or DEFAULT_MODEL
+        self._cfg = cfg
+        opts: dict[str, Any] = {"timeout": int(max(1.0, cfg.timeout_s * 1000)),
+                                "retry_options": types.HttpRetryOptions(attempts=1)}
+        if cfg.base_url:
+            opts["base_url"] = cfg.base_url
+        self._timeout_s = cfg.timeout_s
+        self._client = genai.Client(api_key=self._key, http_options=types.HttpOptions(**opts))
+
+    def secrets(self) -> list[str]:
+        return [self._key]
+
+    def _contents(self, history: list[Turn]) -> list[Any]:
+        t = self._types
+        out = []
+        for turn in history:
+            parts = []
+            for p in turn.parts:
+                if isinstance(p, TextPart):
+                    parts.append(t.Part.from_text(text=p.text))
+                elif isinstance(p, ImagePart):
+                    parts.append(t.Part.from_bytes(data=p.png, mime_type="image/png"))
+            out.append(t.Content(role="model" if turn.role == "model" else "user", parts=parts))
+        return out
+
+    def send(self, history: list[Turn], timeout_s: float) -> Reply:
+        t = self._types
+        config = t.GenerateContentConfig(
+            temperature=self._cfg.temperature,
+            max_output_tokens=self._cfg.max_output_tokens,
+            http_options=t.HttpOptions(timeout=int(max(1.0, timeout_s * 1000)),
+                                       retry_options=t.HttpRetryOptions(attempts=1)),
+        )
+        t0 = time.monotonic()
+        try:
+            r = self._client.models.generate_content(model=self.model, contents=self._contents(history),
+                                                     config=config)
+        except Exception as exc:  # noqa: BLE001 - mapped to typed errors below
+            raise self._map(exc, time.monotonic() - t0) from None
+        latency = time.monotonic() - t0
+        usage = r.usage_metadata
+        t_in = int(getattr(usage, "prompt_token_count", 0) or 0) if usage else 0
+        t_out = 0
+        if usage:
+            t_out = int(getattr(usage, "candidates_token_count", 0) or 0) + int(
+                getattr(usage, "thoughts_token_count", 0) or 0)
+        fb = getattr(r, "prompt_feedback", None)
+        if fb is not None and getattr(fb, "block_reason", None):
+            raise Refused(f"prompt blocked: {fb.block_reason}", latency)
+        if not r.candidates:
+            raise EmptyReply("no candidates in the reply", latency)
+        cand = r.candidates[0]
+        finish = str(getattr(cand.finish_reason, "value", cand.finish_reason) or "")
+        if finish in _BLOCKED:
+            raise Refused(f"reply blocked: finishReason {finish}", latency)
+        texts = []
+        if cand.content and cand.content.parts:
+            texts = [p.text for p in cand.content.parts if p.text and not getattr(p, "thought", False)]
+        text = "".join(texts)
+        if not text.strip():
+            raise EmptyReply(f"no text in the reply (finishReason {finish or 'none'})", latency)
+        return Reply(text, t_in, t_out, latency, getattr(r, "model_version", None) or self.model, finish)
+
+    def _map(self, exc: BaseException, latency: float) -> ProviderError:
+        from google.genai import errors as ge
+
+        msg = elapsed_error_message(exc, self.secrets())
+        if isinstance(exc, ge.APIError):
+            code = int(getattr(exc, "code", 0) or 0)
+            if code == 429:
+                ra = None
+                resp = getattr(exc, "response", None)
+                if resp is not None and getattr(resp, "headers", None) is not None:
+                    ra = parse_retry_after(resp.headers.get("retry-after"))
+                return RateLimited(msg, ra, latency)
+            if code in (401, 403):
+                return AuthError(msg, latency)
+            if code >= 500 or code == 408:
+                return ServerError(msg, latency)
+            return ClientError(msg, latency)
+        name = exc.__class__.__name__
+        if "Timeout" in name:
+            return ProviderTimeout(msg, latency)
+        if any(k in name for k in ("Connect", "Network", "Transport", "Protocol", "RemoteProtocol", "Read")):
+            return NetworkError(msg, latency)
+        if isinstance(exc, OSError):
+            return NetworkError(msg, latency)
+        return ProviderError(msg, latency)
+
+    def close(self) -> None:
+        try:
+            self._client.close()
+        except Exception:  # noqa: BLE001 - closing is best effort
+            pass

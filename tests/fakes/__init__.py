@@ -1,0 +1,1 @@
+"""Test doubles: fake VLM provider servers, decision contexts."""

@@ -1,0 +1,255 @@
+"""Fake VLM provider servers on 127.0.0.1 speaking each vendor's HTTP protocol.
+
+One :class:`FakeVlmServer` answers Gemini (``...:generateContent``), OpenAI-compatible
+(``.../chat/completions``, ``GET .../models``) and Anthropic (``.../messages``) requests, each in
+its own reply format, so the real SDKs can be pointed at it. Replies are scripted per request: a
+list of :class:`Act` consumed in order (then ``default``), or a callable ``f(request) -> Act``.
+Every request is recorded (method, path, headers, JSON body) for the tests to inspect.
+"""
+
+from __future__ import annotations
+
+import base64
+import json
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+from typing import Any
+
+
+@dataclass
+class Act:
+    """What the server does with one request."""
+
+    kind: str = "text"  # text | empty | refuse | status | slow | garbage_json
+    text: str = "0\nIt is the nearest."
+    status: int = 200
+    retry_after: str | None = None
+    delay_s: float = 0.0
+
+
+def text(t: str) -> Act:
+    return Act("text", text=t)
+
+
+def status(code: int, retry_after: str | None = None) -> Act:
+    return Act("status", status=code, retry_after=retry_after)
+
+
+def slow(seconds: float, t: str = "0") -> Act:
+    return Act("slow", text=t, delay_s=seconds)
+
+
+EMPTY = Act("empty")
+REFUSE = Act("refuse")
+
+
+@dataclass
+class Request:
+    method: str
+    path: str
+    headers: dict[str, str]
+    body: dict[str, Any]
+    raw: bytes = b""
+
+    @property
+    def protocol(self) -> str:
+        if self.path.endswith(":generateContent") or ":generateContent?" in self.path:
+            return "gemini"
+        if self.path.endswith("/chat/completions"):
+            return "openai"
+        if self.path.endswith("/messages"):
+            return "anthropic"
+        return "other"
+
+    def messages(self) -> list[dict[str, Any]]:
+        """The chat turns, normalised: [{role: user|model, parts: [("text", str) | ("image", bytes)]}]."""
+        out: list[dict[str, Any]] = []
+        if self.protocol == "gemini":
+            for c in self.body.get("contents", []):
+                parts: list[tuple[str, Any]] = []
+                for p in c.get("parts", []):
+                    if "text" in p:
+                        parts.append(("text", p["text"]))
+                    elif "inlineData" in p or "inline_data" in p:
+                        d = p.get("inlineData") or p.get("inline_data")
+                        parts.append(("image", base64.urlsafe_b64decode(d["data"])))
+                out.append({"role": "model" if c.get("role") == "model" else "user", "parts": parts})
+        elif self.protocol == "openai":
+            for m in self.body.get("messages", []):
+                parts = []
+                content = m.get("content")
+                if isinstance(content, str):
+                    parts.append(("text", content))
+                else:
+                    for p in content or []:
+                        if p.get("type") == "text":
+                            parts.append(("text", p["text"]))
+                        elif p.get("type") == "image_url":
+                            url = p["image_url"]["url"]
+                            parts.append(("image", base64.b64decode(url.split(",", 1)[1])))
+                out.append({"role": "model" if m.get("role") == "assistant" else "user", "parts": parts})
+        elif self.protocol == "anthropic":
+            for m in self.body.get("messages", []):
+                parts = []
+                content = m.get("content")
+                if isinstance(content, str):
+                    parts.append(("text", content))
+                else:
+                    for p in content or []:
+                        if p.get("type") == "text":
+                            parts.append(("text", p["text"]))
+                        elif p.get("type") == "image":
+                            parts.append(("image", base64.b64decode(p["source"]["data"])))
+                out.append({"role": "model" if m.get("role") == "assistant" else "user", "parts": parts})
+        return out
+
+    def n_images_last_turn(self) -> int:
+        msgs = self.messages()
+        return sum(1 for k, _ in msgs[-1]["parts"] if k == "image") if msgs else 0
+
+
+def _tokens(req: Request) -> int:
+    n = 0
+    for m in req.messages():
+        for k, v in m["parts"]:
+            n += 258 if k == "image" else max(1, len(v) // 4)
+    return n
+
+
+@dataclass
+class FakeVlmServer:
+    script: list[Act] | Callable[[Request], Act] = field(default_factory=list)
+    default: Act = field(default_factory=Act)
+    requests: list[Request] = field(default_factory=list)
+    model_id: str = "fake-vl-model"
+
+    def __post_init__(self) -> None:
+        self._lock = threading.Lock()
+        self._i = 0
+        server = self
+
+        class Handler(BaseHTTPRequestHandler):
+            protocol_version = "HTTP/1.1"
+
+            def log_message(self, format: str, *args: Any) -> None:  # noqa: A002 - silence stderr
+                pass
+
+            def _reply(self, code: int, payload: Any, headers: dict[str, str] | None = None) -> None:
+                data = json.dumps(payload).encode()
+                try:
+                    self.send_response(code)
+                    self.send_header("Content-Type", "application/json")
+                    self.send_header("Content-Length", str(len(data)))
+                    for k, v in (headers or {}).items():
+                        self.send_header(k, v)
+                    self.end_headers()
+                    self.wfile.write(data)
+                except (BrokenPipeError, ConnectionResetError):  # the client gave up (timeout test)
+                    pass
+
+            def do_GET(self) -> None:  # noqa: N802
+                if self.path.rstrip("/").endswith("/models"):
+                    self._reply(200, {"object": "list", "data": [
+                        {"id": server.model_id, "object": "model", "created": 0, "owned_by": "fake"}]})
+                else:
+                    self._reply(404, {"error": {"code": 404, "message": "not found"}})
+
+            def do_POST(self) -> None:  # noqa: N802
+                n = int(self.headers.get("Content-Length") or 0)
+                raw = self.rfile.read(n)
+                try:
+                    body = json.loads(raw or b"{}")
+                except json.JSONDecodeError:
+                    body = {}
+                req = Request("POST", self.path, {k.lower(): v for k, v in self.headers.items()}, body, raw)
+                with server._lock:
+                    server.requests.append(req)
+                    act = server._next(req)
+                if req.protocol == "other":
+                    self._reply(404, {"error": {"code": 404, "message": "not found"}})
+                    return
+                if act.kind == "slow":
+                    time.sleep(act.delay_s)
+                if act.kind == "status":
+                    headers = {"Retry-After": act.retry_after} if act.retry_after is not None else {}
+                    self._reply(act.status, _error_body(req.protocol, act.status), headers)
+                    return
+                self._reply(200, _ok_body(req, act, server.model_id))
+
+        self._httpd = ThreadingHTTPServer(("127.0.0.1", 0), Handler)
+        self._httpd.daemon_threads = True
+        self._thread = threading.Thread(target=self._httpd.serve_forever, daemon=True)
+
+    def _next(self, req: Request) -> Act:
+        if callable(self.script):
+            return self.script(req)
+        if self._i < len(self.script):
+            act = self.script[self._i]
+            self._i += 1
+            return act
+        return self.default
+
+    @property
+    def port(self) -> int:
+        return int(self._httpd.server_address[1])
+
+    def url(self, protocol: str) -> str:
+        """The base_url each SDK wants: OpenAI's includes /v1, the others do not."""
+        root = f"http://127.0.0.1:{self.port}"
+        return root + "/v1" if protocol == "openai" else root
+
+    def posts(self) -> list[Request]:
+        return [r for r in self.requests if r.method == "POST"]
+
+    def __enter__(self) -> FakeVlmServer:
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._httpd.shutdown()
+        self._httpd.server_close()
+
+
+def _error_body(protocol: str, code: int) -> dict[str, Any]:
+    if protocol == "gemini":
+        status = {429: "RESOURCE_EXHAUSTED", 500: "INTERNAL", 503: "UNAVAILABLE", 401: "UNAUTHENTICATED",
+                  403: "PERMISSION_DENIED", 400: "INVALID_ARGUMENT"}.get(code, "UNKNOWN")
+        return {"error": {"code": code, "message": f"fake error {code}", "status": status}}
+    if protocol == "anthropic":
+        kind = {429: "rate_limit_error", 500: "api_error", 529: "overloaded_error", 401: "authentication_error",
+                400: "invalid_request_error"}.get(code, "api_error")
+        return {"type": "error", "error": {"type": kind, "message": f"fake error {code}"}}
+    return {"error": {"message": f"fake error {code}", "type": "server_error", "code": code}}
+
+
+def _ok_body(req: Request, act: Act, model: str) -> dict[str, Any]:
+    t_in = _tokens(req)
+    reply = "" if act.kind == "empty" else act.text
+    t_out = max(1, len(reply) // 4) if reply else 0
+    if req.protocol == "gemini":
+        usage = {"promptTokenCount": t_in, "candidatesTokenCount": t_out, "totalTokenCount": t_in + t_out}
+        if act.kind == "refuse":
+            return {"candidates": [{"finishReason": "SAFETY", "index": 0}], "usageMetadata": usage,
+                    "modelVersion": model}
+        return {"candidates": [{"content": {"role": "model", "parts": [{"text": reply}]},
+                                "finishReason": "STOP", "index": 0}],
+                "usageMetadata": usage, "modelVersion": model}
+    if req.protocol == "openai":
+        msg: dict[str, Any] = {"role": "assistant", "content": reply}
+        if act.kind == "refuse":
+            msg = {"role": "assistant", "content": None, "refusal": "I can't help with that."}
+        return {"id": "chatcmpl-fake", "object": "chat.completion", "created": 0, "model": model,
+                "choices": [{"index": 0, "message": msg, "finish_reason": "stop"}],
+                "usage": {"prompt_tokens": t_in, "completion_tokens": t_out, "total_tokens": t_in + t_out}}
+    # anthropic
+    if act.kind == "refuse":
+        return {"id": "msg_fake", "type": "message", "role": "assistant", "model": model, "content": [],
+                "stop_reason": "refusal", "stop_sequence": None,
+                "usage": {"input_tokens": t_in, "output_tokens": 0}}
+    content = [{"type": "text", "text": reply}] if reply else []
+    return {"id": "msg_fake", "type": "message", "role": "assistant", "model": model, "content": content,
+            "stop_reason": "end_turn", "stop_sequence": None,
+            "usage": {"input_tokens": t_in, "output_tokens": t_out}}

@@ -1,0 +1,59 @@
+"""The prompt: the paper's text, the parts in the paper's order, user files, image sizes."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from vlmexplore.errors import UserError
+from vlmexplore.vlm.chat import ImagePart, TextPart
+from vlmexplore.vlm.prompt import MAP_CAPTION, decision_parts, load_prompt, paper_prompt, to_png
+
+PAPER = Path(__file__).resolve().parents[2] / "shared" / "paper"
+
+
+def test_paper_prompt_is_the_papers_text() -> None:
+    text = paper_prompt()
+    assert text.startswith("You are an autonomous exploration robot.")
+    assert "Your answer must be only the number of the chosen frontier" in text
+    src = next(iter(PAPER.glob("*.txt")), None) if PAPER.is_dir() else None
+    if src is not None:
+        assert text in src.read_text()
+
+
+def test_parts_in_the_papers_order() -> None:
+    parts = decision_parts("PROMPT", b"MAP", [b"F0", b"F1", b"F2"])
+    kinds = [(type(p).__name__, p.text if isinstance(p, TextPart) else p.png) for p in parts]
+    assert kinds == [
+        ("TextPart", "PROMPT"), ("ImagePart", b"MAP"), ("TextPart", MAP_CAPTION),
+        ("ImagePart", b"F0"), ("TextPart", "Image for Frontier 0."),
+        ("ImagePart", b"F1"), ("TextPart", "Image for Frontier 1."),
+        ("ImagePart", b"F2"), ("TextPart", "Image for Frontier 2."),
+    ]
+    assert isinstance(parts[1], ImagePart) and parts[1].name == "map"
+
+
+def test_prompt_file_replaces_the_template(tmp_path: Path) -> None:
+    f = tmp_path / "mine.txt"
+    f.write_text("Pick a frontier. Number first.\n")
+    assert load_prompt(str(f)) == "Pick a frontier. Number first."
+    assert load_prompt("") == paper_prompt()
+    with pytest.raises(UserError, match="not found"):
+        load_prompt(str(tmp_path / "missing.txt"))
+    (tmp_path / "empty.txt").write_text("  \n")
+    with pytest.raises(UserError, match="empty"):
+        load_prompt(str(tmp_path / "empty.txt"))
+
+
+def test_to_png_shrinks_never_enlarges() -> None:
+    big = np.zeros((480, 640, 3), dtype=np.uint8)
+    big[:, :320] = (255, 0, 0)
+    out = cv2.imdecode(np.frombuffer(to_png(big, 320), np.uint8), cv2.IMREAD_COLOR)
+    assert out.shape[:2] == (240, 320)
+    assert tuple(out[10, 10]) == (0, 0, 255)  # BGR of RGB red: colours kept
+    small = np.zeros((50, 60, 3), dtype=np.uint8)
+    out = cv2.imdecode(np.frombuffer(to_png(small, 320), np.uint8), cv2.IMREAD_COLOR)
+    assert out.shape[:2] == (50, 60)
