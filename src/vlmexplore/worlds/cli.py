@@ -1,0 +1,134 @@
+"""``vlmexplore worlds list`` and ``vlmexplore worlds show NAME|PATH``."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from typing import Any
+
+import numpy as np
+
+from .catalogue import default_world_name, list_worlds, load_world
+from .render import save_png, world_image
+from .start import DEFAULT_ROBOT_RADIUS_M, validate_start
+from .world import FREE, OUT_OF_BOUNDS, WALL, World, WorldError
+
+
+def register(subparsers: Any) -> None:
+    parser = subparsers.add_parser("worlds", help="list the built-in worlds, or show one", description=__doc__)
+    sub = parser.add_subparsers(dest="worlds_command", metavar="{list,show}")
+    p_list = sub.add_parser("list", help="the built-in worlds")
+    p_list.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    p_list.set_defaults(func=_cmd_list)
+    p_show = sub.add_parser("show", help="facts about a world (a name, a map .yaml, a HouseExpo .json)")
+    p_show.add_argument(
+        "world",
+        nargs="?",
+        default=default_world_name(),
+        help=f"a catalogue name, generated:STYLE:SEED[:WxH], or a .yaml/.json path (default {default_world_name()})",
+    )
+    p_show.add_argument("--json", action="store_true", help="print JSON")
+    p_show.add_argument("--png", metavar="FILE", help="write a picture of the ground truth (+y up)")
+    p_show.add_argument("--labels", action="store_true", help="tint rooms in the picture")
+    p_show.add_argument("--seed", type=int, default=None, help="choose a random safe start pose from this seed")
+    p_show.add_argument("--resolution", type=float, default=None, help="metres per cell (generated / HouseExpo)")
+    p_show.add_argument("--start", metavar="X,Y[,YAW]", default=None, help="check this start pose (m, m, rad)")
+    p_show.add_argument(
+        "--robot-radius", type=float, default=DEFAULT_ROBOT_RADIUS_M, help="robot radius (m) for --start"
+    )
+    p_show.set_defaults(func=_cmd_show)
+    parser.set_defaults(func=lambda args: (parser.print_help(), 2)[1])
+
+
+def _cmd_list(args: argparse.Namespace) -> int:
+    rows = list_worlds()
+    if args.json:
+        print(json.dumps(rows, indent=2))
+        return 0
+    cols = ("name", "kind", "size", "license", "source")
+    widths = {c: max(len(c), *(len(r[c]) for r in rows)) for c in cols}
+    print("  ".join(c.upper().ljust(widths[c]) for c in cols).rstrip())
+    for r in rows:
+        print("  ".join(r[c].ljust(widths[c]) for c in cols).rstrip())
+    return 0
+
+
+def _parse_start(text: str) -> tuple[float, float, float]:
+    try:
+        parts = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise WorldError(f"--start {text!r} is not X,Y or X,Y,YAW") from None
+    if len(parts) == 2:
+        parts.append(0.0)
+    if len(parts) != 3:
+        raise WorldError(f"--start {text!r} is not X,Y or X,Y,YAW")
+    return parts[0], parts[1], parts[2]
+
+
+def world_facts(world: World) -> dict[str, Any]:
+    counts = np.bincount(world.cells.ravel(), minlength=3)
+    w_m, h_m = world.size_m
+    free = world.cells == FREE
+    rooms: dict[str, int] = {}
+    if world.labels is not None:
+        present = np.unique(world.labels[free & (world.labels > 0)])
+        for i in present.tolist():
+            name = world.label_names.get(int(i), str(i))
+            rooms[name] = rooms.get(name, 0) + 1
+    start = list(world.start) if world.start is not None else None
+    return {
+        "name": world.name,
+        "resolution": world.resolution,
+        "width": world.width,
+        "height": world.height,
+        "origin": list(world.origin),
+        "size_m": [round(w_m, 6), round(h_m, 6)],
+        "free_cells": int(counts[FREE]),
+        "occupied_cells": int(counts[WALL]),
+        "out_of_bounds_cells": int(counts[OUT_OF_BOUNDS]),
+        "free_area_m2": round(float(counts[FREE]) * world.resolution**2, 3),
+        "start": start,
+        "rooms": rooms,
+        "source": world.source,
+        "license": world.license,
+    }
+
+
+def _cmd_show(args: argparse.Namespace) -> int:
+    world = load_world(args.world, seed=args.seed, resolution=args.resolution)
+    if args.start is not None:
+        if not (math.isfinite(args.robot_radius) and args.robot_radius > 0):
+            raise WorldError(f"--robot-radius must be > 0, not {args.robot_radius}")
+        x, y, yaw = _parse_start(args.start)
+        world.start = validate_start(world, x, y, yaw, args.robot_radius)
+    facts = world_facts(world)
+    if args.png:
+        try:
+            save_png(args.png, world_image(world, world.start, labels=args.labels))
+        except OSError as exc:
+            raise WorldError(f"cannot write {args.png}: {exc.strerror or exc}") from None
+    if args.json:
+        print(json.dumps(facts, indent=2))
+        return 0
+    start = facts["start"]
+    print(f"world      {facts['name']}")
+    print(f"source     {facts['source']}")
+    if facts["license"]:
+        print(f"license    {facts['license']}")
+    print(
+        f"grid       {facts['width']} x {facts['height']} cells at {facts['resolution']:g} m "
+        f"({facts['size_m'][0]:g} x {facts['size_m'][1]:g} m), origin "
+        f"({facts['origin'][0]:g}, {facts['origin'][1]:g}, {facts['origin'][2]:g})"
+    )
+    print(
+        f"cells      {facts['free_cells']} free ({facts['free_area_m2']:g} m2), {facts['occupied_cells']} wall, "
+        f"{facts['out_of_bounds_cells']} out of bounds"
+    )
+    if start is not None:
+        print(f"start      x {start[0]:.2f} m, y {start[1]:.2f} m, yaw {start[2]:.2f} rad")
+    if facts["rooms"]:
+        print("rooms      " + ", ".join(f"{n} x{c}" if c > 1 else n for n, c in sorted(facts["rooms"].items())))
+    if args.png:
+        print(f"picture    {args.png}")
+    return 0
