@@ -1,0 +1,76 @@
+"""``vlmexplore oracle``: the length of a short coverage tour planned on the known map (a reference).
+
+    vlmexplore oracle --world W [--seed N] [--start X,Y,YAW] [--target 0.99] [--spacing 0.75]
+                      [--json] [--png FILE]
+
+The start is the one ``vlmexplore explore`` uses with the same ``--world``, ``--seed`` and
+``--start``, so the two distances compare.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+
+from .errors import UserError
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    p = subparsers.add_parser(
+        "oracle",
+        help="plan a short coverage tour knowing the whole map (a reference distance, not a bound)",
+        description="Greedy set cover of viewpoints under the 5 m / 360-degree rule, ordered by TSP, "
+        "joined by shortest paths. Prints the distance to reach the coverage target.",
+    )
+    p.add_argument("--world", default="office", help="catalogue name or map file (as for explore)")
+    p.add_argument("--seed", type=int, default=0, help="start seed, as for explore (default 0)")
+    p.add_argument("--start", default=None, help="start pose X,Y[,YAW] (overrides the seed's start)")
+    p.add_argument("--target", type=float, default=0.99, help="coverage to reach, 0..1 (default 0.99)")
+    p.add_argument("--spacing", type=float, default=0.75, help="candidate viewpoint lattice, metres (default 0.75)")
+    p.add_argument("--radius", type=float, default=5.0, help="view radius, metres (default 5.0, the paper's)")
+    p.add_argument("--robot-radius", type=float, default=0.18, help="robot radius, metres (default 0.18)")
+    p.add_argument("--json", action="store_true", help="print the result as JSON")
+    p.add_argument("--png", default=None, metavar="FILE", help="draw the tour into FILE")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from .explore_cli import parse_start
+    from .oracle import draw_oracle, plan_oracle
+    from .worlds.catalogue import load_world
+    from .worlds.start import validate_start
+
+    for name, v in (("--target", args.target), ("--spacing", args.spacing), ("--radius", args.radius),
+                    ("--robot-radius", args.robot_radius)):
+        if not math.isfinite(v) or v <= 0:
+            raise UserError(f"{name} must be a positive number, got {v}")
+    if args.target > 1:
+        raise UserError(f"--target is a fraction in (0, 1], got {args.target}")
+    world = load_world(args.world, seed=args.seed)
+    if args.start is not None:
+        start = validate_start(world, *parse_start(args.start), robot_radius_m=args.robot_radius)
+    else:
+        assert world.start is not None
+        start = tuple(float(v) for v in world.start)  # type: ignore[assignment]
+    try:
+        result = plan_oracle(world, start, robot_radius_m=args.robot_radius, radius_m=args.radius,
+                             target=args.target, spacing_m=args.spacing)
+    except ValueError as exc:  # the simulator's geometry refuses the start
+        raise UserError(str(exc)) from None
+    if args.png:
+        from .worlds.render import save_png
+
+        try:
+            save_png(args.png, draw_oracle(world, result))
+        except OSError as exc:
+            raise UserError(f"cannot write {args.png}: {exc.strerror or exc}") from None
+    if args.json:
+        print(json.dumps(result.to_dict()))
+    else:
+        print(f"oracle {world.name}: {result.distance_m:.1f} m to {100 * result.target:.0f}% coverage "
+              f"({result.n_viewpoints} viewpoints, full tour {result.full_tour_m:.1f} m, coverage "
+              f"{100 * result.coverage:.1f}%; MST of viewpoints {result.mst_m:.1f} m, lower bound ~"
+              f"{result.lower_bound_m:.1f} m)", file=sys.stdout)
+    return 0
