@@ -13,12 +13,26 @@ import math
 import weakref
 from typing import Any
 
+import cv2
+import numpy as np
+
 from ..config import NavConfig
+from ..grid import OCCUPIED
 from ..ports import MobileBase, NavMonitor, NavResult
 from .costmap import Costmap
 from .planner import Planner
 
 _CACHE: weakref.WeakKeyDictionary[Any, tuple[int, tuple[Any, ...], Planner]] = weakref.WeakKeyDictionary()
+# A bumper layer: where the base reported a collision that its map did not explain, an obstacle
+# cell is kept (per base, across goals) and added to the costmap, as move_base's bumper layer does.
+_BUMPS: weakref.WeakKeyDictionary[Any, list[tuple[float, float]]] = weakref.WeakKeyDictionary()
+
+
+def bumps_of(base: MobileBase) -> list[tuple[float, float]]:
+    try:
+        return _BUMPS.setdefault(base, [])
+    except TypeError:  # not weak-referenceable: no persistent bumper layer
+        return []
 
 
 def wrap_angle(a: float) -> float:
@@ -27,7 +41,8 @@ def wrap_angle(a: float) -> float:
 
 def planner_for(base: MobileBase, cfg: NavConfig, robot_radius_m: float) -> Planner:
     """A planner on the base's current map, rebuilt only when the map version changes."""
-    key = (robot_radius_m, cfg.inflation_m, cfg.allow_unknown, cfg.cost_near_wall)
+    bumps = bumps_of(base)
+    key = (robot_radius_m, cfg.inflation_m, cfg.allow_unknown, cfg.cost_near_wall, len(bumps))
     version = base.map_version()
     try:
         hit = _CACHE.get(base)
@@ -35,13 +50,47 @@ def planner_for(base: MobileBase, cfg: NavConfig, robot_radius_m: float) -> Plan
         hit = None
     if hit is not None and hit[0] == version and hit[1] == key:
         return hit[2]
-    cm = Costmap.build(base.occupancy(), robot_radius_m, cfg.inflation_m, cfg.allow_unknown, cfg.cost_near_wall)
+    grid = base.occupancy()
+    if bumps:
+        grid = grid.copy()
+        for bx, by in bumps:
+            r, c = grid.world_to_cell(bx, by)
+            if grid.in_bounds(r, c):
+                grid.data[r, c] = 100
+    cm = Costmap.build(grid, robot_radius_m, cfg.inflation_m, cfg.allow_unknown, cfg.cost_near_wall)
     planner = Planner(cm)
     try:
         _CACHE[base] = (version, key, planner)
     except TypeError:
         pass
     return planner
+
+
+def path_blocked(grid: Any, path: list[tuple[float, float]], radius_m: float) -> bool:
+    """True if an occupied cell of ``grid`` lies within the robot radius of a path waypoint.
+
+    Works on the path's bounding box only (a distance transform of a small window), which is much
+    cheaper than rebuilding the whole costmap at every map change.
+    """
+    if not path:
+        return False
+    res = grid.resolution
+    pts = np.asarray(path, dtype=float)
+    cols = np.floor((pts[:, 0] - grid.origin[0]) / res).astype(int)
+    rows = np.floor((pts[:, 1] - grid.origin[1]) / res).astype(int)
+    k = int(math.ceil(radius_m / res)) + 2
+    r0, r1 = max(0, rows.min() - k), min(grid.height, rows.max() + k + 1)
+    c0, c1 = max(0, cols.min() - k), min(grid.width, cols.max() + k + 1)
+    if r0 >= r1 or c0 >= c1:
+        return False
+    win = grid.data[r0:r1, c0:c1]
+    occ = win == OCCUPIED
+    if not occ.any():
+        return False
+    clr = cv2.distanceTransform(np.where(occ, 0, 255).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    rr = np.clip(rows - r0, 0, r1 - r0 - 1)
+    cc = np.clip(cols - c0, 0, c1 - c0 - 1)
+    return bool((clr[rr, cc] * res - 0.5 * res < radius_m - 1e-6).any())
 
 
 class Navigator:
@@ -99,7 +148,7 @@ class Navigator:
             if now >= next_check:
                 next_check = now + cfg.replan_period_s
                 v = base.map_version()
-                if v != version:
+                if v != version and path_blocked(base.occupancy(), [*path[idx:], (gx, gy)], self.radius):
                     version = v
                     planner = planner_for(base, cfg, self.radius)
                     if not planner.cm.traversable[goal_cell]:
@@ -140,6 +189,12 @@ class Navigator:
                 collisions += 1
                 if collisions > 8:
                     return result(False, "blocked")
+                if v_cmd > 0:
+                    # Bumper: an obstacle the map does not show lies just ahead of the motion.
+                    q = base.pose()
+                    heading = q.yaw + w_cmd * self.dt * 0.5
+                    reach = self.radius + 0.5 * planner.cm.grid.resolution
+                    bumps_of(base).append((q.x + reach * math.cos(heading), q.y + reach * math.sin(heading)))
         if yaw is not None:
             err = wrap_angle(yaw - base.pose().yaw)
             for _ in range(int(2 * math.pi / max(self.wmax * self.dt, 1e-3)) + 10):
