@@ -14,10 +14,11 @@ from __future__ import annotations
 
 import math
 
+import cv2
 import numpy as np
 
 from ..worlds.world import World
-from .raycast import DiscTable, PaddedGrid, disc_table
+from .raycast import DiscTable, PaddedGrid, disc_table, first_blocked, ragged_prefix
 
 
 def _wrap(a: np.ndarray) -> np.ndarray:
@@ -48,6 +49,11 @@ class CoverageTracker:
         self.nav_revealed = 0
         self._last_cell: tuple[int, int] | None = None
         self._shape = (h, w)
+        self._r = int(math.ceil(radius_m / self.res)) + 1
+        # Distance (cells) from each cell centre to the nearest blocked cell centre.
+        blocked = padded.blocked.reshape(padded.hp, padded.wp)[p : p + h, p : p + w]
+        free = np.pad(~blocked, 1, constant_values=False).astype(np.uint8)
+        self._dist = cv2.distanceTransform(free, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)[1:-1, 1:-1]
 
     def _rows_for(self, yaw: float) -> np.ndarray | None:
         if self.full_circle:
@@ -63,17 +69,22 @@ class CoverageTracker:
         self._last_cell = (r, c)
         rows = self._rows_for(yaw)
         off = self.flat_off if rows is None else self.flat_off[rows]
-        idx = off + np.int32(self.padded.flat(r, c))
-        blk = self.padded.blocked[idx]
-        # Visible: every cell before it on the walk is open (the first blocked cell itself is seen).
-        seen = np.ones(idx.shape, dtype=bool)
-        np.logical_not(np.logical_or.accumulate(blk[:, :-1], axis=1), out=seen[:, 1:])
-        cells = idx[seen]
-        new = cells[~self._revealed[cells]]
-        if new.size:
-            new = np.unique(new)
-            self._revealed[new] = True
-            self.nav_revealed += int(np.count_nonzero(self._nav[new]))
+        base = self.padded.flat(r, c)
+        # Cells nearer than the distance field's value are open: skip that part of every walk.
+        j0 = int(self._dist[r, c]) - 1 if 0 <= r < self._dist.shape[0] and 0 <= c < self._dist.shape[1] else 0
+        # A walk sees its cells up to and including the first blocked one (the wall face).
+        first = first_blocked(self.padded.blocked, off, None, base, start=j0)
+        first = np.where(first < 0, off.shape[1] - 1, first)
+        cells = ragged_prefix(off, first + 1) + np.int32(base)
+        # Count the newly revealed navigable cells in the window around the pose.
+        R = self._r
+        p = self.padded.pad
+        win = (slice(r + p - R, r + p + R + 1), slice(c + p - R, c + p + R + 1))
+        rev2 = self._revealed.reshape(self.padded.hp, self.padded.wp)
+        nav2 = self._nav.reshape(self.padded.hp, self.padded.wp)
+        before = int(np.count_nonzero(rev2[win] & nav2[win]))
+        self._revealed[cells] = True
+        self.nav_revealed += int(np.count_nonzero(rev2[win] & nav2[win])) - before
         return True
 
     @property

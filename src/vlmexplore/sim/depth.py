@@ -73,6 +73,7 @@ class DepthScanner:
         self.cos_t = np.cos(self.table.angles)
         self.sin_t = np.sin(self.table.angles)
         self._cols = np.arange(self.table.length, dtype=np.int32)
+        self.dist_cells = geom.distance_m / np.float32(self.res)
 
     def cast(self, x: float, y: float, yaw: float, rng: np.random.Generator | None = None) -> Scan:
         res = self.res
@@ -83,7 +84,11 @@ class DepthScanner:
         base = self.padded.flat(r0, c0)
         angles = yaw + self.rel_angles
         dirs = self.table.direction_index(angles)
-        first = first_blocked(self.padded.blocked, self.flat_off, dirs, base)
+        # Walk entry j lies at most j cells from the start: entries nearer than the distance field's
+        # value (to the nearest blocked cell) are open and need no test.
+        h, w = self.dist_cells.shape
+        j0 = int(self.dist_cells[r0, c0]) - 1 if 0 <= r0 < h and 0 <= c0 < w else 0
+        first = first_blocked(self.padded.blocked, self.flat_off, dirs, base, start=j0)
         first = np.where(first < 0, self.table.length - 1, first)  # cannot happen: the padding is blocked
         m = int(first.max()) + 1
         idx = self.flat_off[dirs, :m] + np.int32(base)  # (n, m): only as far as the longest beam
@@ -123,7 +128,7 @@ class DepthScanner:
             end_nr = np.count_nonzero(self.table.t_enter[dirs, :m] < self.reach_cells[:, None], axis=1)
             end = np.where(has_return, first, np.minimum(end_nr, first))
         miss_mask = self._cols[None, :m] < end[:, None]
-        miss_idx = idx[miss_mask]
+        miss_idx = np.compress(miss_mask.ravel(), idx.ravel())
         hit_idx = idx[rows, end][has_return]
         d = np.where(has_return, ranges, self.reach_m)
         end_xy = np.stack([x + d * ca, y + d * sa], axis=1)

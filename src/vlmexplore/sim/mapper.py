@@ -56,11 +56,11 @@ class OccupancyMapper:
         """Integrate one scan; returns True when the int8 map changed."""
         hits = scan.hit_idx
         if hits.size:
-            hits = hits[self._inside[hits]]
+            hits = hits[np.take(self._inside, hits)]
         miss = scan.miss_idx
         if hits.size and miss.size:
             self._scratch[hits] = True
-            miss = miss[~self._scratch[miss]]
+            miss = miss[~np.take(self._scratch, miss)]
             self._scratch[hits] = False
         lo = self._lo
         changed = False
@@ -68,10 +68,10 @@ class OccupancyMapper:
             if cells.size == 0:
                 continue
             # Fancy assignment with repeated indices writes the same value: one update per cell.
-            new = np.clip(lo[cells] + delta, self.lo_min, self.lo_max)
+            new = np.clip(np.take(lo, cells) + delta, self.lo_min, self.lo_max)
             lo[cells] = new
             cls = self._classify(new)
-            diff = cls != self._flat_map[cells]
+            diff = cls != np.take(self._flat_map, cells)
             if diff.any():
                 self._flat_map[cells[diff]] = cls[diff]
                 changed = True

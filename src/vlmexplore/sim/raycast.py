@@ -101,30 +101,30 @@ class DiscTable:
 @lru_cache(maxsize=8)
 def disc_table(radius_cells: float) -> DiscTable:
     r_int = max(1, int(math.ceil(radius_cells)))
-    # Rays toward every cell of the square's perimeter cover the whole square.
-    side = np.arange(-r_int, r_int + 1)
-    tx = np.concatenate([side, np.full(side.size, r_int), side[::-1], np.full(side.size, -r_int)])
-    ty = np.concatenate([np.full(side.size, -r_int), side, np.full(side.size, r_int), side[::-1]])
-    pts = np.unique(np.stack([tx, ty], axis=1), axis=0)
-    angles = np.arctan2(pts[:, 1], pts[:, 0]).astype(np.float64)
-    order = np.argsort(angles)
-    angles = angles[order]
+    yy, xx = np.mgrid[-r_int : r_int + 1, -r_int : r_int + 1]
+    in_disc = xx.astype(np.int64) ** 2 + yy.astype(np.int64) ** 2 <= radius_cells**2 + 1e-9
     length = 2 * r_int + 3
-    dr, dc, _, _ = _walk(angles, length)
-    inside = dr.astype(np.int32) ** 2 + dc.astype(np.int32) ** 2 <= radius_cells**2 + 1e-9
-    inside = np.logical_and.accumulate(inside, axis=1)
+    n = max(16, int(math.ceil(2.0 * math.pi * max(radius_cells, 1.0) * 1.05)))
+    while True:
+        # Uniform directions, about one per cell of the circumference, cover every cell of the disc.
+        angles = np.arange(n, dtype=np.float64) * (2.0 * math.pi / n)
+        dr, dc, _, _ = _walk(angles, length)
+        inside = dr.astype(np.int32) ** 2 + dc.astype(np.int32) ** 2 <= radius_cells**2 + 1e-9
+        inside = np.logical_and.accumulate(inside, axis=1)
+        hit = np.zeros(in_disc.shape, dtype=bool)
+        hit[dr[inside] + r_int, dc[inside] + r_int] = True
+        if not (in_disc & ~hit).any():
+            break
+        n = int(n * 1.1) + 1
     last = inside.sum(axis=1) - 1  # >= 0: the start cell is always inside
     rows = np.arange(angles.size)
-    fill_r = dr[rows, last][:, None]
-    fill_c = dc[rows, last][:, None]
-    dr = np.where(inside, dr, fill_r).astype(np.int16)
-    dc = np.where(inside, dc, fill_c).astype(np.int16)
-    # Trim columns that are pure padding.
-    keep = int(last.max()) + 1
+    dr = np.where(inside, dr, dr[rows, last][:, None]).astype(np.int16)
+    dc = np.where(inside, dc, dc[rows, last][:, None]).astype(np.int16)
+    keep = int(last.max()) + 1  # trim columns that are pure padding
     dr = np.ascontiguousarray(dr[:, :keep])
     dc = np.ascontiguousarray(dc[:, :keep])
-    for a in (angles, dr, dc):
-        a.setflags(write=False)
+    for arr in (angles, dr, dc):
+        arr.setflags(write=False)
     return DiscTable(angles, dr, dc, float(radius_cells))
 
 
@@ -161,23 +161,38 @@ class PaddedGrid:
         return r * self.w + c
 
 
-def first_blocked(blocked_flat: np.ndarray, flat_off: np.ndarray, dirs: np.ndarray, base: int,
-                  chunk: int = 64) -> np.ndarray:
+def first_blocked(blocked_flat: np.ndarray, flat_off: np.ndarray, dirs: np.ndarray | None, base: int,
+                  start: int = 0, chunk: int = 48) -> np.ndarray:
     """Index along each walk ``flat_off[dirs[i]]`` (from flat cell ``base``) of the first blocked
-    cell; -1 when the walk has none. Walks are tested in growing chunks, so rays that stop early
-    (most, indoors) cost little."""
+    cell; -1 when the walk has none. ``dirs=None`` means every row of ``flat_off``. Entries before
+    ``start`` are known to be open (the caller's distance field says so) and are skipped. Walks are
+    tested in growing chunks, so rays that stop early (most, indoors) cost little."""
     length = flat_off.shape[1]
-    first = np.full(dirs.shape[0], -1, dtype=np.int64)
-    todo = np.arange(dirs.shape[0])
-    start = 0
+    n = flat_off.shape[0] if dirs is None else dirs.shape[0]
+    first = np.full(n, -1, dtype=np.int64)
+    todo = np.arange(n)
+    rows = todo if dirs is None else dirs
     b = np.int32(base)
+    start = max(0, min(int(start), length - 1))
     while todo.size and start < length:
         stop = min(length, start + chunk)
-        blk = blocked_flat[flat_off[dirs[todo], start:stop] + b]
+        blk = np.take(blocked_flat, flat_off[rows, start:stop] + b)
         k = np.argmax(blk, axis=1)
         found = blk[np.arange(todo.size), k]
         first[todo[found]] = start + k[found]
-        todo = todo[~found]
+        keep = ~found
+        todo = todo[keep]
+        rows = rows[keep]
         start = stop
         chunk *= 2
     return first
+
+
+def ragged_prefix(flat_off: np.ndarray, counts: np.ndarray) -> np.ndarray:
+    """Concatenation of ``flat_off[i, :counts[i]]`` over the rows (flat_off must be C-contiguous)."""
+    counts = counts.astype(np.int64)
+    total = int(counts.sum())
+    length = flat_off.shape[1]
+    starts = np.cumsum(counts) - counts
+    pos = np.arange(total, dtype=np.int64) - np.repeat(starts - np.arange(counts.size) * length, counts)
+    return np.take(flat_off.ravel(), pos)

@@ -1,0 +1,120 @@
+"""Speed of the simulator: one sensing step, a 640 x 480 render, a 360-degree spin.
+
+    python benchmarks/bench_sim.py [--repeat N]
+
+Prints medians (milliseconds) with the targets of issue 2 next to them. The world is a
+25 x 25 m office at 0.05 m (``generated:office:1:25x25`` from the catalogue when it exists,
+else a room-and-corridor building drawn here with NumPy).
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import math
+import statistics
+import time
+
+import numpy as np
+
+from vlmexplore.config import Config
+from vlmexplore.ports import Pose
+from vlmexplore.sim.robot import SimRobot
+from vlmexplore.worlds.world import OUT_OF_BOUNDS, WALL, World
+
+
+def office_world(size_m: float = 25.0, res: float = 0.05) -> World:
+    """A corridor along the middle with rooms on both sides, doors 1 m wide, OOB outside."""
+    n = int(round(size_m / res))
+    cells = np.full((n, n), OUT_OF_BOUNDS, dtype=np.uint8)
+    m = int(1.0 / res)
+    cells[m : n - m, m : n - m] = WALL
+    inner = slice(m + 2, n - m - 2)
+    cells[inner, inner] = 0
+    mid = n // 2
+    cw = int(1.0 / res)  # corridor half width 1 m
+    cells[mid - cw - 2 : mid - cw, inner] = WALL
+    cells[mid + cw : mid + cw + 2, inner] = WALL
+    room = int(4.0 / res)
+    door = int(1.0 / res)
+    for x0 in range(m + 2, n - m - 2, room):
+        cells[inner, x0 : x0 + 2] = np.where(cells[inner, x0 : x0 + 2] == 0, WALL, cells[inner, x0 : x0 + 2])
+        cells[mid - cw + 1 : mid + cw - 1, x0 : x0 + 2] = 0  # keep the corridor open
+        d = x0 + room // 2
+        cells[mid - cw - 2 : mid - cw, d : d + door] = 0
+        cells[mid + cw : mid + cw + 2, d : d + door] = 0
+    return World("bench-office", cells, res, (0.0, 0.0, 0.0))
+
+
+def load() -> World:
+    try:
+        from vlmexplore.worlds.catalogue import load_world  # type: ignore[import-not-found]
+
+        return load_world("generated:office:1:25x25")  # type: ignore[no-any-return]
+    except Exception:
+        return office_world()
+
+
+def median_ms(fn, repeat: int) -> float:  # type: ignore[no-untyped-def]
+    times = []
+    for _ in range(repeat):
+        t = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t)
+    return 1000.0 * statistics.median(times)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--repeat", type=int, default=200)
+    args = ap.parse_args()
+    world = load()
+    cfg = Config()
+    free = np.argwhere(world.cells == 0)
+    t0 = time.perf_counter()
+    rng = np.random.default_rng(0)
+    start = None
+    from vlmexplore.sim.geometry import Geometry
+
+    geom = Geometry.build(world, cfg.sim.robot_radius_m)
+    ok = free[geom.clearance_m[free[:, 0], free[:, 1]] >= 0.5]
+    r, c = ok[len(ok) // 2]
+    x, y = world.cell_to_world(r, c)
+    start = Pose(x, y, 0.0)
+    robot = SimRobot(world, cfg, rng, start)
+    print(f"world {world.name}: {world.width} x {world.height} cells at {world.resolution} m; "
+          f"setup {1000 * (time.perf_counter() - t0):.0f} ms")
+    # Sensing steps at many poses (the coverage update moves each time, so it is never skipped).
+    poses = ok[rng.choice(len(ok), size=args.repeat, replace=True)]
+    pts = [(*world.cell_to_world(int(a), int(b)), float(rng.uniform(-math.pi, math.pi))) for a, b in poses]
+    it = itertools.cycle(pts)
+
+    def step() -> None:
+        px, py, pyaw = next(it)
+        robot._pose = Pose(px, py, pyaw)
+        robot.sense()
+
+    sense = median_ms(step, args.repeat)
+    scan = median_ms(lambda: robot.depth.cast(*next(it), rng), args.repeat)
+    s = robot.depth.cast(x, y, 0.0, rng)
+    upd = median_ms(lambda: robot.mapper.update(s), args.repeat)
+    cov = median_ms(lambda: robot.coverage_tracker.update(*next(it)), args.repeat)
+    robot.render(x, y, 0.0)  # build the renderer once
+    render = median_ms(lambda: robot.render(*next(it)), max(20, args.repeat // 4))
+
+    def spin() -> None:
+        for _ in range(9):
+            robot.rotate(math.radians(40.0))
+
+    spin_ms = median_ms(spin, max(10, args.repeat // 10))
+    print(f"{'measure':34s} {'median':>10s} {'target':>10s}")
+    print(f"{'sensing step (scan+map+coverage)':34s} {sense:8.3f} ms {'<= 1 ms':>10s}")
+    print(f"{'  depth scan (160 beams)':34s} {scan:8.3f} ms")
+    print(f"{'  mapper update':34s} {upd:8.3f} ms")
+    print(f"{'  coverage update (5 m, 360 deg)':34s} {cov:8.3f} ms")
+    print(f"{'render 640x480':34s} {render:8.3f} ms {'<= 20 ms':>10s}")
+    print(f"{'360 deg spin (9 x 40 deg)':34s} {spin_ms:8.3f} ms {'':>10s}  ({robot.sensing_steps} sensing steps so far)")
+
+
+if __name__ == "__main__":
+    main()
