@@ -159,7 +159,9 @@ def list_worlds() -> list[dict[str, str]]:
 def _parse_generated(spec: str) -> tuple[str, int, tuple[float, float] | None]:
     parts = spec.split(":")
     if len(parts) < 2 or len(parts) > 4 or parts[0] != "generated":
-        raise WorldError(f"{spec!r} is not generated:STYLE[:SEED[:WxH]] (for example generated:office:7:20x15)")
+        raise WorldError(
+            f"{spec!r} is not generated:STYLE[:SEED[:WxH]] (for example generated:office:7:20x15)"
+        )
     style = parts[1]
     if style not in STYLES:
         raise WorldError(f"{spec!r}: unknown building style {style!r} (choose from {', '.join(STYLES)})")
@@ -203,11 +205,18 @@ def _load(name_or_path: str, resolution: float | None) -> World:
         if Path(text).exists():
             raise WorldError(f"{text}: unknown world file type (use a map_server .yaml or a HouseExpo .json)")
         names = ", ".join(e.name for e in CATALOGUE)
-        raise WorldError(f"unknown world {text!r} (built in: {names}; or a .yaml / .json path, or generated:STYLE:SEED)")
+        raise WorldError(
+            f"unknown world {text!r} (built in: {names}; or a .yaml / .json path, or generated:STYLE:SEED)"
+        )
     if entry.kind == "generated":
         w, h = entry.size_m
         world = generate(
-            entry.style, entry.seed, w, h, DEFAULT_RESOLUTION if resolution is None else resolution, name=entry.name
+            entry.style,
+            entry.seed,
+            w,
+            h,
+            DEFAULT_RESOLUTION if resolution is None else resolution,
+            name=entry.name,
         )
     else:
         world = load_map_server(data_path(entry.file), name=entry.name)

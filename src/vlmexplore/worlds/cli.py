@@ -16,7 +16,9 @@ from .world import FREE, OUT_OF_BOUNDS, WALL, World, WorldError
 
 
 def register(subparsers: Any) -> None:
-    parser = subparsers.add_parser("worlds", help="list the built-in worlds, or show one", description=__doc__)
+    parser = subparsers.add_parser(
+        "worlds", help="list the built-in worlds, or show one", description=__doc__
+    )
     sub = parser.add_subparsers(dest="worlds_command", metavar="{list,show}")
     p_list = sub.add_parser("list", help="the built-in worlds")
     p_list.add_argument("--json", action="store_true", help="print JSON instead of a table")
@@ -31,9 +33,15 @@ def register(subparsers: Any) -> None:
     p_show.add_argument("--json", action="store_true", help="print JSON")
     p_show.add_argument("--png", metavar="FILE", help="write a picture of the ground truth (+y up)")
     p_show.add_argument("--labels", action="store_true", help="tint rooms in the picture")
-    p_show.add_argument("--seed", type=int, default=None, help="choose a random safe start pose from this seed")
-    p_show.add_argument("--resolution", type=float, default=None, help="metres per cell (generated / HouseExpo)")
-    p_show.add_argument("--start", metavar="X,Y[,YAW]", default=None, help="check this start pose (m, m, rad)")
+    p_show.add_argument(
+        "--seed", type=int, default=None, help="choose a random safe start pose from this seed"
+    )
+    p_show.add_argument(
+        "--resolution", type=float, default=None, help="metres per cell (generated / HouseExpo)"
+    )
+    p_show.add_argument(
+        "--start", metavar="X,Y[,YAW]", default=None, help="check this start pose (m, m, rad)"
+    )
     p_show.add_argument(
         "--robot-radius", type=float, default=DEFAULT_ROBOT_RADIUS_M, help="robot radius (m) for --start"
     )
@@ -128,7 +136,9 @@ def _cmd_show(args: argparse.Namespace) -> int:
     if start is not None:
         print(f"start      x {start[0]:.2f} m, y {start[1]:.2f} m, yaw {start[2]:.2f} rad")
     if facts["rooms"]:
-        print("rooms      " + ", ".join(f"{n} x{c}" if c > 1 else n for n, c in sorted(facts["rooms"].items())))
+        print(
+            "rooms      " + ", ".join(f"{n} x{c}" if c > 1 else n for n, c in sorted(facts["rooms"].items()))
+        )
     if args.png:
         print(f"picture    {args.png}")
     return 0

@@ -33,7 +33,9 @@ def _finite_pair(value: Any) -> bool:
     )
 
 
-def parse_houseexpo(doc: Any, where: str) -> tuple[np.ndarray, list[tuple[str, tuple[float, float, float, float]]], str]:
+def parse_houseexpo(
+    doc: Any, where: str
+) -> tuple[np.ndarray, list[tuple[str, tuple[float, float, float, float]]], str]:
     """Check a decoded HouseExpo document; return (verts (N, 2) metres, rooms, id)."""
     if not isinstance(doc, dict):
         raise WorldError(f"{where}: not a HouseExpo file (expected a JSON object with 'verts')")
@@ -57,9 +59,13 @@ def parse_houseexpo(doc: Any, where: str) -> tuple[np.ndarray, list[tuple[str, t
             if (
                 not isinstance(box, list | tuple)
                 or len(box) != 4
-                or not all(isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) for v in box)
+                or not all(
+                    isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) for v in box
+                )
             ):
-                raise WorldError(f"{where}: room_category '{name}' has a box that is not [x1, y1, x2, y2]: {box!r}")
+                raise WorldError(
+                    f"{where}: room_category '{name}' has a box that is not [x1, y1, x2, y2]: {box!r}"
+                )
             x1, y1, x2, y2 = (float(v) for v in box)
             rooms.append((str(name), (min(x1, x2), min(y1, y2), max(x1, x2), max(y1, y2))))
     ident = doc.get("id", "")
@@ -97,7 +103,7 @@ def rasterise_houseexpo(
     cv2.polylines(boundary, [pts], True, 1, thickness=1, lineType=cv2.LINE_8, shift=SHIFT)
     if wall_cells > 1:
         kernel = np.ones((wall_cells, wall_cells), dtype=np.uint8)
-        boundary = cv2.dilate(boundary, kernel)
+        boundary = np.asarray(cv2.dilate(boundary, kernel), dtype=np.uint8)
     cells = np.full((height, width), OUT_OF_BOUNDS, dtype=np.uint8)
     cells[inside.astype(bool)] = FREE
     cells[boundary.astype(bool)] = WALL
@@ -137,7 +143,9 @@ def load_houseexpo(path: str | Path, resolution: float | None = None, name: str 
     try:
         doc = json.loads(text)
     except json.JSONDecodeError as exc:
-        raise WorldError(f"{path}: malformed JSON at line {exc.lineno} column {exc.colno} ({exc.msg})") from None
+        raise WorldError(
+            f"{path}: malformed JSON at line {exc.lineno} column {exc.colno} ({exc.msg})"
+        ) from None
     verts, rooms, _ident = parse_houseexpo(doc, str(path))
     world = rasterise_houseexpo(
         verts, rooms, DEFAULT_RESOLUTION if resolution is None else resolution, name=name or path.stem

@@ -106,7 +106,9 @@ def read_map_yaml(path: str | Path) -> MapYaml:
     if (
         not isinstance(origin, list | tuple)
         or len(origin) != 3
-        or not all(isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) for v in origin)
+        or not all(
+            isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) for v in origin
+        )
     ):
         raise WorldError(f"{path}: 'origin' must be three numbers [x, y, yaw], not {origin!r}")
 
@@ -178,11 +180,10 @@ def _read_pixels(image: Path, yaml_path: Path) -> tuple[np.ndarray, int, np.ndar
         raise WorldError(f"{yaml_path}: the map image {image} has no pixels")
     if img.mode.startswith("I") or img.mode == "F":
         # 16-bit (or 32-bit) grey: keep the high byte of a 16-bit value, like SDL_image.
-        wide = np.nan_to_num(arr.astype(np.float64)) if img.mode == "F" else arr.astype(np.int64)
         if img.mode == "F":
-            grey = np.clip(np.floor(wide), 0, 255).astype(np.uint8)
+            grey = np.clip(np.floor(np.nan_to_num(arr.astype(np.float64))), 0, 255).astype(np.uint8)
         else:
-            grey = (np.clip(wide, 0, 65535) >> 8).astype(np.uint8)
+            grey = (np.clip(arr.astype(np.int64), 0, 65535) >> 8).astype(np.uint8)
         arr = grey
     if arr.ndim == 2:
         return arr.astype(np.int32), 1, None, False

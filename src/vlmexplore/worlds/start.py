@@ -62,7 +62,7 @@ def reachable_region(world: World, robot_radius_m: float, margin_m: float = 0.0)
 
 def _open_yaw(world: World, row: int, col: int) -> float:
     """The multiple of 45 degrees with the longest free run from (row, col); ties go to the first."""
-    best, best_len = 0.0, -1
+    best, best_len = 0.0, -1.0
     max_steps = max(world.height, world.width)
     for k in range(8):
         ang = k * math.pi / 4
