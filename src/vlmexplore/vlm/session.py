@@ -127,7 +127,8 @@ class ChatSession:
             except ProviderError as exc:
                 err = exc
             res.calls += 1
-            lat = reply.latency_s if reply is not None else (err.latency_s if err else 0.0)
+            # Rounded as recorded, so that a replay adds up to the very same simulated wait.
+            lat = round(reply.latency_s if reply is not None else (err.latency_s if err else 0.0), 6)
             res.latency_s += lat
             recorded_reply = None if isinstance(err, EmptyReply) else reply
             if reply is not None:
@@ -156,6 +157,7 @@ class ChatSession:
                 self.disabled = f"the provider refused the key ({msg})"
             elif err.retryable and attempt < attempts:
                 delay = self._delay(attempt, err)
+                delay = None if delay is None else round(delay, 6)
                 if delay is None:
                     res.events.append({"event": "give_up", "kind": kind,
                                        "reason": "Retry-After beyond backoff_max_s",
