@@ -85,6 +85,28 @@ NAMES = {
 }
 
 
+# names a building has at most one of
+UNIQUE = frozenset(
+    {
+        "library",
+        "cafeteria",
+        "gym",
+        "lobby",
+        "lecture hall",
+        "kitchen",
+        "server room",
+        "copy room",
+        "laundry",
+        "family room",
+        "dining room",
+        "conference room",
+        "study",
+        "closet",
+        "cleaning room",
+    }
+)
+
+
 @dataclass
 class Space:
     x0: int
@@ -397,11 +419,17 @@ def _name_rooms(b: _Builder) -> None:
     for s in b.spaces:
         if s.corridor:
             s.name = "hallway" if b.style == "apartment" else "corridor"
+    used: set[str] = set()
     for s in rooms:
         a = s.area_m2
         size = "small" if a < 10 else "medium" if a < 25 else "large" if a < 50 else "huge"
         pool = names[size]
-        s.name = pool[b.randint(0, len(pool) - 1)]
+        name = pool[b.randint(0, len(pool) - 1)]
+        if name in UNIQUE and name in used:  # one library, one gym... per building
+            common = [n for n in pool if n not in UNIQUE] or ["room"]
+            name = common[b.randint(0, len(common) - 1)]
+        used.add(name)
+        s.name = name
     if b.style == "apartment":
         living = sorted((s for s in rooms if s.living), key=lambda s: -s.area_m2)
         others = sorted((s for s in rooms if not s.living), key=lambda s: s.area_m2)
