@@ -69,6 +69,7 @@ def test_bad_arguments_are_one_line_errors(tmp_path: Path, capsys: pytest.Captur
     assert err.startswith("vlmexplore: error: unknown method 'bogus'") and err.count("\n") == 1
 
 
+@pytest.mark.slow
 def test_failures_are_recorded_and_the_rest_go_on(tmp_path: Path) -> None:
     out = tmp_path / "out"
     proc = subprocess.run(bench_cmd(out, "good,bad,crash", 2, "-q", "--no-report"), env=env(), capture_output=True,
@@ -93,6 +94,7 @@ def test_failures_are_recorded_and_the_rest_go_on(tmp_path: Path) -> None:
     assert len(episodes(out)) == 6 and leftovers(out) == []
 
 
+@pytest.mark.slow
 def test_killed_bench_resumes_with_every_episode_once(tmp_path: Path) -> None:
     out = tmp_path / "out"
     worlds = "slow_a,slow_b"

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from PIL import Image, ImageDraw
@@ -63,6 +64,38 @@ def reveal_from(
     return out
 
 
+class _Revealer:
+    """Accumulates the revealed area along the path: the simulator's own privileged-coverage
+    tracker when it can be built, else :func:`reveal_from` on sampled poses."""
+
+    def __init__(self, cells: np.ndarray, nav: np.ndarray, res: float, origin: tuple[float, float],
+                 radius: float, fov: float) -> None:
+        self.blocked = cells != 0
+        self.res, self.origin, self.radius, self.fov = res, origin, radius, fov
+        self.mask = np.zeros(cells.shape, dtype=bool)
+        self.tracker: Any = None
+        try:
+            from ..sim.coverage import CoverageTracker
+            from ..sim.raycast import PaddedGrid
+
+            pad = int(math.ceil(radius / res)) + 4
+            self.tracker = CoverageTracker(PaddedGrid(self.blocked, pad), res, (origin[0], origin[1], 0.0), nav,
+                                           radius, fov)
+        except Exception:  # noqa: BLE001 - any mismatch: fall back to our own ray casting
+            self.tracker = None
+
+    def add(self, x: float, y: float, yaw: float) -> None:
+        if self.tracker is not None:
+            self.tracker.update(x, y, yaw)
+        else:
+            self.mask |= reveal_from(self.blocked, self.res, self.origin, x, y, yaw, self.radius, self.fov)
+
+    def revealed(self) -> np.ndarray:
+        if self.tracker is not None:
+            return np.asarray(self.tracker.revealed_mask(), dtype=bool)
+        return self.mask
+
+
 def _sample_poses(traj: np.ndarray, every_m: float = 0.25, every_rad: float = 0.35) -> np.ndarray:
     """Trajectory rows kept for recomputing the revealed area: one per ``every_m`` metres driven
     or ``every_rad`` radians turned, plus the first and last."""
@@ -96,7 +129,6 @@ def animate_episode(ep: Episode, path: Path, frames: int = 60, max_px: int = 520
     sim_cfg = (ep.result.get("config") or {}).get("sim") or {}
     radius = float(sim_cfg.get("coverage_radius_m", 5.0) or 5.0)
     fov = float(sim_cfg.get("coverage_fov_deg", 360.0) or 360.0)
-    blocked = cells != 0
 
     # crop to the building
     inside = np.argwhere(cells != 2)
@@ -112,13 +144,14 @@ def animate_episode(ep: Episode, path: Path, frames: int = 60, max_px: int = 520
         col = (x - origin[0]) / res - c0
         row = (y - origin[1]) / res - r0
         hgt = r1 - r0
-        return col * scale * shrink, (hgt - row) * scale * shrink  # +y up
+        return col * scale * shrink, (hgt - row) * scale * shrink + 16  # +y up, below the text band
 
     s = cumulative_distance(traj[:, 1:3])
     total = float(s[-1])
-    poses = _sample_poses(traj)
+    revealer = _Revealer(cells, nav, res, origin, radius, fov)
+    # every row for the simulator's tracker (it skips repeated cells), sampled rows otherwise
+    poses = np.arange(len(traj)) if revealer.tracker is not None else _sample_poses(traj)
     n_frames = max(2, min(frames, int(total / 0.2) + 2))
-    seen = np.zeros_like(nav)
     out_frames: list[Image.Image] = []
     p = 0
     dec = [(float(d.get("t", math.nan)), d.get("pose") or [math.nan, math.nan]) for d in ep.decisions]
@@ -128,9 +161,9 @@ def animate_episode(ep: Episode, path: Path, frames: int = 60, max_px: int = 520
         last = k == n_frames - 1
         while p < len(poses) and s[poses[p]] <= upto + 1e-9:
             i = int(poses[p])
-            seen |= reveal_from(blocked, res, origin, traj[i, 1], traj[i, 2], traj[i, 3], radius, fov)
+            revealer.add(float(traj[i, 1]), float(traj[i, 2]), float(traj[i, 3]))
             p += 1
-        shown = final if last else (seen & final)
+        shown = final if last else (revealer.revealed() & final)
         img = np.empty(cells.shape + (3,), dtype=np.uint8)
         img[:] = BLANK
         img[nav & shown] = FREE_SEEN
@@ -142,6 +175,10 @@ def animate_episode(ep: Episode, path: Path, frames: int = 60, max_px: int = 520
         frame = Image.fromarray(np.ascontiguousarray(crop))
         if shrink < 1.0:
             frame = frame.resize((max(1, int(frame.width * shrink)), max(1, int(frame.height * shrink))), Image.Resampling.NEAREST)
+        band = 16
+        canvas = Image.new("RGB", (frame.width, frame.height + band), (255, 255, 255))
+        canvas.paste(frame, (0, band))
+        frame = canvas
         draw = ImageDraw.Draw(frame)
         j = int(np.searchsorted(s, upto, side="right"))
         j = max(1, min(j, len(traj)))
@@ -169,7 +206,6 @@ def animate_episode(ep: Episode, path: Path, frames: int = 60, max_px: int = 520
         if len(ep.coverage):
             cov = 100.0 * float(np.interp(upto, ep.coverage[:, 0], ep.coverage[:, 1]))
         label = f"{ep.world} {ep.method} seed {ep.seed}  {upto:6.1f} m  {cov:5.1f}%  decisions {n_dec}"
-        draw.rectangle([0, 0, frame.width, 14], fill=(255, 255, 255))
         draw.text((3, 2), label, fill=(0, 0, 0))
         out_frames.append(frame.convert("P", palette=Image.Palette.ADAPTIVE, colors=32))
     path.parent.mkdir(parents=True, exist_ok=True)
