@@ -131,7 +131,7 @@ def _font_scale_for_height(height_px: int, thickness: int) -> float:
 
 
 def _label_size(text: str, height_px: int) -> tuple[int, int, float, int]:
-    thick = max(2, height_px // 8)
+    thick = max(2, round(height_px / 7))
     scale = _font_scale_for_height(height_px, thick)
     (tw, th), _ = cv2.getTextSize(text, FONT, scale, thick)
     return tw + 4, th + 4, scale, thick  # with the outline
@@ -294,9 +294,9 @@ def annotate_map_frame(
         text = str(f.index)
         tw, th, _, _ = _label_size(text, LABEL_HEIGHT_PX)
         cu, cv_ = _place_label((gu, gv), (tw, th), (out_w, out_h), placed)
-        if math.hypot(cu - gu, cv_ - gv) > max(tw, th) / 2:
+        if math.hypot(cu - gu, cv_ - gv) > max(tw, th) / 2:  # pushed off its goal: dot + leader line
             cv2.line(img, (gu, gv), (cu, cv_), BLACK, 1, cv2.LINE_AA)
-        cv2.circle(img, (gu, gv), 3, MAGENTA, -1, cv2.LINE_AA)
+            cv2.circle(img, (gu, gv), 3, MAGENTA, -1, cv2.LINE_AA)
         _put_outlined(img, text, (cu, cv_), LABEL_HEIGHT_PX, MAGENTA)
 
     footer = np.full((FOOTER_PX, out_w, 3), 255, dtype=np.uint8)

@@ -1,0 +1,69 @@
+"""End-to-end: `vlmexplore explore --selector vlm` against a scripted fake server, then replayed."""
+
+from __future__ import annotations
+
+import json
+import logging
+from pathlib import Path
+
+import pytest
+
+from fakes.servers import Act, FakeVlmServer, Request, status, text
+from fakes.vlmctx import FAKE_KEY, clean_env  # noqa: F401
+from vlmexplore.cli import main
+
+
+def _script() -> tuple[list[int], object]:
+    seen = [0]
+
+    def act(req: Request) -> Act:
+        seen[0] += 1
+        k = seen[0]
+        if k == 1:
+            return status(500)
+        if k == 3:
+            return text("Hmm, hard to say.")
+        n = req.n_images_last_turn() - 1  # frontier images (the map is one of them)
+        return text(f"{max(0, n - 1)}\nThe last but one looks like it leads somewhere.")
+
+    return seen, act
+
+
+def test_explore_with_a_fake_vlm_then_replay(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                             capsys: pytest.CaptureFixture[str],
+                                             caplog: pytest.LogCaptureFixture) -> None:
+    caplog.set_level(logging.DEBUG)
+    monkeypatch.setenv("OPENAI_API_KEY", FAKE_KEY)
+    live, again = tmp_path / "live", tmp_path / "replay"
+    seen, act = _script()
+    with FakeVlmServer(act) as srv:  # type: ignore[arg-type]
+        rc = main(["explore", "--world", "apartment", "--seed", "1", "--selector", "vlm",
+                   "--vlm-provider", "openai", "--vlm-base-url", srv.url("openai"),
+                   "--set", "vlm.backoff_s=0.01", "--out", str(live), "--quiet"])
+    assert rc == 0
+    res = json.loads((live / "result.json").read_text())
+    assert res["termination"] == "complete"
+    assert res["vlm_calls"] == len(srv.posts()) >= 4
+    assert res["vlm_tokens_in"] > 0 and res["vlm_wait_s"] > 0
+    lines = [json.loads(x) for x in (live / "decisions.jsonl").read_text().splitlines()]
+    vlm_dec = [d for d in lines if d.get("selector") == "vlm"]
+    events = [e["event"] for d in vlm_dec for e in d.get("events", [])]
+    assert "fault" in events and "retry" in events and "corrective_turn" in events
+    # The second VLM decision's request carried the first decision's turn.
+    later = [r for r in srv.posts() if len(r.messages()) > 1]
+    assert later and later[0].messages()[1]["role"] == "model"
+
+    monkeypatch.delenv("OPENAI_API_KEY")
+    rc = main(["explore", "--world", "apartment", "--seed", "1", "--selector", "vlm",
+               "--vlm-replay", str(live), "--set", "vlm.backoff_s=0.01", "--out", str(again), "--quiet"])
+    assert rc == 0
+    assert (live / "trajectory.csv").read_text() == (again / "trajectory.csv").read_text()
+    res2 = json.loads((again / "result.json").read_text())
+    for k in ("vlm_calls", "vlm_wait_s", "vlm_tokens_in", "vlm_tokens_out", "vlm_fallbacks", "sim_time_s"):
+        assert res2[k] == res[k], k
+
+    for f in tmp_path.rglob("*"):
+        if f.is_file():
+            assert FAKE_KEY.encode() not in f.read_bytes(), f
+    assert all(FAKE_KEY not in r.getMessage() for r in caplog.records)
+    assert FAKE_KEY not in capsys.readouterr().out
