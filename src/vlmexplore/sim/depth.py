@@ -19,7 +19,7 @@ import numpy as np
 
 from ..config import SimConfig
 from .geometry import Geometry
-from .raycast import PaddedGrid, RayTable, first_blocked, uniform_table
+from .raycast import PaddedGrid, RayTable, face_distance, first_blocked, uniform_table
 
 N_DIRECTIONS = 4096  # angular resolution of the ray table (0.088 degrees)
 
@@ -99,16 +99,10 @@ class DepthScanner:
         hr, hc = self.padded.unflat(hit_flat)
         ca = np.cos(angles)
         sa = np.sin(angles)
-        # Exact distance from the true position to the crossed face line of the hit cell.
-        with np.errstate(divide="ignore", invalid="ignore"):
-            xb = hc + (self.cos_t[dirs] < 0)
-            yb = hr + (self.sin_t[dirs] < 0)
-            t_face = np.where(side == 0, (xb - px) / ca, (yb - py) / sa)
-        # Fallback (grazing rays, direction quantisation): the table distance from the cell centre.
+        # Exact distance from the true position to the crossed face line of the hit cell; the
+        # fallback (corners) is the table distance from the cell centre, projected.
         t_table = te_first - ((px - (c0 + 0.5)) * ca + (py - (r0 + 0.5)) * sa)
-        ok = np.isfinite(t_face) & (t_face >= 0) & (np.abs(t_face - t_table) <= 1.5)
-        t_cells = np.where(ok, t_face, t_table)
-        t_cells = np.maximum(t_cells, 0.0)
+        t_cells = face_distance(self.padded, px, py, ca, sa, hr, hc, side, self.cos_t[dirs] < 0, self.sin_t[dirs] < 0, t_table)
         ranges = t_cells * res
         has_return = ranges <= self.reach_m + 1e-9
         noisy = self.noise_std > 0 and rng is not None

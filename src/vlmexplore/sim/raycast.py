@@ -196,3 +196,30 @@ def ragged_prefix(flat_off: np.ndarray, counts: np.ndarray) -> np.ndarray:
     starts = np.cumsum(counts) - counts
     pos = np.arange(total, dtype=np.int64) - np.repeat(starts - np.arange(counts.size) * length, counts)
     return np.take(flat_off.ravel(), pos)
+
+
+def face_distance(padded: PaddedGrid, px: float, py: float, ca: np.ndarray, sa: np.ndarray,
+                  hr: np.ndarray, hc: np.ndarray, side: np.ndarray, step_neg_x: np.ndarray,
+                  step_neg_y: np.ndarray, t_fallback: np.ndarray) -> np.ndarray:
+    """Distance (cells) from the true sensor position (px, py) (cell units) along (ca, sa) to the
+    face line through which the table walk entered hit cell (hr, hc): exact for straight walls.
+
+    The answer is kept only where it is consistent with the grid: the true ray's point just past it
+    lies in a blocked cell and the point just before it in an open one. Elsewhere (corners,
+    staircases of rasterised diagonal walls) ``t_fallback`` is used (the walk's own distance)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        xb = hc + step_neg_x
+        yb = hr + step_neg_y
+        t = np.where(side == 0, (xb - px) / ca, (yb - py) / sa)
+    ok = np.isfinite(t) & (t >= 0) & (t < 1e6)
+    t = np.where(ok, t, t_fallback)
+    eps = 1e-3
+    hp, wp, pad = padded.hp, padded.wp, padded.pad
+
+    def blocked_at(tt: np.ndarray) -> np.ndarray:
+        c = np.clip(np.floor(px + tt * ca).astype(np.int64) + pad, 0, wp - 1)
+        r = np.clip(np.floor(py + tt * sa).astype(np.int64) + pad, 0, hp - 1)
+        return np.take(padded.blocked, r * wp + c)
+
+    ok &= blocked_at(t + eps) & ~blocked_at(np.maximum(t - eps, 0.0))
+    return np.maximum(np.where(ok, t, t_fallback), 0.0)

@@ -21,7 +21,7 @@ from scipy import ndimage
 from ..config import SimConfig
 from ..worlds.world import OUT_OF_BOUNDS, World
 from .geometry import Geometry
-from .raycast import PaddedGrid, first_blocked, uniform_table
+from .raycast import PaddedGrid, face_distance, first_blocked, uniform_table
 
 N_DIRECTIONS = 8192
 
@@ -49,7 +49,7 @@ CEILING_COLOUR = np.array([236, 236, 230], dtype=np.float32)
 FOG_COLOUR = np.array([168, 168, 172], dtype=np.float32)
 
 
-def room_regions(world: World, door_width_m: float = 0.9) -> np.ndarray:
+def room_regions(world: World, door_width_m: float = 1.2) -> np.ndarray:
     """int32 (H, W): a region id per free cell (0 elsewhere), cut at openings narrower than
     ``door_width_m``: free space eroded by half a door width, split into components, then every
     free cell takes the nearest component's id. Uses ``World.labels`` where they are non-zero."""
@@ -121,6 +121,22 @@ class Renderer:
         fz = self.floor_z[self.floor_rows][:, None]
         self.floor_fwd = fz.astype(np.float32)  # forward distance of each floor row
         self.floor_lat = (fz * (-(u - self.cx) / self.fx)[None, :]).astype(np.float32)  # leftward
+        self.rows = self.rows.astype(np.float32)
+        # What does not depend on the pose: the ceiling, and the floor's fog for each tile tone.
+        cf = self._fog(self.ceil_z)[:, None]
+        ceil_rows = CEILING_COLOUR[None, :] * cf + FOG_COLOUR[None, :] * (1.0 - cf)
+        bg = np.broadcast_to(ceil_rows[:, None, :], (self.h, self.w, 3))
+        self.background = np.clip(bg, 0, 255).astype(np.uint8)
+        ff = self._fog(self.floor_fwd / np.cos(self.rel)[None, :].astype(np.float32))[:, :, None]
+
+        def tone(t: float) -> np.ndarray:
+            img = FLOOR_COLOUR[None, None, :] * (t * ff) + FOG_COLOUR[None, None, :] * (1.0 - ff)
+            return np.clip(img, 0, 255).astype(np.uint8)
+
+        self.floor_a = tone(0.92)
+        self.floor_b = tone(1.04)
+        self.floor_g = tone(0.7)
+        self.grout_ok = self.floor_fwd < 8.0  # no grout lines far away (they would alias)
 
     def _fog(self, d: np.ndarray) -> np.ndarray:
         return np.exp(-np.asarray(d) / self.fog_m).astype(np.float32)
@@ -144,13 +160,9 @@ class Renderer:
         hr, hc = self.padded.unflat(hit)
         ca = np.cos(angles)
         sa = np.sin(angles)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            xb = hc + (self.cos_t[dirs] < 0)
-            yb = hr + (self.sin_t[dirs] < 0)
-            t_face = np.where(side == 0, (xb - px) / ca, (yb - py) / sa)
         t_tab = self.table.t_enter[dirs, first] - ((px - (c0 + 0.5)) * ca + (py - (r0 + 0.5)) * sa)
-        ok = np.isfinite(t_face) & (t_face >= 0) & (np.abs(t_face - t_tab) <= 1.5)
-        dist = np.maximum(np.where(ok, t_face, t_tab), 0.02 / res) * res
+        t = face_distance(self.padded, px, py, ca, sa, hr, hc, side, self.cos_t[dirs] < 0, self.sin_t[dirs] < 0, t_tab)
+        dist = np.maximum(t, 0.02 / res) * res
         dist = np.where(no_hit, self.range_m, dist)
         z = np.maximum(dist * self.cos_rel, 1e-3)
 
@@ -170,32 +182,32 @@ class Renderer:
         edge[1:] |= e
         edge[:-1] |= e & (z[:-1] < z[1:])  # draw the nearer side's line
 
-        top = self.cy - self.fy * (self.wall_h - self.eye) / z
-        bot = self.cy + self.fy * self.eye / z
-        img = np.empty((self.h, self.w, 3), dtype=np.float32)
-        # Ceiling: uniform, fogged by distance per row.
-        cf = self._fog(self.ceil_z)[:, None]
-        img[:] = (CEILING_COLOUR[None, :] * cf + FOG_COLOUR[None, :] * (1.0 - cf))[:, None, :]
-        # Floor: 1 m tiles in world coordinates, fogged by distance.
-        fr = self.floor_rows
-        cyaw, syaw = math.cos(yaw), math.sin(yaw)
-        wx = x + self.floor_fwd * cyaw - self.floor_lat * syaw
-        wy = y + self.floor_fwd * syaw + self.floor_lat * cyaw
-        checker = ((np.floor(wx) + np.floor(wy)) % 2.0).astype(np.float32)
-        grout = (np.abs(wx - np.rint(wx)) < 0.012) | (np.abs(wy - np.rint(wy)) < 0.012)
-        tone = 0.92 + 0.12 * checker
-        tone = np.where(grout & (self.floor_fwd < 8.0), 0.7, tone)
-        ff = self._fog(self.floor_fwd / np.cos(self.rel)[None, :].astype(np.float32))
-        floor = (FLOOR_COLOUR[None, None, :] * (tone * ff)[:, :, None]
-                 + FOG_COLOUR[None, None, :] * (1.0 - ff)[:, :, None])
-        img[fr] = floor
-        # Walls over floor and ceiling.
+        top = (self.cy - self.fy * (self.wall_h - self.eye) / z).astype(np.float32)
+        bot = (self.cy + self.fy * self.eye / z).astype(np.float32)
+        skirt_top = bot - (bot - top) * np.float32(0.04)
+        wall_u8 = np.clip(wall, 0, 255).astype(np.uint8)
+        dark_u8 = np.clip(wall * 0.55, 0, 255).astype(np.uint8)
+        dark_u8[oob] = wall_u8[oob]
+        # Floor: 1 m tiles in world coordinates (three tones, precomputed with the fog per pixel).
+        cyaw, syaw = np.float32(math.cos(yaw)), np.float32(math.sin(yaw))
+        wx = np.float32(x) + self.floor_fwd * cyaw - self.floor_lat * syaw
+        wy = np.float32(y) + self.floor_fwd * syaw + self.floor_lat * cyaw
+        fx = np.floor(wx)
+        fy = np.floor(wy)
+        checker = ((fx + fy).astype(np.int32) & 1).astype(bool)
+        gx = wx - fx
+        gy = wy - fy
+        g = np.float32(0.012)
+        grout = ((gx < g) | (gx > 1 - g) | (gy < g) | (gy > 1 - g)) & self.grout_ok
+        bg = self.background.copy()
+        fr0 = int(self.floor_rows[0])
+        floor = np.where(checker[:, :, None], self.floor_b, self.floor_a)
+        np.copyto(floor, self.floor_g, where=grout[:, :, None])
+        bg[fr0:] = floor
+        # Walls over floor and ceiling; the skirting and the column edges darker.
         rows = self.rows
         in_wall = (rows >= top[None, :]) & (rows < bot[None, :])
-        wall_px = np.broadcast_to(wall[None, :, :], img.shape)
-        np.copyto(img, wall_px, where=in_wall[:, :, None])
-        # Skirting (bottom 4 % of the wall height) and the column edges, darker.
-        skirt = in_wall & (rows >= (bot - (bot - top) * 0.04)[None, :]) & ~oob[None, :]
-        dark = skirt | (in_wall & edge[None, :])
-        img[dark] *= 0.55
-        return np.clip(img, 0, 255).astype(np.uint8)
+        dark = in_wall & ((rows >= skirt_top[None, :]) | edge[None, :])
+        np.copyto(bg, wall_u8[None, :, :], where=in_wall[:, :, None])
+        np.copyto(bg, dark_u8[None, :, :], where=dark[:, :, None])
+        return bg

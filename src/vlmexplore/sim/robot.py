@@ -160,12 +160,14 @@ class SimRobot:
         return self._navigable.copy()
 
     # ------------------------------------------------------------------ internals
-    def _row(self, force: bool = False) -> None:
+    def _row(self, force: bool = False, next_step_m: float = 0.0) -> None:
+        """Log the pose when forced, or when the next sample would leave a gap over the spacing."""
         p = self._pose
         row = (self._t, p.x, p.y, p.yaw)
         if self._traj and self._traj[-1][1:] == row[1:]:
             return
-        if force or self._odo - self._last_row_odo >= self.cfg.sim.trajectory_log_every_m - 1e-9:
+        gap = self._odo - self._last_row_odo
+        if force or gap + next_step_m > self.cfg.sim.trajectory_log_every_m + 1e-9:
             self._traj.append(row)
             self._last_row_odo = self._odo
 
@@ -190,7 +192,7 @@ class SimRobot:
             if self._since_sense_m >= sc.sense_every_m - 1e-9 or self._since_sense_rad >= sc.sense_every_rad - 1e-9:
                 self.sense()
             else:
-                self._row()
+                self._row(next_step_m=d)
 
         _, collided = self.kin.integrate(self._pose, v, w, duration, on_sample)
         self._t = t0 + duration
