@@ -30,6 +30,7 @@ from typing import Any
 
 import cv2
 import numpy as np
+from skimage.graph import MCP_Geometric
 
 from ..config import Config, ConfigError
 from ..grid import OccupancyGrid
@@ -57,6 +58,7 @@ DEFAULTS: dict[str, Any] = {
     "fallback_viewpoint": True,  # a cluster with no ring viewpoint gets its nearest reachable cell
     "replan_period_s": 1.0,  # how often the target cluster is checked while driving
     "replan_fraction": 0.5,  # re-plan once this fraction of the target cluster is no longer frontier
+    "path_cell_m": 0.15,  # cell size of the grid the pairwise path costs are computed on
     "solver": "elkai",  # "elkai" or "greedy" (nearest neighbour + 2-opt)
     "elkai_runs": 5,
     "initial_scan": True,
@@ -149,6 +151,24 @@ def visible_mask(
     return ok & ~blocked
 
 
+def _visibility(opaque: np.ndarray, srcs: np.ndarray, cells: np.ndarray, max_range_cells: float) -> np.ndarray:
+    """(S, N) bool: which ``cells`` each source cell sees (line of sight through non-opaque cells)."""
+    d = cells[None, :, :].astype(float) - srcs[:, None, :].astype(float)  # (S, N, 2)
+    length = np.hypot(d[..., 0], d[..., 1])
+    ok = length <= max_range_cells
+    if not ok.any():
+        return ok
+    steps = int(math.ceil(float(length[ok].max()) * 2)) + 1
+    t = np.linspace(0.0, 1.0, steps)
+    rr = np.floor(srcs[:, None, None, 0] + 0.5 + d[..., 0:1] * t).astype(np.int32)
+    cc = np.floor(srcs[:, None, None, 1] + 0.5 + d[..., 1:2] * t).astype(np.int32)
+    h, w = opaque.shape
+    np.clip(rr, 0, h - 1, out=rr)
+    np.clip(cc, 0, w - 1, out=cc)
+    hit = opaque[rr, cc] & ~((rr == cells[None, :, 0:1]) & (cc == cells[None, :, 1:2]))
+    return ok & ~hit.any(axis=2)
+
+
 def sample_viewpoints(
     grid: OccupancyGrid,
     cluster: Cluster,
@@ -160,51 +180,56 @@ def sample_viewpoints(
     """Fill ``cluster``'s best viewpoint (ring samples, FUEL ``sampleViewpoints``)."""
     res = grid.resolution
     opaque = grid.occupied
-    mean_rc = cluster.cells.mean(axis=0)
-    need = max(1, min(int(p["min_visible_cells"]), int(math.ceil(0.5 * len(cluster.cells)))))
+    cells = cluster.cells
+    mean_rc = cells.mean(axis=0)
+    need = max(1, min(int(p["min_visible_cells"]), int(math.ceil(0.5 * len(cells)))))
     radii = np.linspace(p["ring_min_m"], p["ring_max_m"], max(1, int(p["rings"])))
     angles = np.deg2rad(np.arange(0.0, 360.0, p["ring_step_deg"]))
+    rad_g, ang_g = np.meshgrid(radii, angles, indexing="ij")
+    vr = np.rint(mean_rc[0] + rad_g.ravel() / res * np.sin(ang_g.ravel())).astype(int)
+    vc = np.rint(mean_rc[1] + rad_g.ravel() / res * np.cos(ang_g.ravel())).astype(int)
+    inside = (vr >= 0) & (vr < grid.height) & (vc >= 0) & (vc < grid.width)
+    vr, vc = vr[inside], vc[inside]
+    valid = grid.free[vr, vc] & ~blocked[vr, vc] & np.isfinite(dist[vr, vc])
+    srcs = np.stack([vr[valid], vc[valid]], axis=1)
     best: tuple[int, float, tuple[int, int], float, np.ndarray] | None = None
-    for rad in radii:
-        for a in angles:
-            vr = mean_rc[0] + rad / res * math.sin(a)
-            vc = mean_rc[1] + rad / res * math.cos(a)
-            r, c = int(round(vr)), int(round(vc))
-            if not grid.in_bounds(r, c) or not grid.free[r, c] or blocked[r, c] or not math.isfinite(dist[r, c]):
-                continue
-            vis = visible_mask(opaque, (r, c), cluster.cells, p["view_range_m"] / res)
-            if not vis.any():
-                continue
-            dd = cluster.cells[vis] - np.array([r, c])
+    if len(srcs):
+        sub = cells if len(cells) <= 64 else cells[np.linspace(0, len(cells) - 1, 64).astype(int)]
+        vis = _visibility(opaque, srcs, sub, p["view_range_m"] / res)
+        scale = len(cells) / len(sub)
+        for k in np.flatnonzero(vis.any(axis=1)):
+            r, c = int(srcs[k, 0]), int(srcs[k, 1])
+            seen = sub[vis[k]]
+            dd = seen - np.array([r, c])
             yaw = math.atan2(float(dd[:, 0].mean()), float(dd[:, 1].mean()))
             ang = np.arctan2(dd[:, 0], dd[:, 1])
             in_fov = np.abs((ang - yaw + np.pi) % (2 * np.pi) - np.pi) <= hfov_rad / 2
-            n = int(in_fov.sum())
-            score = (n, -float(dist[r, c]))
-            if n >= need and (best is None or score > (best[0], best[1])):
-                best = (n, -float(dist[r, c]), (r, c), yaw, cluster.cells[vis][in_fov])
+            n = int(round(int(in_fov.sum()) * scale))
+            # ties go to the earlier sample (inner ring first): the choice does not depend on where
+            # the robot is, so an unchanged cluster keeps its viewpoint and its cached path costs
+            if n >= need and (best is None or n > best[0]):
+                best = (n, 0.0, (r, c), yaw, seen[in_fov])
     if best is None and p["fallback_viewpoint"]:
         cand = np.isfinite(dist) & grid.free & ~blocked
-        # nearest reachable free cell to the cluster mean
         idx = np.argwhere(cand)
         if len(idx):
             d2 = (idx[:, 0] - mean_rc[0]) ** 2 + (idx[:, 1] - mean_rc[1]) ** 2
-            k = int(np.argmin(d2))
-            r, c = int(idx[k, 0]), int(idx[k, 1])
-            if math.sqrt(float(d2[k])) * res <= p["ring_max_m"]:
-                vis = visible_mask(opaque, (r, c), cluster.cells, p["view_range_m"] / res)
-                if vis.any():
-                    dd = cluster.cells[vis] - np.array([r, c])
+            kk = int(np.argmin(d2))
+            r, c = int(idx[kk, 0]), int(idx[kk, 1])
+            if math.sqrt(float(d2[kk])) * res <= p["ring_max_m"]:
+                vis1 = visible_mask(opaque, (r, c), cells, p["view_range_m"] / res)
+                if vis1.any():
+                    dd = cells[vis1] - np.array([r, c])
                     yaw = math.atan2(float(dd[:, 0].mean()), float(dd[:, 1].mean()))
-                    best = (int(vis.sum()), -float(dist[r, c]), (r, c), yaw, cluster.cells[vis])
+                    best = (int(vis1.sum()), -float(dist[r, c]), (r, c), yaw, cells[vis1])
     if best is None:
         return
-    n, _, (r, c), yaw, cells = best
+    n, _, (r, c), yaw, seen_cells = best
     cluster.view_rc = (r, c)
     cluster.viewpoint = grid.cell_to_world(r, c)
     cluster.yaw = yaw
     cluster.visible = n
-    cluster.visible_cells = cells
+    cluster.visible_cells = seen_cells
 
 
 def view_cost(path_m: float, yaw_from: float, yaw_to: float, v_max: float, yaw_rate: float) -> float:
@@ -249,9 +274,8 @@ def solve_open_tour(cost: np.ndarray, solver: str = "elkai", runs: int = 5) -> l
             order = tour[k:] + tour[:k]
         except Exception:  # noqa: BLE001 - any solver failure falls back to the heuristic
             order = None
-    greedy = _two_opt(_nearest_neighbour(c), c)
-    if order is None or sorted(order) != list(range(n)) or _tour_cost(greedy, c) < _tour_cost(order, c) - 1e-9:
-        return greedy
+    if order is None or sorted(order) != list(range(n)):
+        return _two_opt(_nearest_neighbour(c), c)
     return order
 
 
@@ -358,15 +382,34 @@ class Tour:
         return TourPlan(good, [k - 1 for k in order[1:]], _tour_cost(order, np.where(np.isfinite(cost), cost, 0.0)))
 
     def _pairwise(self, ok: np.ndarray, rcs: list[tuple[int, int]], res: float) -> np.ndarray:
-        """Symmetric path lengths between viewpoints; cached by cell pair (FUEL keeps them per cluster)."""
-        from .common import path_lengths
-
+        """Symmetric path lengths between viewpoints, on a grid of about ``path_cell_m`` cells (a coarse cell is
+        traversable when any of its cells is), cached by cell pair between plans (FUEL keeps them
+        per cluster and recomputes only for changed clusters)."""
+        f = max(1, int(round(self.p["path_cell_m"] / res)))
+        if f > 1:
+            h, w = ok.shape
+            hh, ww = -(-h // f), -(-w // f)
+            padded = np.zeros((hh * f, ww * f), bool)
+            padded[:h, :w] = ok
+            coarse: np.ndarray = np.asarray(padded.reshape(hh, f, ww, f).any(axis=(1, 3)))
+        else:
+            coarse = np.asarray(ok)
+        costs = np.where(coarse, 1.0, np.inf)
+        crc = [(r // f, c // f) for r, c in rcs]
         m = len(rcs)
         out = np.zeros((m, m))
+        mcp: MCP_Geometric | None = None  # built once, reused for every source
         for i in range(m):
             missing = [j for j in range(m) if j != i and (rcs[i], rcs[j]) not in self._cache]
             if missing:
-                d = path_lengths(ok, rcs[i], [rcs[j] for j in missing], res)
+                d = np.full(len(missing), np.inf)
+                if coarse[crc[i]]:
+                    if mcp is None:
+                        mcp = MCP_Geometric(costs, fully_connected=True)
+                    ends = [crc[j] for j in missing if coarse[crc[j]]]
+                    if ends:
+                        dist, _ = mcp.find_costs([crc[i]], ends, find_all_ends=True)
+                        d = np.array([float(dist[crc[j]]) * res * f if coarse[crc[j]] else np.inf for j in missing])
                 for j, dj in zip(missing, d, strict=True):
                     self._cache[(rcs[i], rcs[j])] = float(dj)
                     self._cache[(rcs[j], rcs[i])] = float(dj)
