@@ -26,10 +26,22 @@ from PIL import Image
 from .generator import DEFAULT_RESOLUTION, DEFAULT_SIZES_M, GENERATED_LICENSE, STYLES, generate, parse_size
 from .houseexpo import load_houseexpo
 from .map_server import load_map_server, read_map_yaml
-from .start import DEFAULT_ROBOT_RADIUS_M, START_MARGIN_M, choose_start, point_clearance
+from .start import DEFAULT_ROBOT_RADIUS_M, START_MARGIN_M, choose_start, point_clearance, validate_start
 from .world import FREE, World, WorldError
 
 DEFAULT_WORLD = "office"
+
+# re-exported: callers may take the start helpers from here too
+__all__ = [
+    "CATALOGUE",
+    "Entry",
+    "choose_start",
+    "data_path",
+    "default_world_name",
+    "list_worlds",
+    "load_world",
+    "validate_start",
+]
 
 
 @dataclass(frozen=True)
