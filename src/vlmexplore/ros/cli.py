@@ -1,0 +1,87 @@
+"""``vlmexplore ros`` (the explorer node) and ``vlmexplore ros-sim`` (the simulated robot node).
+
+Both accept ROS arguments after the flags (``name:=value`` remappings, ``_param:=value`` private
+parameters). A flag, when given, wins over the private parameter ``~name``, which wins over the
+default. rospy is imported only when a command runs: without ROS, each prints one line saying how
+to install it.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from ..registry import SELECTORS
+
+
+def _ros_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("ros_args", nargs="*", metavar="NAME:=VALUE",
+                   help="ROS remappings and private parameters, e.g. map:=/rtabmap/grid_map _speedup:=10")
+
+
+def _config_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--preset", default="default", choices=["default", "paper"])
+    p.add_argument("--config", dest="config_file", default=None, help="YAML file of config sections")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a config value, e.g. --set frontier.max_distance_m=4 (repeatable)")
+    p.add_argument("--seed", type=int, default=0)
+
+
+def cmd_ros(args: argparse.Namespace) -> int:
+    from .explorer_node import run_explorer
+
+    return run_explorer(args)
+
+
+def cmd_ros_sim(args: argparse.Namespace) -> int:
+    from .sim_node import run_sim
+
+    return run_sim(args)
+
+
+def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    p = sub.add_parser("ros", help="run the explorer as a ROS 1 node (map, TF, move_base, RViz markers)")
+    p.add_argument("--selector", default="nearest", choices=sorted(SELECTORS), help="frontier selector")
+    _config_args(p)
+    p.add_argument("--max-distance", type=float, default=None, help="stop after this many metres")
+    p.add_argument("--vlm-provider", default=None, help="gemini, openai, anthropic or replay")
+    p.add_argument("--vlm-model", default=None)
+    p.add_argument("--vlm-base-url", default=None, help="e.g. http://localhost:8000/v1 for vLLM / Ollama")
+    p.add_argument("--vlm-replay", default=None, help="episode folder (or exchanges file) to replay")
+    p.add_argument("--out", default=None, help="episode folder (default: a new folder under runs/)")
+    p.add_argument("--force", action="store_true", help="overwrite an existing episode folder")
+    p.add_argument("--node-name", default="vlmexplore_explorer")
+    g = p.add_argument_group("ROS names and waits (each also a private parameter ~NAME)")
+    g.add_argument("--map-topic", dest="map_topic", default=None, help="nav_msgs/OccupancyGrid (default /map)")
+    g.add_argument("--odom-topic", dest="odom_topic", default=None, help="nav_msgs/Odometry fallback (/odom)")
+    g.add_argument("--camera-topic", dest="camera_topic", default=None,
+                   help="sensor_msgs/Image rgb8/bgr8 (/camera/rgb/image_raw)")
+    g.add_argument("--cmd-vel-topic", dest="cmd_vel_topic", default=None, help="geometry_msgs/Twist (/cmd_vel)")
+    g.add_argument("--move-base-action", dest="move_base_action", default=None, help="action name (move_base)")
+    g.add_argument("--global-frame", dest="global_frame", default=None, help="map frame (map)")
+    g.add_argument("--base-frame", dest="base_frame", default=None, help="robot frame (base_link)")
+    g.add_argument("--marker-topic", dest="marker_topic", default=None, help="MarkerArray topic (~markers)")
+    g.add_argument("--resume-topic", dest="resume_topic", default=None, help="std_msgs/Bool pause/resume (~resume)")
+    g.add_argument("--map-timeout", dest="map_timeout_s", type=float, default=None, help="seconds (30)")
+    g.add_argument("--tf-timeout", dest="tf_timeout_s", type=float, default=None, help="seconds (10)")
+    g.add_argument("--server-timeout", dest="server_timeout_s", type=float, default=None, help="seconds (30)")
+    g.add_argument("--return-to-start", dest="return_to_start", action="store_const", const=True, default=None,
+                   help="drive back to the start pose when exploration ends")
+    g.add_argument("--start-paused", dest="start_paused", action="store_const", const=True, default=None,
+                   help="wait for True on the resume topic before the first goal")
+    _ros_args(p)
+    p.set_defaults(func=cmd_ros)
+
+    s = sub.add_parser("ros-sim", help="serve the simulated robot over ROS 1 (map, TF, odom, camera, move_base)")
+    s.add_argument("--world", dest="world", default=None, help="catalogue name, generated spec or map file")
+    _config_args(s)
+    s.add_argument("--start", default=None, help="start pose X,Y[,YAW] (default: the world's start for --seed)")
+    s.add_argument("--speedup", dest="speedup", type=float, default=None,
+                   help="simulated seconds per wall second (1); /clock is published")
+    s.add_argument("--goal-mode", dest="goal_mode", default=None, choices=["navigate", "reject", "abort"],
+                   help="what the move_base server does with goals (navigate)")
+    s.add_argument("--camera-hz", dest="camera_hz", type=float, default=None,
+                   help="images per simulated second while subscribed (1)")
+    s.add_argument("--out", default=None, help="folder for sim_result.json (true coverage) and trajectory.csv")
+    s.add_argument("--node-name", default="vlmexplore_sim")
+    _ros_args(s)
+    s.set_defaults(func=cmd_ros_sim)
