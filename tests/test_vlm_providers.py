@@ -293,5 +293,22 @@ def test_record_layout_and_no_key(tmp_path: Path, monkeypatch: pytest.MonkeyPatc
     _assert_no_key(tmp_path, caplog)
 
 
+@pytest.mark.parametrize("proto", PROTOCOLS)
+@pytest.mark.parametrize("code", [400, 500])
+def test_an_error_that_echoes_the_key_is_scrubbed(proto: str, code: int, tmp_path: Path,
+                                                  monkeypatch: pytest.MonkeyPatch,
+                                                  caplog: pytest.LogCaptureFixture) -> None:
+    caplog.set_level(logging.DEBUG)
+    echo = status(code, message=f"API key {FAKE_KEY} not valid. Please pass a valid API key.")
+    with FakeVlmServer(default=echo) as srv:
+        sel = _selector(proto, srv, tmp_path, monkeypatch, max_retries=1)
+        ch = sel.choose(make_ctx())
+        sel.close()
+    assert ch.fallback
+    msgs = [e.get("message", "") for e in ch.events]
+    assert any("not valid" in m for m in msgs) and any("***" in m for m in msgs)
+    _assert_no_key(tmp_path, caplog, *(str(e) for e in ch.events), ch.reasoning)
+
+
 def _ignore(_: Request) -> None:  # keep the import used for type readers
     return None

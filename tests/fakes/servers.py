@@ -28,14 +28,15 @@ class Act:
     status: int = 200
     retry_after: str | None = None
     delay_s: float = 0.0
+    message: str = ""  # error message in the error body (e.g. one that echoes the key)
 
 
 def text(t: str) -> Act:
     return Act("text", text=t)
 
 
-def status(code: int, retry_after: str | None = None) -> Act:
-    return Act("status", status=code, retry_after=retry_after)
+def status(code: int, retry_after: str | None = None, message: str = "") -> Act:
+    return Act("status", status=code, retry_after=retry_after, message=message)
 
 
 def slow(seconds: float, t: str = "0") -> Act:
@@ -175,13 +176,14 @@ class FakeVlmServer:
                     time.sleep(act.delay_s)
                 if act.kind == "status":
                     headers = {"Retry-After": act.retry_after} if act.retry_after is not None else {}
-                    self._reply(act.status, _error_body(req.protocol, act.status), headers)
+                    self._reply(act.status, _error_body(req.protocol, act.status, act.message), headers)
                     return
                 self._reply(200, _ok_body(req, act, server.model_id))
 
         self._httpd = ThreadingHTTPServer(("127.0.0.1", 0), Handler)
         self._httpd.daemon_threads = True
-        self._thread = threading.Thread(target=self._httpd.serve_forever, daemon=True)
+        self._thread = threading.Thread(target=self._httpd.serve_forever, kwargs={"poll_interval": 0.02},
+                                        daemon=True)
 
     def _next(self, req: Request) -> Act:
         if callable(self.script):
@@ -213,16 +215,17 @@ class FakeVlmServer:
         self._httpd.server_close()
 
 
-def _error_body(protocol: str, code: int) -> dict[str, Any]:
+def _error_body(protocol: str, code: int, message: str = "") -> dict[str, Any]:
+    message = message or f"fake error {code}"
     if protocol == "gemini":
         status = {429: "RESOURCE_EXHAUSTED", 500: "INTERNAL", 503: "UNAVAILABLE", 401: "UNAUTHENTICATED",
                   403: "PERMISSION_DENIED", 400: "INVALID_ARGUMENT"}.get(code, "UNKNOWN")
-        return {"error": {"code": code, "message": f"fake error {code}", "status": status}}
+        return {"error": {"code": code, "message": message, "status": status}}
     if protocol == "anthropic":
         kind = {429: "rate_limit_error", 500: "api_error", 529: "overloaded_error", 401: "authentication_error",
                 400: "invalid_request_error"}.get(code, "api_error")
-        return {"type": "error", "error": {"type": kind, "message": f"fake error {code}"}}
-    return {"error": {"message": f"fake error {code}", "type": "server_error", "code": code}}
+        return {"type": "error", "error": {"type": kind, "message": message}}
+    return {"error": {"message": message, "type": "server_error", "code": code}}
 
 
 def _ok_body(req: Request, act: Act, model: str) -> dict[str, Any]:
