@@ -44,6 +44,7 @@ def known_episode(folder: Path) -> None:
     lines = [
         {"decision": 1, "t": 1.0, "pose": [0.5, 0, 0], "candidates": [], "choice": 0, "reason": "vlm", "selector": "vlm", "events": []},
         {"event": "backtrack", "t": 3.0},
+        {"event": "nav", "decision": 1, "success": True, "reason": "reached", "t": 4.0},
         {"decision": 2, "t": 5.0, "pose": [2.5, 0, 0], "candidates": [], "choice": 1, "reason": "vlm", "selector": "vlm", "events": []},
     ]
     (folder / "decisions.jsonl").write_text("".join(json.dumps(x) + "\n" for x in lines) + '{"decision": 3, "t"')  # torn line
@@ -59,7 +60,7 @@ def known_episode(folder: Path) -> None:
 def test_known_episode(tmp_path: Path) -> None:
     known_episode(tmp_path / "ep")
     ep = load_episode(tmp_path / "ep")
-    assert len(ep.decisions) == 2 and len(ep.events) == 1
+    assert len(ep.decisions) == 2 and len(ep.events) == 2
     m = episode_metrics(ep)
     assert (m["world"], m["method"], m["seed"], m["preset"]) == ("line", "vlm", 4, "paper")
     assert m["coverage"] == 1.0 and m["distance_m"] == 14.0 and m["termination"] == "complete"

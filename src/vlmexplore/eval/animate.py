@@ -193,7 +193,8 @@ def animate_episode(ep: Episode, path: Path, frames: int = 60, max_px: int = 520
                 draw.ellipse([sx[0] - 2, sy[0] - 2, sx[0] + 2, sy[0] + 2], fill=SCAN)
         n_dec = 0
         for t, pose in dec:
-            if math.isfinite(t) and t <= t_now + 1e-6 and len(pose) >= 2:
+            if (math.isfinite(t) and t <= t_now + 1e-6 and len(pose) >= 2
+                    and all(isinstance(v, (int, float)) and math.isfinite(v) for v in pose[:2])):
                 n_dec += 1
                 dx, dy = to_px(np.array([float(pose[0])]), np.array([float(pose[1])]))
                 draw.ellipse([dx[0] - 4, dy[0] - 4, dx[0] + 4, dy[0] + 4], outline=DECISION, width=2)

@@ -130,7 +130,9 @@ def load_episode(folder: str | Path) -> Episode:
                 continue
             if not isinstance(entry, dict):
                 continue
-            (decisions if "decision" in entry else events).append(entry)
+            # decision lines have a "decision" number and no "event" key; event lines may carry the
+            # number of the decision they belong to ({"event": "nav", "decision": 3, ...})
+            (decisions if "decision" in entry and "event" not in entry else events).append(entry)
     return Episode(
         path=path,
         result=result,
