@@ -71,6 +71,15 @@ def room_regions(world: World, door_width_m: float = 1.2) -> np.ndarray:
     return regions
 
 
+def _pack(rgb: np.ndarray) -> np.ndarray:
+    """float RGB (..., 3) -> uint32 pixels whose bytes in memory are R, G, B, 255."""
+    c = np.clip(rgb, 0, 255).astype(np.uint8)
+    out = np.empty(c.shape[:-1] + (4,), dtype=np.uint8)
+    out[..., :3] = c
+    out[..., 3] = 255
+    return out.view(np.uint32)[..., 0]
+
+
 def _colour_of(region: np.ndarray) -> np.ndarray:
     # A fixed scramble so neighbouring ids get different colours.
     return PALETTE[(region.astype(np.int64) * 7 + 3) % len(PALETTE)]
@@ -126,16 +135,15 @@ class Renderer:
         cf = self._fog(self.ceil_z)[:, None]
         ceil_rows = CEILING_COLOUR[None, :] * cf + FOG_COLOUR[None, :] * (1.0 - cf)
         bg = np.broadcast_to(ceil_rows[:, None, :], (self.h, self.w, 3))
-        self.background = np.clip(bg, 0, 255).astype(np.uint8)
+        self.background32 = _pack(bg)
         ff = self._fog(self.floor_fwd / np.cos(self.rel)[None, :].astype(np.float32))[:, :, None]
 
         def tone(t: float) -> np.ndarray:
-            img = FLOOR_COLOUR[None, None, :] * (t * ff) + FOG_COLOUR[None, None, :] * (1.0 - ff)
-            return np.clip(img, 0, 255).astype(np.uint8)
+            return _pack(FLOOR_COLOUR[None, None, :] * (t * ff) + FOG_COLOUR[None, None, :] * (1.0 - ff))
 
-        self.floor_a = tone(0.92)
-        self.floor_b = tone(1.04)
-        self.floor_g = tone(0.7)
+        self.floor_a32 = tone(0.92)
+        self.floor_b32 = tone(1.04)
+        self.floor_g32 = tone(0.7)
         self.grout_ok = self.floor_fwd < 8.0  # no grout lines far away (they would alias)
 
     def _fog(self, d: np.ndarray) -> np.ndarray:
@@ -185,9 +193,8 @@ class Renderer:
         top = (self.cy - self.fy * (self.wall_h - self.eye) / z).astype(np.float32)
         bot = (self.cy + self.fy * self.eye / z).astype(np.float32)
         skirt_top = bot - (bot - top) * np.float32(0.04)
-        wall_u8 = np.clip(wall, 0, 255).astype(np.uint8)
-        dark_u8 = np.clip(wall * 0.55, 0, 255).astype(np.uint8)
-        dark_u8[oob] = wall_u8[oob]
+        wall32 = _pack(wall)
+        dark32 = np.where(oob, wall32, _pack(wall * 0.55))
         # Floor: 1 m tiles in world coordinates (three tones, precomputed with the fog per pixel).
         cyaw, syaw = np.float32(math.cos(yaw)), np.float32(math.sin(yaw))
         wx = np.float32(x) + self.floor_fwd * cyaw - self.floor_lat * syaw
@@ -199,15 +206,12 @@ class Renderer:
         gy = wy - fy
         g = np.float32(0.012)
         grout = ((gx < g) | (gx > 1 - g) | (gy < g) | (gy > 1 - g)) & self.grout_ok
-        bg = self.background.copy()
+        # Compose on packed RGBA pixels (one uint32 each): far fewer element operations.
+        img = self.background32.copy()
         fr0 = int(self.floor_rows[0])
-        floor = np.where(checker[:, :, None], self.floor_b, self.floor_a)
-        np.copyto(floor, self.floor_g, where=grout[:, :, None])
-        bg[fr0:] = floor
-        # Walls over floor and ceiling; the skirting and the column edges darker.
+        img[fr0:] = np.where(grout, self.floor_g32, np.where(checker, self.floor_b32, self.floor_a32))
         rows = self.rows
         in_wall = (rows >= top[None, :]) & (rows < bot[None, :])
-        dark = in_wall & ((rows >= skirt_top[None, :]) | edge[None, :])
-        np.copyto(bg, wall_u8[None, :, :], where=in_wall[:, :, None])
-        np.copyto(bg, dark_u8[None, :, :], where=dark[:, :, None])
-        return bg
+        img = np.where(in_wall, np.where(rows >= skirt_top[None, :], dark32[None, :], wall32[None, :]), img)
+        img = np.where(in_wall & edge[None, :], dark32[None, :], img)
+        return np.ascontiguousarray(img.view(np.uint8).reshape(self.h, self.w, 4)[:, :, :3])
