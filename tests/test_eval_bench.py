@@ -145,3 +145,39 @@ def test_plan_skips_done_episodes(tmp_path: Path) -> None:
     run_task(plan.tasks[0])
     again = plan_bench("w1,w2", "nearest,nbv", 2, tmp_path, runner=FAKE)
     assert again.skipped == [plan.tasks[0].key] and len(again.tasks) == 7
+
+
+@pytest.mark.slow
+def test_real_episodes_killed_and_resumed(tmp_path: Path) -> None:
+    """The real run_episode: 2 small worlds x 1 method x 2 seeds, short episodes, SIGKILL after the
+    first episode is published, then the same command again."""
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "vlmexplore.cli", "bench", "--worlds", "apartment,tb3_sandbox", "--methods", "nearest",
+           "--seeds", "2", "--workers", "2", "--out", str(out), "--max-distance", "6", "-q", "--no-animation"]
+    proc = subprocess.Popen([*cmd, "--no-report"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and proc.poll() is None and not (out.exists() and episodes(out)):
+        time.sleep(0.05)
+    assert proc.poll() is None, proc.stderr.read().decode() if proc.stderr else ""
+    proc.send_signal(signal.SIGKILL)
+    proc.wait(timeout=10)
+    if proc.stderr:
+        proc.stderr.close()
+    time.sleep(1.0)
+    first = episodes(out)
+    stamps = {k: (out / k / "result.json").stat().st_mtime_ns for k in first}
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    final = episodes(out)
+    assert sorted(final) == sorted(f"{w}__nearest__seed{s}" for w in ("apartment", "tb3_sandbox") for s in (0, 1))
+    for key, res in final.items():
+        assert res["status"] == "ok", (key, res.get("error"))
+        assert res["termination"] in ("max_distance", "complete")
+        assert res["distance_m"] <= 6.5
+        for name in ("trajectory.csv", "coverage.csv", "decisions.jsonl", "episode.npz", "map.png", "bench.json"):
+            assert (out / key / name).exists()
+    assert {k: (out / k / "result.json").stat().st_mtime_ns for k in first} == stamps
+    assert leftovers(out) == []
+    with (out / "results.csv").open() as fh:
+        rows = fh.read().strip().splitlines()
+    assert len(rows) == 5 and (out / "report.html").exists() and (out / "figures" / "paths_apartment.png").exists()
