@@ -9,6 +9,8 @@ import numpy as np
 
 from ..grid import OCCUPIED, UNKNOWN, OccupancyGrid
 
+HALF_DIAGONAL = 0.7072  # half a cell's diagonal, in cells
+
 
 @dataclass
 class Costmap:
@@ -32,10 +34,11 @@ class Costmap:
         src = np.where(occ, 0, 255).astype(np.uint8)
         clearance = cv2.distanceTransform(src, cv2.DIST_L2, cv2.DIST_MASK_PRECISE).astype(np.float32)
         clearance *= grid.resolution
-        # A cell is lethal when its centre is nearer than the radius to an obstacle cell's edge:
-        # centre-to-centre distance minus half a cell approximates the distance to the edge.
+        # A cell is lethal when its centre may be nearer than the radius to an obstacle cell's
+        # boundary: centre-to-centre distance minus half a cell diagonal bounds the distance to the
+        # nearest point of that cell (so a path on traversable cells never touches a known wall).
         radius = robot_radius_m + inflation_m
-        traversable = clearance - 0.5 * grid.resolution >= radius - 1e-6
+        traversable = clearance - HALF_DIAGONAL * grid.resolution >= radius - 1e-6
         if not allow_unknown:
             traversable &= grid.data != UNKNOWN
         cost = np.ones(grid.data.shape, dtype=np.float64)

@@ -90,7 +90,27 @@ def path_blocked(grid: Any, path: list[tuple[float, float]], radius_m: float) ->
     clr = cv2.distanceTransform(np.where(occ, 0, 255).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
     rr = np.clip(rows - r0, 0, r1 - r0 - 1)
     cc = np.clip(cols - c0, 0, c1 - c0 - 1)
-    return bool((clr[rr, cc] * res - 0.5 * res < radius_m - 1e-6).any())
+    return bool((clr[rr, cc] * res - 0.7072 * res < radius_m - 1e-6).any())
+
+
+def _segment_traversable(cm: Costmap, x0: float, y0: float, x1: float, y1: float) -> bool:
+    g = cm.grid
+    n = max(1, int(math.hypot(x1 - x0, y1 - y0) / (0.5 * g.resolution)))
+    for k in range(1, n + 1):
+        r, c = g.world_to_cell(x0 + (x1 - x0) * k / n, y0 + (y1 - y0) * k / n)
+        if not g.in_bounds(r, c) or not cm.traversable[r, c]:
+            return False
+    return True
+
+
+def _occupied_near(grid: Any, x: float, y: float, within_m: float) -> bool:
+    r, c = grid.world_to_cell(x, y)
+    k = max(1, int(math.ceil(within_m / grid.resolution)))
+    win = grid.data[max(0, r - k):r + k + 1, max(0, c - k):c + k + 1]
+    return bool((win == OCCUPIED).any())
+
+
+MAX_BUMPS_PER_GOAL = 30
 
 
 class Navigator:
@@ -127,6 +147,7 @@ class Navigator:
         next_check = base.now() + cfg.replan_period_s
         win_t, win_x, win_y = base.now(), p.x, p.y
         collisions = 0
+        bumps_total = 0
         replans = 0
         tol = cfg.goal_tolerance_m
         look = cfg.lookahead_m
@@ -175,26 +196,41 @@ class Navigator:
             j = idx
             while j < n - 1 and math.hypot(path[j][0] - p.x, path[j][1] - p.y) < look:
                 j += 1
+            # No corner cutting: shorten the lookahead until the straight line to it stays on
+            # traversable cells of the costmap.
+            while j > idx and not _segment_traversable(planner.cm, p.x, p.y, path[j][0], path[j][1]):
+                j -= 1
             tx, ty = path[j]
             err = wrap_angle(math.atan2(ty - p.y, tx - p.x) - p.yaw)
-            if abs(err) > 0.5:
+            if collisions >= 3:
+                # Recovery: back off a little along the way we came, then try again.
+                base.drive(-0.5 * self.vmax, 0.0, self.dt * 2)
+                collisions = 1
+                continue
+            if abs(err) > (0.5 if collisions == 0 else 0.08):  # after a bump: face the target first
                 v_cmd, w_cmd = 0.0, max(-self.wmax, min(self.wmax, err / self.dt))
             else:
                 v_cmd = min(self.vmax * max(0.3, math.cos(err)), dgoal / self.dt)
                 w_cmd = max(-self.wmax, min(self.wmax, 1.5 * err / max(self.dt * 5, 1e-3)))
             moved_ok = base.drive(v_cmd, w_cmd, self.dt)
             if moved_ok:
-                collisions = 0
+                if v_cmd > 0:
+                    collisions = 0
             else:
                 collisions += 1
-                if collisions > 8:
+                bumps_total += 1
+                if bumps_total > MAX_BUMPS_PER_GOAL:
                     return result(False, "blocked")
                 if v_cmd > 0:
-                    # Bumper: an obstacle the map does not show lies just ahead of the motion.
+                    # Bumper: an obstacle lies just ahead of the motion. Keep it only when the map
+                    # does not already show one there (a collision the map does not explain).
                     q = base.pose()
                     heading = q.yaw + w_cmd * self.dt * 0.5
                     reach = self.radius + 0.5 * planner.cm.grid.resolution
-                    bumps_of(base).append((q.x + reach * math.cos(heading), q.y + reach * math.sin(heading)))
+                    bx, by = q.x + reach * math.cos(heading), q.y + reach * math.sin(heading)
+                    explained = _occupied_near(base.occupancy(), q.x, q.y, self.radius + 2 * planner.cm.grid.resolution)
+                    if not explained:
+                        bumps_of(base).append((bx, by))
         if yaw is not None:
             err = wrap_angle(yaw - base.pose().yaw)
             for _ in range(int(2 * math.pi / max(self.wmax * self.dt, 1e-3)) + 10):

@@ -11,8 +11,11 @@ import math
 import numpy as np
 from skimage.graph import MCP_Geometric
 
-from ..grid import UNKNOWN
+from ..grid import OCCUPIED, UNKNOWN
 from .costmap import Costmap
+
+ESCAPE_RADIUS_M = 0.5  # around a start inside the inflated zone, non-occupied cells are passable ...
+ESCAPE_COST = 20.0  # ... at this cost per cell
 
 
 def _window(cm: Costmap, cells: list[tuple[int, int]], margin_cells: int) -> tuple[int, int, int, int]:
@@ -41,13 +44,17 @@ class Planner:
         self.margin = int(math.ceil(margin_m / costmap.grid.resolution))
 
     def _start_cell(self, x: float, y: float) -> tuple[int, int] | None:
-        # The robot may sit in the inflated zone (the map discretises walls); start from the
-        # nearest traversable cell close by, as move_base's planner clears the robot's footprint.
+        """The robot's own cell (unless it is occupied on the map: then the nearest traversable one).
+
+        The robot may stand in the inflated zone (the map discretises walls, a bumper hit adds an
+        obstacle next to it); the search then escapes through the non-occupied cells around the
+        start at a high cost, as move_base clears the robot's footprint.
+        """
         g = self.cm.grid
         r, c = g.world_to_cell(x, y)
-        if g.in_bounds(r, c) and self.cm.traversable[r, c]:
+        if g.in_bounds(r, c) and g.data[r, c] != OCCUPIED:
             return r, c
-        return self.cm.nearest_traversable(x, y, max_m=0.3)
+        return self.cm.nearest_traversable(x, y, max_m=0.6)
 
     def _search(
         self, start: tuple[int, int], ends: list[tuple[int, int]], uniform: bool
@@ -56,6 +63,18 @@ class Planner:
         cost = self.cm.cost[r0:r1, c0:c1]
         if uniform:
             cost = np.where(np.isfinite(cost), 1.0, np.inf)
+        if not self.cm.traversable[start]:
+            cost = cost.copy()
+            k = int(math.ceil(ESCAPE_RADIUS_M / self.cm.grid.resolution))
+            sr, sc = start[0] - r0, start[1] - c0
+            a0, a1 = max(0, sr - k), min(cost.shape[0], sr + k + 1)
+            b0, b1 = max(0, sc - k), min(cost.shape[1], sc + k + 1)
+            yy, xx = np.mgrid[a0:a1, b0:b1]
+            disc = (yy - sr) ** 2 + (xx - sc) ** 2 <= k * k
+            sub = cost[a0:a1, b0:b1]
+            occ = self.cm.grid.data[r0 + a0:r0 + a1, c0 + b0:c0 + b1] == OCCUPIED
+            escape = disc & ~np.isfinite(sub) & ~occ
+            sub[escape] = ESCAPE_COST
         mcp = MCP_Geometric(cost, fully_connected=True)
         local_ends = [(r - r0, c - c0) for r, c in ends]
         costs, _ = mcp.find_costs([(start[0] - r0, start[1] - c0)], local_ends, find_all_ends=True)
