@@ -119,8 +119,12 @@ class DepthScanner:
             end = np.count_nonzero(self.table.t_enter[dirs, :m] < lim, axis=1) - 1
             end = np.clip(np.minimum(end, first), 0, None)
         else:
-            end_nr = np.count_nonzero(self.table.t_enter[dirs, :m] < self.reach_cells[:, None], axis=1)
-            end = np.where(has_return, first, np.minimum(end_nr, first))
+            end = first.copy()
+            nr = np.flatnonzero(~has_return)
+            if nr.size:  # beams without a return clear the cells they enter within reach
+                reach = self.reach_cells[nr, None]
+                end_nr = np.count_nonzero(self.table.t_enter[dirs[nr], :m] < reach, axis=1)
+                end[nr] = np.minimum(end_nr, first[nr])
         miss_mask = self._cols[None, :m] < end[:, None]
         miss_idx = np.compress(miss_mask.ravel(), idx.ravel())
         hit_idx = idx[rows, end][has_return]

@@ -87,6 +87,7 @@ class SimRobot:
             self._t += float(seconds)
 
     def rotate(self, angle_rad: float) -> None:
+        angle_rad = float(angle_rad)
         if not math.isfinite(angle_rad) or abs(angle_rad) < 1e-9:
             return
         w = math.copysign(self.kin.max_w, angle_rad)
@@ -96,9 +97,10 @@ class SimRobot:
         self._row(force=True)
 
     def drive(self, v: float, w: float, duration: float) -> bool:
+        v, w, duration = float(v), float(w), float(duration)
         if not (math.isfinite(duration) and duration > 0):
             return True
-        return not self._move(v, w, float(duration))
+        return not self._move(v, w, duration)
 
     def capture_rgb(self, yaw: float) -> np.ndarray:
         self.rotate(wrap_angle(yaw - self._pose.yaw))
