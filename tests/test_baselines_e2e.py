@@ -1,0 +1,35 @@
+"""Every baseline ends a small real world through the real command, without a crash or an endless loop."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+WORLD = Path(__file__).resolve().parents[1].parent / "shared" / "worlds" / "explore_bench" / "room.yaml"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("method", ["explore_lite", "nbv", "tour"])
+def test_method_ends_a_real_world(method: str, tmp_path: Path) -> None:
+    if not WORLD.exists():
+        pytest.skip("shared worlds not present")
+    out = tmp_path / method
+    proc = subprocess.run(
+        [sys.executable, "-m", "vlmexplore.cli", "explore", "--method", method, "--world", str(WORLD),
+         "--out", str(out), "--max-distance", "400", "--quiet"],
+        capture_output=True, text=True, timeout=300,
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    result = json.loads((out / "result.json").read_text())
+    assert result["termination"] == "complete"
+    assert result["coverage"] >= 0.85
+    assert 0 < result["distance_m"] < 400
+    assert result["decisions"] >= 1
+    lines = [json.loads(x) for x in (out / "decisions.jsonl").read_text().splitlines()]
+    decisions = [x for x in lines if "decision" in x]
+    assert decisions and all(d["method"] == method for d in decisions)
+    assert (out / "map.png").stat().st_size > 1000

@@ -1,0 +1,128 @@
+"""explore_lite's distinctive rules on hand-made grids."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from vlmexplore.config import make_config
+from vlmexplore.grid import OccupancyGrid
+from vlmexplore.methods.explore_lite import DEFAULTS, ExploreLite, on_blacklist, search_frontiers
+
+RES = 0.05
+
+
+def grid(data: np.ndarray) -> OccupancyGrid:
+    return OccupancyGrid(data.astype(np.int8), RES)
+
+
+def open_room_with_unknown_right() -> OccupancyGrid:
+    """Free on the left (cols < 20), unknown on the right."""
+    d = np.full((40, 40), -1, np.int8)
+    d[:, :20] = 0
+    return grid(d)
+
+
+def test_frontier_cells_are_unknown_side() -> None:
+    g = open_room_with_unknown_right()
+    fr = search_frontiers(g, g.cell_to_world(20, 5), min_frontier_size=0.5, clearance_m=0.0, centroid_quirk=False)
+    assert len(fr) == 1
+    f = fr[0]
+    cols = np.floor((f.points[:, 0] - g.origin[0]) / RES).astype(int)
+    rows = np.floor((f.points[:, 1] - g.origin[1]) / RES).astype(int)
+    # every frontier cell is UNKNOWN (the paper marks the free side instead)
+    assert np.all(g.data[rows, cols] == -1)
+    assert set(cols.tolist()) == {20}
+    assert f.size == 40
+
+
+def test_min_frontier_size_in_metres() -> None:
+    d = np.full((40, 40), 100, np.int8)
+    d[5:35, 5:35] = 0
+    d[10:20, 34] = -1  # a 10-cell (0.5 m) gap of unknown in the right wall
+    g = grid(d)
+    start = g.cell_to_world(20, 20)
+    assert search_frontiers(g, start, min_frontier_size=0.75, clearance_m=0.0) == []
+    assert len(search_frontiers(g, start, min_frontier_size=0.5, clearance_m=0.0)) == 1
+
+
+def test_unreachable_frontier_not_found() -> None:
+    d = np.full((40, 60), 0, np.int8)
+    d[:, 30] = 100  # a full wall
+    d[:, 50:] = -1  # unknown only behind the wall
+    g = grid(d)
+    assert search_frontiers(g, g.cell_to_world(20, 5), min_frontier_size=0.1, clearance_m=0.0) == []
+    assert len(search_frontiers(g, g.cell_to_world(20, 40), min_frontier_size=0.1, clearance_m=0.0)) == 1
+
+
+def two_frontiers() -> tuple[OccupancyGrid, tuple[float, float]]:
+    """A big frontier far away (60 cells, ~9 m) and a small one near (16 cells, ~2 m)."""
+    d = np.full((80, 200), 100, np.int8)
+    d[1:79, 1:199] = 0
+    g = grid(d)
+    robot = g.cell_to_world(40, 20)
+    d[10:70, 199] = -1  # big, ~8.9 m east
+    d[0, 14:30] = -1  # small, ~2 m south, in the boundary row
+    return grid(d), robot
+
+
+@pytest.mark.parametrize(
+    ("potential", "quirk", "expect_big"),
+    [(3.0, True, True), (3.0, False, False), (1e-3, True, True), (1.0, False, False)],
+)
+def test_cost_order(potential: float, quirk: bool, expect_big: bool) -> None:
+    g, robot = two_frontiers()
+    fr = search_frontiers(g, robot, potential_scale=potential, gain_scale=1.0, min_frontier_size=0.5,
+                          clearance_m=0.0, double_resolution_quirk=quirk, centroid_quirk=False)
+    assert len(fr) == 2
+    assert [f.cost for f in fr] == sorted(f.cost for f in fr)
+    big = max(fr, key=lambda f: f.size)
+    assert (fr[0] is big) == expect_big
+    # the cost formula itself
+    f = fr[0]
+    dist_term = f.min_distance * RES if quirk else f.min_distance
+    assert f.cost == pytest.approx(potential * dist_term - f.size * RES)
+
+
+def test_centroid_quirk_pulls_toward_frame_origin() -> None:
+    g = open_room_with_unknown_right()
+    robot = g.cell_to_world(20, 5)
+    plain = search_frontiers(g, robot, min_frontier_size=0.5, clearance_m=0.0, centroid_quirk=False)[0]
+    quirky = search_frontiers(g, robot, min_frontier_size=0.5, clearance_m=0.0, centroid_quirk=True,
+                              frame_origin=robot)[0]
+    # sum of size-1 cells over size: the centroid moves toward the frame origin (the robot start)
+    assert np.hypot(quirky.centroid[0] - robot[0], quirky.centroid[1] - robot[1]) < np.hypot(
+        plain.centroid[0] - robot[0], plain.centroid[1] - robot[1])
+
+
+def test_inscribed_clearance_hides_frontier_next_to_wall() -> None:
+    d = np.full((40, 40), 100, np.int8)
+    d[5:35, 5:35] = 0
+    d[5:35, 30:35] = -1
+    d[20, 5:30] = 100  # a wall touching the unknown band
+    g = grid(d)
+    start = g.cell_to_world(10, 10)
+    wide = search_frontiers(g, start, min_frontier_size=0.1, clearance_m=0.0)
+    narrow = search_frontiers(g, start, min_frontier_size=0.1, clearance_m=0.18)
+    assert sum(f.size for f in narrow) < sum(f.size for f in wide)
+
+
+def test_blacklist_box_is_axis_aligned_five_cells() -> None:
+    tol = DEFAULTS["blacklist_tolerance_cells"] * RES
+    bl = [(1.0, 1.0)]
+    assert on_blacklist((1.0 + 0.24, 1.0 - 0.24), bl, tol)  # inside the box, 0.34 m away
+    assert not on_blacklist((1.0 + 0.26, 1.0), bl, tol)  # just outside in x
+    assert not on_blacklist((1.0, 1.0 + 0.25), bl, tol)  # |dy| == 5 cells is not < 5 cells
+
+
+def test_parameters_from_config() -> None:
+    cfg = make_config("default", overrides=["method.potential_scale=2.5"])
+    m = ExploreLite(cfg, np.random.default_rng(0))
+    assert m.p["potential_scale"] == 2.5
+    cfg = make_config("default", overrides=["method.explore_lite={gain_scale: 0.5}"])
+    assert ExploreLite(cfg, np.random.default_rng(0)).p["gain_scale"] == 0.5
+    assert m.p["planner_frequency"] == pytest.approx(0.33)
+    from vlmexplore.errors import UserError
+
+    with pytest.raises(UserError):
+        ExploreLite(make_config("default", overrides=["method.explore_lite={no_such: 1}"]), np.random.default_rng(0))
