@@ -26,6 +26,10 @@ PATH = (31, 119, 180)
 DECISION = (255, 127, 14)
 ROBOT = (214, 39, 40)
 SCAN = (44, 160, 44)
+TEXT = (0, 0, 0)
+# GIF palette: the frame is drawn with these indices (0 blank, 1 seen, 2 unseen, 3 wall, 4 path,
+# 5 decision, 6 robot, 7 scan, 8 text)
+PALETTE = [v for rgb in (BLANK, FREE_SEEN, FREE_UNSEEN, WALL_SEEN, PATH, DECISION, ROBOT, SCAN, TEXT) for v in rgb]
 
 
 def reveal_from(
@@ -137,14 +141,15 @@ def animate_episode(ep: Episode, path: Path, frames: int = 60, max_px: int = 520
     pad = max(2, int(round(0.5 / res)))
     r0, c0 = np.maximum(inside.min(axis=0) - pad, 0)
     r1, c1 = np.minimum(inside.max(axis=0) + pad + 1, cells.shape)
-    scale = max(1, int(max_px // max(r1 - r0, c1 - c0))) if max(r1 - r0, c1 - c0) < max_px else 1
-    shrink = min(1.0, max_px / max(r1 - r0, c1 - c0))
+    side = max(r1 - r0, c1 - c0)
+    f = max_px / side  # pixels per cell (up or down)
+    band = 30  # two lines of text above the map
+    out_w, out_h = max(1, int(round((c1 - c0) * f))), max(1, int(round((r1 - r0) * f)))
 
     def to_px(x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         col = (x - origin[0]) / res - c0
         row = (y - origin[1]) / res - r0
-        hgt = r1 - r0
-        return col * scale * shrink, (hgt - row) * scale * shrink + 16  # +y up, below the text band
+        return col * f, (r1 - r0 - row) * f + band  # +y up, below the text band
 
     s = cumulative_distance(traj[:, 1:3])
     total = float(s[-1])
@@ -164,51 +169,46 @@ def animate_episode(ep: Episode, path: Path, frames: int = 60, max_px: int = 520
             revealer.add(float(traj[i, 1]), float(traj[i, 2]), float(traj[i, 3]))
             p += 1
         shown = final if last else (revealer.revealed() & final)
-        img = np.empty(cells.shape + (3,), dtype=np.uint8)
-        img[:] = BLANK
-        img[nav & shown] = FREE_SEEN
-        img[nav & ~shown] = FREE_UNSEEN
-        img[(cells == 1) & shown] = WALL_SEEN
+        img = np.zeros(cells.shape, dtype=np.uint8)  # palette indices (see PALETTE)
+        img[nav & shown] = 1
+        img[nav & ~shown] = 2
+        img[(cells == 1) & shown] = 3
         crop = img[r0:r1, c0:c1][::-1]
-        if scale > 1:
-            crop = np.repeat(np.repeat(crop, scale, axis=0), scale, axis=1)
-        frame = Image.fromarray(np.ascontiguousarray(crop))
-        if shrink < 1.0:
-            frame = frame.resize((max(1, int(frame.width * shrink)), max(1, int(frame.height * shrink))), Image.Resampling.NEAREST)
-        band = 16
-        canvas = Image.new("RGB", (frame.width, frame.height + band), (255, 255, 255))
+        frame = Image.fromarray(np.ascontiguousarray(crop), mode="P").resize((out_w, out_h), Image.Resampling.NEAREST)
+        canvas = Image.new("P", (out_w, out_h + band), 0)
         canvas.paste(frame, (0, band))
         frame = canvas
+        frame.putpalette(PALETTE)
         draw = ImageDraw.Draw(frame)
         j = int(np.searchsorted(s, upto, side="right"))
         j = max(1, min(j, len(traj)))
         px, py = to_px(traj[:j, 1], traj[:j, 2])
         if j >= 2:
-            draw.line(list(zip(px.tolist(), py.tolist(), strict=True)), fill=PATH, width=2)
+            draw.line(list(zip(px.tolist(), py.tolist(), strict=True)), fill=4, width=2)
         t_now = float(traj[j - 1, 0])
         for x, y in scans:
             near = np.hypot(traj[:j, 1] - x, traj[:j, 2] - y).min() < 0.3
             if near:
                 sx, sy = to_px(np.array([x]), np.array([y]))
-                draw.ellipse([sx[0] - 2, sy[0] - 2, sx[0] + 2, sy[0] + 2], fill=SCAN)
+                draw.ellipse([sx[0] - 2, sy[0] - 2, sx[0] + 2, sy[0] + 2], fill=7)
         n_dec = 0
         for t, pose in dec:
             if (math.isfinite(t) and t <= t_now + 1e-6 and len(pose) >= 2
                     and all(isinstance(v, (int, float)) and math.isfinite(v) for v in pose[:2])):
                 n_dec += 1
                 dx, dy = to_px(np.array([float(pose[0])]), np.array([float(pose[1])]))
-                draw.ellipse([dx[0] - 4, dy[0] - 4, dx[0] + 4, dy[0] + 4], outline=DECISION, width=2)
-                draw.text((dx[0] + 5, dy[0] - 12), str(n_dec), fill=DECISION)
+                draw.ellipse([dx[0] - 4, dy[0] - 4, dx[0] + 4, dy[0] + 4], outline=5, width=2)
+                draw.text((dx[0] + 5, dy[0] - 12), str(n_dec), fill=5)
         rx, ry = px[-1], py[-1]
-        draw.ellipse([rx - 4, ry - 4, rx + 4, ry + 4], fill=ROBOT)
+        draw.ellipse([rx - 4, ry - 4, rx + 4, ry + 4], fill=6)
         yaw = float(traj[j - 1, 3])
-        draw.line([rx, ry, rx + 10 * math.cos(yaw), ry - 10 * math.sin(yaw)], fill=ROBOT, width=2)
+        draw.line([rx, ry, rx + 10 * math.cos(yaw), ry - 10 * math.sin(yaw)], fill=6, width=2)
         cov = 100.0 * float((shown & nav).sum()) / max(1, int(nav.sum()))
         if len(ep.coverage):
             cov = 100.0 * float(np.interp(upto, ep.coverage[:, 0], ep.coverage[:, 1]))
-        label = f"{ep.world} {ep.method} seed {ep.seed}  {upto:6.1f} m  {cov:5.1f}%  decisions {n_dec}"
-        draw.text((3, 2), label, fill=(0, 0, 0))
-        out_frames.append(frame.convert("P", palette=Image.Palette.ADAPTIVE, colors=32))
+        draw.text((3, 2), f"{ep.world}  {ep.method}  seed {ep.seed}", fill=8)
+        draw.text((3, 16), f"{upto:6.1f} m   {cov:5.1f}% explored   {n_dec} decisions", fill=8)
+        out_frames.append(frame)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
     durations = [int(1000 / fps)] * (len(out_frames) - 1) + [2000]
