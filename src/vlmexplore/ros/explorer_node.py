@@ -10,7 +10,11 @@ to ``--out``: ``decisions.jsonl``, ``markers.jsonl`` (what it published, one lin
 ``result.json``. Coverage is not known on a real robot (it needs the ground truth): the simulator
 node reports it.
 
-Exit status: 0 when exploration ended (``complete``, a limit), 1 for ``stuck`` or ``error``, 2 for
+``termination`` is the loop's (``complete``, ``max_distance``, ``stuck``, ...), or ``rejected`` when
+move_base rejected every goal sent, ``error`` when a wait ran out mid-run (for example move_base
+rejecting ``~max_rejections`` goals in a row, or the clock stopping).
+Exit status: 0 when exploration ended (``complete``, a limit), 1 for ``stuck``, ``rejected`` or
+``error``, 2 for
 a setup problem (no map, no TF, no move_base: one log line saying what to check), 130 on Ctrl-C.
 """
 
@@ -250,6 +254,10 @@ def run_explorer(args: argparse.Namespace) -> int:
     except Exception as exc:
         termination, error = "error", f"{type(exc).__name__}: {exc}"
         rospy.logerr(f"exploration failed: {error}\n{traceback.format_exc()}")
+    if robot.goals_sent > 0 and robot.goals_rejected == robot.goals_sent and termination != "interrupted":
+        rospy.logerr(f"move_base rejected every goal ({robot.goals_rejected} of {robot.goals_sent}); the robot "
+                     "never moved: check move_base and ~move_base_action")
+        termination = "rejected"
     rospy.loginfo(f"exploration ended: {termination} after {rec.decisions} decisions, {robot.odometer():.1f} m")
     returned: bool | None = None
     if params["return_to_start"] and termination not in ("interrupted", "error"):
@@ -271,7 +279,7 @@ def run_explorer(args: argparse.Namespace) -> int:
     rospy.loginfo(f"wrote {out}")
     if termination == "interrupted":
         return 130
-    return 1 if termination in ("stuck", "error") else 0
+    return 1 if termination in ("stuck", "error", "rejected") else 0
 
 
 def _write_outputs(out: Path, robot: Any, rec: RosRecorder, start: Any, termination: str, error: str | None,

@@ -79,6 +79,7 @@ class RosRobotParams:
     progress_window_s: float = 60.0
     progress_min_m: float = 0.1
     goal_timeout_s: float = 300.0
+    max_rejections: int = 5  # this many goals rejected in a row ends the run (RosTimeout)
 
 
 class RosRobot:
@@ -113,6 +114,7 @@ class RosRobot:
         self.cmd_pub: Any = None
         self.goals_sent = 0
         self.goals_rejected = 0
+        self._rejected_in_row = 0
 
     # ------------------------------------------------------------------ setup
     def _warn_once(self, key: str, msg: str) -> None:
@@ -483,8 +485,14 @@ class RosRobot:
         reason = nav_reason(state)
         if state == REJECTED:
             self.goals_rejected += 1
+            self._rejected_in_row += 1
             rospy.logwarn(f"move_base rejected the goal ({x:.2f}, {y:.2f}) in {p.global_frame}: {text or 'no reason'}"
                           f" ({self.goals_rejected} of {self.goals_sent} goals rejected)")
-        elif reason != "reached":
-            self._log(f"goal ({x:.2f}, {y:.2f}) ended {STATE_NAMES.get(state, state)}: {text} -> {reason}")
+            if self._rejected_in_row >= p.max_rejections > 0:
+                raise RosTimeout(f"move_base rejected {self._rejected_in_row} goals in a row; check its "
+                                 f"configuration (global frame {p.global_frame!r}, costmap) and ~move_base_action")
+        else:
+            self._rejected_in_row = 0
+            if reason != "reached":
+                self._log(f"goal ({x:.2f}, {y:.2f}) ended {STATE_NAMES.get(state, state)}: {text} -> {reason}")
         return result(reason == "reached", reason)
