@@ -32,6 +32,7 @@ class SimConfig:
     camera_hfov_deg: float = 90.0  # Habitat's default horizontal field of view
     depth_range_m: float = 10.0  # depth camera / laser scan maximum range
     depth_min_range_m: float = 0.05
+    map_range_m: float = 5.0  # the mapper uses returns up to this range (RTAB-Map Grid/RangeMax default); 0 = all
     scan_beams: int = 160  # columns of the depth image turned into ranges
     range_noise_std_m: float = 0.0  # Gaussian range noise from the seeded RNG (0 = none)
     sense_every_m: float = 0.1  # a sensing step (scan + map update + coverage) every ... metres
@@ -152,6 +153,8 @@ class Config:
 # Each departure of ``default`` from the paper, as (section.key, paper value). docs/PARAMETERS.md
 # explains them; the benchmark measures them.
 PAPER_OVERRIDES: dict[str, Any] = {
+    "frontier.snap_goal": False,  # the code's goal and distance are the contour's moment centroid
+    "vlm.report_outcomes": False,  # the code sends no note of how a choice turned out
     "loop.blacklist_mode": "grid",
     "loop.final_sweep": False,
     "vlm.corrective_turn": False,

@@ -22,6 +22,7 @@ import cv2
 import numpy as np
 
 from ..config import Config
+from ..errors import UserError
 from ..frontiers import find_frontiers
 from ..grid import FREE, OccupancyGrid
 from ..memory import Blacklist, DecisionPointList
@@ -235,6 +236,8 @@ class FrontierLoop:
     def _choose(self, ctx: DecisionContext) -> Choice:
         try:
             return self.selector.choose(ctx)
+        except UserError:  # the user's setup (e.g. a replay that diverges): stop, say why
+            raise
         except Exception as exc:  # a selector bug must not end the episode: nearest instead, logged
             log.warning("selector %s failed (%s); using the nearest frontier", self.selector.name, exc)
             return Choice(index=0, reason="fallback:selector_error", fallback=True,

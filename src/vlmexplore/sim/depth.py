@@ -65,6 +65,11 @@ class DepthScanner:
         # Depth (z) is clipped at range_max: a beam at angle a reaches range_max / cos(a).
         self.reach_m = self.range_max / np.cos(self.rel_angles)
         self.reach_cells = (self.reach_m / self.res).astype(np.float32)
+        # The mapper's range (RTAB-Map's Grid/RangeMax): returns beyond it mark no obstacle and
+        # free space is cleared only up to it. 0 = the camera's full range.
+        mr = float(cfg.map_range_m)
+        self.map_range_m = mr if mr > 0 else math.inf
+        self.map_reach_cells = np.minimum(self.reach_cells, np.float32(self.map_range_m / self.res))
         reach = int(math.ceil(float(self.reach_cells.max()))) + 2
         self.table: RayTable = uniform_table(N_DIRECTIONS, reach)
         pad = self.table.length + 2
@@ -112,22 +117,25 @@ class DepthScanner:
             ranges = np.minimum(ranges, self.reach_m)
         has_return &= ranges >= self.range_min
         ranges = np.where(has_return, ranges, np.inf)
-        # The cells each beam crossed (misses) and its end cell (hit).
+        # The cells each beam crossed (misses) and its end cell (hit), within the mapper's range.
+        map_ret = has_return & (ranges <= self.map_range_m + 1e-9)
         if noisy:
             r_centre = ranges / res + ((px - (c0 + 0.5)) * ca + (py - (r0 + 0.5)) * sa)
-            lim = np.where(has_return, r_centre, self.reach_cells)[:, None]
+            lim = np.where(map_ret, r_centre, self.map_reach_cells)[:, None]
             end = np.count_nonzero(self.table.t_enter[dirs, :m] < lim, axis=1) - 1
             end = np.clip(np.minimum(end, first), 0, None)
+            end = np.where(map_ret, end, end + 1)
+            end = np.minimum(end, first)
         else:
             end = first.copy()
-            nr = np.flatnonzero(~has_return)
-            if nr.size:  # beams without a return clear the cells they enter within reach
-                reach = self.reach_cells[nr, None]
+            nr = np.flatnonzero(~map_ret)
+            if nr.size:  # beams without a return (in map range) clear the cells they enter within reach
+                reach = self.map_reach_cells[nr, None]
                 end_nr = np.count_nonzero(self.table.t_enter[dirs[nr], :m] < reach, axis=1)
                 end[nr] = np.minimum(end_nr, first[nr])
         miss_mask = self._cols[None, :m] < end[:, None]
         miss_idx = np.compress(miss_mask.ravel(), idx.ravel())
-        hit_idx = idx[rows, end][has_return]
+        hit_idx = idx[rows, end][map_ret]
         d = np.where(has_return, ranges, self.reach_m)
         end_xy = np.stack([x + d * ca, y + d * sa], axis=1)
         return Scan(angles, ranges, (x, y), end_xy, hit_idx, miss_idx)

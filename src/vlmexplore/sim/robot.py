@@ -182,6 +182,8 @@ class SimRobot:
         def on_sample(t: float, x: float, y: float, yaw: float) -> None:
             d = math.hypot(x - prev[0], y - prev[1])
             dth = abs(wrap_angle(yaw - prev[2]))
+            if self._odo + d - self._last_row_odo > sc.trajectory_log_every_m + 1e-9:
+                self._row(force=True)  # log the pose before this step so no gap exceeds the spacing
             prev[0], prev[1], prev[2] = x, y, yaw
             self._pose = Pose(x, y, yaw)
             self._t = t0 + t
