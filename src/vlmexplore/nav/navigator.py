@@ -131,7 +131,7 @@ class Navigator:
         t0, d0 = base.now(), base.odometer()
 
         def result(ok: bool, reason: str) -> NavResult:
-            return NavResult(ok, reason, base.odometer() - d0, base.now() - t0)
+            return NavResult(ok, reason, float(base.odometer() - d0), float(base.now() - t0))
 
         planner = planner_for(base, cfg, self.radius)
         goal_cell = self._snap_goal(planner, x, y)

@@ -110,7 +110,9 @@ class SimRobot:
                  monitor: NavMonitor | None = None) -> NavResult:
         from ..nav.navigator import Navigator  # lazy: the simulator works without the nav package
 
-        nav = Navigator(base=self, cfg=self.cfg.nav, robot_radius_m=self.cfg.sim.robot_radius_m)
+        sc = self.cfg.sim
+        nav = Navigator(base=self, cfg=self.cfg.nav, robot_radius_m=sc.robot_radius_m, max_speed_mps=sc.max_speed_mps,
+                        max_yaw_rate_rps=sc.max_yaw_rate_rps, control_dt_s=sc.control_dt_s)
         result: NavResult = nav.go(x, y, yaw, monitor)
         return result
 
