@@ -46,11 +46,11 @@ def env() -> dict[str, str]:
 
 def test_expand_matrix(tmp_path: Path) -> None:
     (tmp_path / "a").mkdir()
-    (tmp_path / "b").mkdir()
-    for name in ("a/map.yaml", "b/map.yaml", "b/house.json", "notes.md"):
+    (tmp_path / "b" / "c").mkdir(parents=True)
+    for name in ("a/map.yaml", "b/map.yaml", "b/house.json", "b/c/map.yaml", "notes.md"):
         (tmp_path / name).write_text("x")
     labels = [lab for lab, _ in expand_worlds(str(tmp_path))]
-    assert labels == ["a-map", "b-house", "b-map"]
+    assert labels == ["a", "b-c", "b-house", "b"]
     assert [lab for lab, _ in expand_worlds(f"{tmp_path}/a/map.yaml,{tmp_path}/b/map.yaml,office")] == [
         "a-map", "b-map", "office"]
     assert expand_methods("nearest,vlm,explore_lite,nbv,tour") == [

@@ -53,8 +53,10 @@ def expand_worlds(spec: str) -> list[tuple[str, str]]:
             if not found:
                 raise BenchError(f"no world files (*.yaml, *.json) under {p}")
             for q in found:
-                rel = q.relative_to(p).with_suffix("")
-                out.append((_label("-".join(rel.parts)), str(q.resolve())))
+                parts = list(q.relative_to(p).with_suffix("").parts)
+                if len(parts) > 1 and parts[-1].lower() == "map":  # aws_small_house/map.yaml -> aws_small_house
+                    parts = parts[:-1]
+                out.append((_label("-".join(parts)), str(q.resolve())))
         elif p.suffix.lower() in WORLD_SUFFIXES or p.exists():
             if not p.exists():
                 raise BenchError(f"world file not found: {p}")

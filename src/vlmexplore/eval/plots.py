@@ -200,8 +200,9 @@ def draw_episode(ax: Axes, ep: Episode, title: str = "", scans: bool = True, sca
     pts = np.asarray(ep.result.get("scan_points") or [], dtype=float).reshape(-1, 2)
     if scans and len(pts):
         ax.scatter(pts[:, 0], pts[:, 1], s=12, color=SCAN_COLOUR, zorder=3, edgecolors="none")
+    height = extent[3] - extent[2]
     ax.set_xlim(extent[0], extent[1])
-    ax.set_ylim(extent[2], extent[3])
+    ax.set_ylim(extent[2] - (0.09 * height if scale_bar else 0.0), extent[3])  # room for the bar below
     ax.set_aspect("equal")
     ax.set_xticks([])
     ax.set_yticks([])
@@ -210,12 +211,11 @@ def draw_episode(ax: Axes, ep: Episode, title: str = "", scans: bool = True, sca
     if scale_bar:
         span = extent[1] - extent[0]
         length = nice_length(span)
-        bx = extent[0] + 0.04 * span
-        by = extent[2] + 0.04 * (extent[3] - extent[2])
+        bx = extent[0] + 0.02 * span
+        by = extent[2] - 0.07 * height
         ax.plot([bx, bx + length], [by, by], color=SCALE_COLOUR, linewidth=2.5, solid_capstyle="butt")
-        label = f"{length:g} m"
-        ax.text(bx + length / 2, by + 0.015 * (extent[3] - extent[2]), label, color=SCALE_COLOUR,
-                ha="center", va="bottom", fontsize=8, fontweight="bold")
+        ax.text(bx + length + 0.02 * span, by, f"{length:g} m", color=SCALE_COLOUR, ha="left", va="center",
+                fontsize=8, fontweight="bold")
     if title:
         ax.set_title(title, fontsize=9)
 
