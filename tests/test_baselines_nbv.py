@@ -90,3 +90,18 @@ def test_discount_removes_shared_unknown() -> None:
     out = discount(g, (2.5, 2.5), centres, gains, 1.0)
     assert out[0] == pytest.approx(0.0, abs=1e-9)
     assert out[1] == pytest.approx(gains[1])
+
+
+def test_curved_frontier_centroid_falls_off_and_snap_puts_it_back() -> None:
+    # free disc of radius 1.5 m in unknown space: one circular frontier contour
+    d = np.full((100, 100), -1, np.int8)
+    yy, xx = np.mgrid[0:100, 0:100]
+    d[(yy - 50) ** 2 + (xx - 50) ** 2 <= 30**2] = 0
+    g = OccupancyGrid(d, RES)
+    plain = opencv_frontier_points(g)
+    snapped = opencv_frontier_points(g, snap=True)
+    gain_plain = unknown_area_at(g, plain, 0.5)
+    gain_snap = unknown_area_at(g, snapped, 0.5)
+    # the original's moment centroid sits near the disc centre: no unknown around it, the filter drops it
+    assert np.all(gain_plain < 0.2)
+    assert np.all(gain_snap >= 0.2)

@@ -53,6 +53,7 @@ DEFAULTS: dict[str, Any] = {
     "use_clearing_threshold": True,  # drop centres within the robot radius of an obstacle (costmap > 70)
     "obstacle_thickness_px": 5,  # getfrontier.py: drawContours(o, ..., 5)
     "merge_thickness_px": 2,  # getfrontier.py: drawContours(frontier, ..., 2)
+    "snap_points": False,  # departure when true: move each contour centroid onto its contour
     "discount": True,  # assigner.py discount() of the unknown shared with the assigned point
     "reassign_period_s": 1.0,  # s between assigner rounds while driving (original: 100 Hz + 0.5 s delay)
     "switch_tolerance_m": 0.3,  # a winner this close to the current goal is the same goal
@@ -69,8 +70,14 @@ def grid_to_image(grid: OccupancyGrid) -> np.ndarray:
     return img
 
 
-def opencv_frontier_points(grid: OccupancyGrid, obstacle_thickness: int = 5, merge_thickness: int = 2) -> np.ndarray:
-    """getfrontier.py: (N, 2) world points, one per merged frontier-edge contour."""
+def opencv_frontier_points(
+    grid: OccupancyGrid, obstacle_thickness: int = 5, merge_thickness: int = 2, snap: bool = False
+) -> np.ndarray:
+    """getfrontier.py: (N, 2) world points, one per merged frontier-edge contour.
+
+    The moment centroid of a curved contour lies off it, inside the free space on the concave
+    side, where the filter then finds no unknown: ``snap`` (not in the original) moves it to the
+    nearest point of its contour."""
     img = grid_to_image(grid)
     obstacles = cv2.inRange(img, 0, 1)
     edges = cv2.Canny(img, 0, 255)
@@ -88,6 +95,10 @@ def opencv_frontier_points(grid: OccupancyGrid, obstacle_thickness: int = 5, mer
             continue  # the original divides by zero here; such contours are degenerate lines
         cx = int(m["m10"] / m["m00"])
         cy = int(m["m01"] / m["m00"])
+        if snap:
+            q = cnt.reshape(-1, 2)
+            k = int(np.argmin((q[:, 0] - cx) ** 2 + (q[:, 1] - cy) ** 2))
+            cx, cy = int(q[k, 0]), int(q[k, 1])
         pts.append((cx * grid.resolution + grid.origin[0], cy * grid.resolution + grid.origin[1]))
     return np.asarray(pts, dtype=float).reshape(-1, 2)
 
@@ -231,7 +242,7 @@ class Nbv:
 
     def _round(self, grid: OccupancyGrid, pose: Pose, busy: bool) -> _Round:
         p = self.p
-        new = opencv_frontier_points(grid, p["obstacle_thickness_px"], p["merge_thickness_px"])
+        new = opencv_frontier_points(grid, p["obstacle_thickness_px"], p["merge_thickness_px"], p["snap_points"])
         pts = np.vstack([self.points, new]) if len(self.points) else new
         blocked = blocked_mask(grid, self.cfg.sim.robot_radius_m) if p["use_clearing_threshold"] else None
         centres = filter_points(grid, pts, bandwidth=p["bandwidth"], info_radius=p["info_radius"], min_gain_m2=p["min_gain_m2"], blocked=blocked)
