@@ -201,7 +201,12 @@ def _md_table_to_html(md: str) -> str:
         elif line.startswith("# "):
             parts.append(f"<h2>{inline(line[2:])}</h2>")
         elif line.startswith("- "):
-            parts.append(f"<li>{inline(line[2:])}</li>")
+            items = []
+            while i < len(lines) and lines[i].startswith("- "):
+                items.append(f"<li>{inline(lines[i][2:])}</li>")
+                i += 1
+            parts.append("<ul>" + "".join(items) + "</ul>")
+            continue
         elif line.strip():
             parts.append(f"<p>{inline(line)}</p>")
         i += 1
