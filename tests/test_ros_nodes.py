@@ -304,6 +304,7 @@ def test_a_move_base_that_rejects_goals_ends_the_run_with_a_clear_log(ros, tmp_p
     assert simres["goals"]["rejected"] == res["goals_sent"] and simres["distance_m"] < 0.05
 
 
+@pytest.mark.slow
 def test_pause_resume_and_ctrl_c(ros, tmp_path):
     sim = _start_sim(ros, tmp_path / "sim")
     ep = tmp_path / "ep"
