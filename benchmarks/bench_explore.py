@@ -74,7 +74,7 @@ def main() -> int:
     jobs = [(w, p, a.seed, out) for w in worlds for p in a.presets.split(",")]
     with ProcessPoolExecutor(max_workers=a.workers) as ex:
         results = list(ex.map(one, jobs))
-    hdr = f"{'world':34s} {'preset':8s} {'cov':>6s} {'dist m':>8s} {'termination':12s} {'dec':>4s} {'sim s':>7s} {'wall s':>7s} {'RTF':>6s}"
+    hdr = f"{'world':34s} {'preset':8s} {'cov':>6s} {'dist m':>8s} {'termination':12s} {'dec':>4s} {'sim s':>7s} {'wall s':>7s} {'RTF':>6s} {'cpuRTF':>6s}"
     print(hdr)
     print("-" * len(hdr))
     for r in results:
@@ -83,7 +83,7 @@ def main() -> int:
             continue
         print(f"{r['world_label'][:34]:34s} {r['preset']:8s} {r['coverage']:6.3f} {r['distance_m']:8.1f} "
               f"{r['termination']:12s} {r['decisions']:4d} {r['sim_time_s']:7.0f} {r['wall_time_s']:7.2f} "
-              f"{r['realtime_factor']:6.0f}")
+              f"{r['realtime_factor']:6.0f} {r['sim_time_s'] / max(r['cpu_time_s'], 1e-9):6.0f}")
     print()
     for preset in a.presets.split(","):
         rs = [r for r in results if r.get("preset") == preset and "coverage" in r]
@@ -91,7 +91,8 @@ def main() -> int:
             continue
         print(f"{preset}: median coverage {statistics.median(r['coverage'] for r in rs):.3f}, "
               f"median distance {statistics.median(r['distance_m'] for r in rs):.1f} m, "
-              f"median RTF {statistics.median(r['realtime_factor'] for r in rs):.0f}x, "
+              f"median RTF {statistics.median(r['realtime_factor'] for r in rs):.0f}x "
+              f"(per CPU second {statistics.median(r['sim_time_s'] / r['cpu_time_s'] for r in rs):.0f}x), "
               f"min coverage {min(r['coverage'] for r in rs):.3f}, "
               f"terminations {sorted({r['termination'] for r in rs})}")
     print(f"episodes in {out}")

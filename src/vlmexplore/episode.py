@@ -133,6 +133,7 @@ def run_episode(
     rec.open()
     lim = cfg.limits
     t_wall0 = time.perf_counter()
+    t_cpu0 = time.process_time()
     bar = None
     if progress:
         from tqdm import tqdm
@@ -172,6 +173,7 @@ def run_episode(
         if bar is not None:
             bar.close()
     wall = time.perf_counter() - t_wall0
+    rec.extra["cpu_time_s"] = time.process_time() - t_cpu0
     rec.close()
     result = write_outputs(out_dir, spec, cfg, world, robot, rec, start, termination, wall, error, selector_name)
     return result
