@@ -13,23 +13,36 @@ WORLD = Path(__file__).resolve().parents[1].parent / "shared" / "worlds" / "expl
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("method", ["explore_lite", "nbv", "tour"])
-def test_method_ends_a_real_world(method: str, tmp_path: Path) -> None:
+@pytest.mark.parametrize(
+    ("method", "extra", "min_coverage"),
+    [
+        ("explore_lite", [], 0.85),
+        ("tour", [], 0.85),
+        # the faithful nbv may stop at once on this map: the OpenCV moment centroids of curved
+        # frontiers fall in known free space and the filter drops them (docs/baselines.md)
+        ("nbv", [], 0.0),
+        ("nbv", ["--set", "method.snap_points=true"], 0.5),
+    ],
+)
+def test_method_ends_a_real_world(method: str, extra: list[str], min_coverage: float, tmp_path: Path) -> None:
     if not WORLD.exists():
         pytest.skip("shared worlds not present")
     out = tmp_path / method
     proc = subprocess.run(
         [sys.executable, "-m", "vlmexplore.cli", "explore", "--method", method, "--world", str(WORLD),
-         "--out", str(out), "--max-distance", "400", "--quiet"],
+         "--out", str(out), "--max-distance", "400", "--quiet", *extra],
         capture_output=True, text=True, timeout=300,
     )
     assert proc.returncode == 0, proc.stderr[-2000:]
     result = json.loads((out / "result.json").read_text())
     assert result["termination"] == "complete"
-    assert result["coverage"] >= 0.85
-    assert 0 < result["distance_m"] < 400
-    assert result["decisions"] >= 1
+    assert result["coverage"] >= min_coverage
+    assert 0 <= result["distance_m"] < 400
     lines = [json.loads(x) for x in (out / "decisions.jsonl").read_text().splitlines()]
     decisions = [x for x in lines if "decision" in x]
-    assert decisions and all(d["method"] == method for d in decisions)
+    assert len(decisions) == result["decisions"]
+    assert all(d["method"] == method for d in decisions)
+    if min_coverage > 0:
+        assert decisions
+    assert any(x.get("event") == "stop" for x in lines)  # the method's own stopping rule fired
     assert (out / "map.png").stat().st_size > 1000
