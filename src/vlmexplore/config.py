@@ -195,12 +195,19 @@ def _coerce(value: str, like: Any) -> Any:
 def set_value(cfg: Config, key: str, value: Any) -> None:
     """Set ``section.key`` (or ``method.key``) on ``cfg``; strings are coerced to the field's type."""
     parts = key.split(".")
+    if parts[0] == "method" and len(parts) >= 2 and all(parts):
+        # method.KEY=V, or method.METHOD.KEY=V for one method's own parameters.
+        target = cfg.method
+        for name in parts[1:-1]:
+            nxt = target.setdefault(name, {})
+            if not isinstance(nxt, dict):
+                raise ConfigError(f"{key}: method.{name} is not a mapping")
+            target = nxt
+        target[parts[-1]] = yaml.safe_load(value) if isinstance(value, str) else value
+        return
     if len(parts) != 2:
         raise ConfigError(f"config key must look like section.name, got {key!r}")
     section, name = parts
-    if section == "method":
-        cfg.method[name] = yaml.safe_load(value) if isinstance(value, str) else value
-        return
     if section not in ("sim", "frontier", "loop", "nav", "limits", "vlm"):
         raise ConfigError(f"unknown config section {section!r} in {key!r}")
     obj = getattr(cfg, section)
