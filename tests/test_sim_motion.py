@@ -128,14 +128,17 @@ def test_drive_clips_to_limits_and_counts_time_and_distance() -> None:
     assert robot.drive(0.0, 0.0, float("nan")) is True
 
 
-def test_sensing_every_tenth_of_a_metre_and_every_ten_degrees() -> None:
+def test_sensing_every_so_many_metres_and_degrees() -> None:
     robot = make_robot()
+    sc = robot.cfg.sim
     robot.drive(0.28, 0.0, 1.0 / 0.28)  # 1 m
-    assert 10 <= robot.sensing_steps - 1 <= 11
+    n = round(1.0 / sc.sense_every_m)
+    assert n <= robot.sensing_steps - 1 <= n + 1
     before = robot.sensing_steps
     for _ in range(9):
         robot.rotate(math.radians(40))
-    assert robot.sensing_steps - before == 36  # every 10 degrees; each 40-degree turn ends on one
+    per_turn = math.ceil(math.radians(40) / sc.sense_every_rad - 1e-3)  # each 40-degree turn ends on one
+    assert robot.sensing_steps - before == 9 * per_turn
     assert robot.now() == pytest.approx(1.0 / 0.28 + 2 * math.pi / 0.6)
     assert robot.pose().x == pytest.approx(2.0)
 

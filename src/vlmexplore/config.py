@@ -35,8 +35,11 @@ class SimConfig:
     map_range_m: float = 5.0  # the mapper uses returns up to this range (RTAB-Map Grid/RangeMax default); 0 = all
     scan_beams: int = 160  # columns of the depth image turned into ranges
     range_noise_std_m: float = 0.0  # Gaussian range noise from the seeded RNG (0 = none)
-    sense_every_m: float = 0.1  # a sensing step (scan + map update + coverage) every ... metres
-    sense_every_rad: float = 0.1745  # ... or every ... radians of turn (10 degrees)
+    # A sensing step (depth scan + map update + coverage update) every ... metres or ... radians.
+    # RTAB-Map adds a node (and updates its grid) at 1 Hz by default: every 0.28 m or 0.6 rad at
+    # the paper's speeds; we sense more often than that.
+    sense_every_m: float = 0.2
+    sense_every_rad: float = 0.3491  # 20 degrees
     rgb_width_px: int = 640
     rgb_height_px: int = 480
     camera_height_m: float = 0.88  # eye height for the RGB render

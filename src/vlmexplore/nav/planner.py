@@ -59,7 +59,25 @@ class Planner:
     def _search(
         self, start: tuple[int, int], ends: list[tuple[int, int]], uniform: bool
     ) -> tuple[MCP_Geometric, np.ndarray, tuple[int, int]]:
-        r0, r1, c0, c1 = _window(self.cm, [start, *ends], self.margin)
+        """Dijkstra from ``start`` until every end is reached: first on a window around the start
+        and the ends (most goals are near), then, if some end was not reached, on the window of the
+        whole known map."""
+        rs = [start[0]] + [r for r, _ in ends]
+        cs = [start[1]] + [c for _, c in ends]
+        span = max(max(rs) - min(rs), max(cs) - min(cs))
+        pad = max(self.margin, span // 2)
+        h, w = self.cm.grid.data.shape
+        local = (max(0, min(rs) - pad), min(h, max(rs) + pad + 1), max(0, min(cs) - pad), min(w, max(cs) + pad + 1))
+        full = _window(self.cm, [start, *ends], self.margin)
+        mcp, costs, off = self._search_in(local, start, ends, uniform)
+        if local != full and not all(np.isfinite(costs[r - off[0], c - off[1]]) for r, c in ends):
+            mcp, costs, off = self._search_in(full, start, ends, uniform)
+        return mcp, costs, off
+
+    def _search_in(
+        self, win: tuple[int, int, int, int], start: tuple[int, int], ends: list[tuple[int, int]], uniform: bool
+    ) -> tuple[MCP_Geometric, np.ndarray, tuple[int, int]]:
+        r0, r1, c0, c1 = win
         cost = self.cm.cost[r0:r1, c0:c1]
         if uniform:
             cost = np.where(np.isfinite(cost), 1.0, np.inf)
