@@ -32,6 +32,7 @@ class SimConfig:
     camera_hfov_deg: float = 90.0  # Habitat's default horizontal field of view
     depth_range_m: float = 10.0  # depth camera / laser scan maximum range
     depth_min_range_m: float = 0.05
+    grid_cell_m: float = 0.05  # maps finer than this are resampled to it (RTAB-Map Grid/CellSize default); 0 = never
     map_range_m: float = 5.0  # the mapper uses returns up to this range (RTAB-Map Grid/RangeMax default); 0 = all
     scan_beams: int = 160  # columns of the depth image turned into ranges
     range_noise_std_m: float = 0.0  # Gaussian range noise from the seeded RNG (0 = none)

@@ -98,10 +98,11 @@ def run_episode(
     """
     from .sim.robot import SimRobot
     from .worlds.catalogue import choose_start, load_world, validate_start
+    from .worlds.resample import resample
 
     validate_names(spec)
     cfg = spec.config()
-    world = load_world(spec.world, seed=spec.seed)
+    world = resample(load_world(spec.world, seed=spec.seed), cfg.sim.grid_cell_m)
     radius = cfg.sim.robot_radius_m
     if spec.start is not None:
         sx, sy, syaw = spec.start

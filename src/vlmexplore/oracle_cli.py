@@ -39,7 +39,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
 def run(args: argparse.Namespace) -> int:
     from .explore_cli import parse_start
     from .oracle import draw_oracle, plan_oracle
+    from .config import SimConfig
     from .worlds.catalogue import load_world
+    from .worlds.resample import resample
     from .worlds.start import validate_start
 
     for name, v in (("--target", args.target), ("--spacing", args.spacing), ("--radius", args.radius),
@@ -48,7 +50,7 @@ def run(args: argparse.Namespace) -> int:
             raise UserError(f"{name} must be a positive number, got {v}")
     if args.target > 1:
         raise UserError(f"--target is a fraction in (0, 1], got {args.target}")
-    world = load_world(args.world, seed=args.seed)
+    world = resample(load_world(args.world, seed=args.seed), SimConfig().grid_cell_m)  # the simulator's grid
     if args.start is not None:
         start = validate_start(world, *parse_start(args.start), robot_radius_m=args.robot_radius)
     else:

@@ -395,6 +395,7 @@ def run_sim(args: Any) -> int:
     from ..errors import UserError
     from ..explore_cli import parse_start
     from ..worlds.catalogue import load_world
+    from ..worlds.resample import resample
     from ..worlds.start import validate_start
     from . import require_rospy
     from .convert import parse_ros_args, resolve_params
@@ -418,7 +419,7 @@ def run_sim(args: Any) -> int:
     for k in ("speedup", "step_s"):
         if not params[k] > 0:
             raise UserError(f"{k} must be positive, got {params[k]}")
-    world = load_world(params["world"], seed=args.seed)
+    world = resample(load_world(params["world"], seed=args.seed), cfg.sim.grid_cell_m)
     if args.start:
         x, y, yaw = parse_start(args.start)
         start = validate_start(world, x, y, yaw, cfg.sim.robot_radius_m)
