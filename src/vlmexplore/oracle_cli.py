@@ -37,9 +37,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
 
 
 def run(args: argparse.Namespace) -> int:
+    from .config import SimConfig
     from .explore_cli import parse_start
     from .oracle import draw_oracle, plan_oracle
-    from .config import SimConfig
     from .worlds.catalogue import load_world
     from .worlds.resample import resample
     from .worlds.start import validate_start
