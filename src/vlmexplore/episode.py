@@ -79,6 +79,16 @@ def _csv(header: list[str], rows: list[tuple[float, ...]], digits: int = 4) -> s
     return buf.getvalue()
 
 
+def new_run_dir(name: str, root: Path = Path("runs")) -> Path:
+    """A folder under ``root`` that does not exist yet: ``YYYYmmdd-HHMMSS-name[-k]``."""
+    base = root / f"{time.strftime('%Y%m%d-%H%M%S')}-{name}"
+    out, k = base, 1
+    while out.exists():
+        k += 1
+        out = base.with_name(f"{base.name}-{k}")
+    return out
+
+
 def validate_names(spec: EpisodeSpec) -> None:
     if spec.method not in METHODS:
         raise UserError(f"unknown method {spec.method!r}; choose from {', '.join(sorted(METHODS))}")

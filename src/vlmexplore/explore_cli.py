@@ -5,7 +5,6 @@ from __future__ import annotations
 import argparse
 import math
 import sys
-import time
 from pathlib import Path
 
 from .errors import UserError
@@ -61,15 +60,12 @@ def vlm_overrides(args: argparse.Namespace) -> list[str]:
 
 
 def _default_out(world: str, method: str, selector: str, seed: int) -> Path:
+    from .episode import new_run_dir
+
     stem = Path(world).stem if ("/" in world or world.endswith((".yaml", ".yml", ".json"))) else world
     stem = stem.replace(":", "_")
     name = method if method != "frontier" else selector
-    base = Path("runs") / f"{time.strftime('%Y%m%d-%H%M%S')}-{stem}-{name}-s{seed}"
-    out, k = base, 1
-    while out.exists():
-        k += 1
-        out = base.with_name(f"{base.name}-{k}")
-    return out
+    return new_run_dir(f"{stem}-{name}-s{seed}")
 
 
 def cmd_explore(args: argparse.Namespace) -> int:

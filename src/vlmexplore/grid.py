@@ -17,6 +17,16 @@ FREE = 0
 OCCUPIED = 100
 
 
+def world_to_cell(origin: tuple[float, float, float], resolution: float, x: float, y: float) -> tuple[int, int]:
+    """(row, col) of the cell holding world point (x, y) on a grid with this origin and resolution."""
+    return (int(np.floor((y - origin[1]) / resolution)), int(np.floor((x - origin[0]) / resolution)))
+
+
+def cell_to_world(origin: tuple[float, float, float], resolution: float, row: float, col: float) -> tuple[float, float]:
+    """World (x, y) of the centre of cell (row, col)."""
+    return (origin[0] + (float(col) + 0.5) * resolution, origin[1] + (float(row) + 0.5) * resolution)
+
+
 @dataclass
 class OccupancyGrid:
     data: np.ndarray  # int8 (height, width)
@@ -33,16 +43,11 @@ class OccupancyGrid:
 
     def world_to_cell(self, x: float, y: float) -> tuple[int, int]:
         """(row, col) of the cell holding world point (x, y); may lie outside the grid."""
-        col = int(np.floor((x - self.origin[0]) / self.resolution))
-        row = int(np.floor((y - self.origin[1]) / self.resolution))
-        return row, col
+        return world_to_cell(self.origin, self.resolution, x, y)
 
     def cell_to_world(self, row: float, col: float) -> tuple[float, float]:
         """World (x, y) of the centre of cell (row, col)."""
-        return (
-            self.origin[0] + (float(col) + 0.5) * self.resolution,
-            self.origin[1] + (float(row) + 0.5) * self.resolution,
-        )
+        return cell_to_world(self.origin, self.resolution, row, col)
 
     def cells_to_world(self, rc: np.ndarray) -> np.ndarray:
         """(N, 2) array of (row, col) -> (N, 2) array of world (x, y) cell centres."""

@@ -140,12 +140,9 @@ class RosRecorder(EpisodeRecorder):
 
 
 def _default_out(selector: str) -> Path:
-    base = Path("runs") / f"{time.strftime('%Y%m%d-%H%M%S')}-ros-{selector}"
-    out, k = base, 1
-    while out.exists():
-        k += 1
-        out = base.with_name(f"{base.name}-{k}")
-    return out
+    from ..episode import new_run_dir
+
+    return new_run_dir(f"ros-{selector}")
 
 
 def run_explorer(args: argparse.Namespace) -> int:

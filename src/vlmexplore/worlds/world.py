@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import UserError
-from ..grid import OccupancyGrid
+from ..grid import OccupancyGrid, cell_to_world, world_to_cell
 
 # Ground-truth cell classes (uint8).
 FREE = 0
@@ -58,15 +58,10 @@ class World:
         return OccupancyGrid(data, self.resolution, self.origin)
 
     def world_to_cell(self, x: float, y: float) -> tuple[int, int]:
-        col = int(np.floor((x - self.origin[0]) / self.resolution))
-        row = int(np.floor((y - self.origin[1]) / self.resolution))
-        return row, col
+        return world_to_cell(self.origin, self.resolution, x, y)
 
     def cell_to_world(self, row: float, col: float) -> tuple[float, float]:
-        return (
-            self.origin[0] + (float(col) + 0.5) * self.resolution,
-            self.origin[1] + (float(row) + 0.5) * self.resolution,
-        )
+        return cell_to_world(self.origin, self.resolution, row, col)
 
     @property
     def size_m(self) -> tuple[float, float]:
