@@ -122,3 +122,21 @@ def test_find_frontiers_uses_config():
 def test_empty_map_has_no_frontiers():
     assert detect_frontiers(grid_from(np.zeros((20, 20), np.int8))) == []
     assert detect_frontiers(grid_from(np.full((20, 20), -1, np.int8))) == []
+
+
+def test_distance_to_nearest_point_admits_a_frontier_whose_goal_is_far():
+    # A long straight frontier starting 1 m from the robot and running away from it.
+    d = np.full((100, 200), -1, np.int8)
+    d[40:60, 0:150] = 0  # a free corridor, unknown above and below and beyond its end
+    g = grid_from(d, 0.05)
+    raw = detect_frontiers(g, 20)
+    assert raw
+    x, y = 0.5, 2.5
+    far = [f for f in raw if math.hypot(f.goal[0] - x, f.goal[1] - y) > 3.0]
+    assert far  # some frontier's goal lies beyond 3 m ...
+    by_goal = filter_frontiers(raw, x, y, 3.0, 5, distance_to="goal")
+    by_near = filter_frontiers(raw, x, y, 3.0, 5, distance_to="nearest_point")
+    assert len(by_near) > len(by_goal)  # ... but its nearest point lies within it
+    assert all(f.distance_m <= 3.0 for f in by_near)
+    with pytest.raises(ValueError):
+        filter_frontiers(raw, x, y, distance_to="middle")

@@ -67,6 +67,7 @@ class FrontierConfig:
     max_distance_m: float = 3.0  # only frontiers whose goal lies within this radius of the robot
     max_frontiers: int = 5  # at most this many, nearest first
     snap_goal: bool = True  # move the moment centroid onto the nearest frontier point
+    distance_to: str = "goal"  # the radius test and order measure to the "goal" (paper) or the frontier's "nearest_point"
 
 
 @dataclass
@@ -90,7 +91,7 @@ class LoopConfig:
 class NavConfig:
     """Global planner and path follower (move_base stand-in)."""
 
-    inflation_m: float = 0.0  # extra clearance added to the robot radius when planning
+    inflation_m: float = 0.05  # extra clearance added to the robot radius when planning (one 5 cm cell)
     allow_unknown: bool = True  # plan through unknown cells (move_base default)
     goal_tolerance_m: float = 0.25
     lookahead_m: float = 0.35

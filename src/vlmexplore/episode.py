@@ -219,6 +219,7 @@ def write_outputs(out_dir: Path, spec: EpisodeSpec, cfg: Config, world: Any, rob
         "vlm_tokens_out": rec.vlm.tokens_out,
         "vlm_fallbacks": rec.vlm.fallbacks,
         "sensing_steps": getattr(robot, "sensing_steps", None),
+        "collisions": getattr(robot, "collisions", None),  # motions the ground truth stopped
         "scan_points": [list(p) for p in rec.scan_points],
         "resolution": world.resolution,
         "origin": list(world.origin),

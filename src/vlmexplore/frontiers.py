@@ -79,14 +79,23 @@ def filter_frontiers(
     max_distance_m: float = 3.0,
     max_frontiers: int = 5,
     is_blacklisted: Callable[[tuple[float, float]], bool] | None = None,
+    distance_to: str = "goal",
 ) -> list[Frontier]:
-    """Goals within ``max_distance_m`` of (x, y), nearest first, minus blacklisted, at most N.
+    """Frontiers within ``max_distance_m`` of (x, y), nearest first, minus blacklisted, at most N.
 
+    ``distance_to="goal"`` measures to the goal point (the paper's code: its centroid);
+    ``"nearest_point"`` to the nearest point of the frontier, so a frontier that starts at a door
+    next to the robot counts as near even when its middle lies beyond the radius.
     The returned frontiers are numbered 0..n-1 in that order (the numbers the selector sees).
     """
+    if distance_to not in ("goal", "nearest_point"):
+        raise ValueError(f"distance_to must be 'goal' or 'nearest_point', got {distance_to!r}")
     scored = []
     for f in frontiers:
-        d = math.hypot(f.goal[0] - x, f.goal[1] - y)
+        if distance_to == "goal":
+            d = math.hypot(f.goal[0] - x, f.goal[1] - y)
+        else:
+            d = float(np.sqrt(((f.points[:, 0] - x) ** 2 + (f.points[:, 1] - y) ** 2).min()))
         if d <= max_distance_m:
             scored.append((d, f))
     scored.sort(key=lambda t: t[0])
@@ -111,4 +120,4 @@ def find_frontiers(
     """Detect and filter; returns (candidates, all detected frontiers)."""
     raw = detect_frontiers(grid, cfg.min_contour_points, cfg.snap_goal)
     radius = cfg.max_distance_m if max_distance_m is None else max_distance_m
-    return filter_frontiers(raw, x, y, radius, cfg.max_frontiers, is_blacklisted), raw
+    return filter_frontiers(raw, x, y, radius, cfg.max_frontiers, is_blacklisted, cfg.distance_to), raw

@@ -118,7 +118,7 @@ class Frontier:
     centroid: tuple[float, float]  # moment centroid of the contour (may lie off the frontier)
     points: np.ndarray  # (N, 2) world (x, y) of the contour points
     size: int  # number of contour points
-    distance_m: float  # Euclidean distance from the robot to ``goal``
+    distance_m: float  # Euclidean distance from the robot used by the filter (to the goal, or the nearest point)
 
 
 @dataclass

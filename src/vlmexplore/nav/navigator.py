@@ -141,7 +141,8 @@ class Navigator:
         path = planner.plan((p.x, p.y), goal_cell)
         if path is None:
             return result(False, "no_path")
-        gx, gy = planner.cm.grid.cell_to_world(*goal_cell)
+        # Aim at the requested point when it is traversable, else at the centre of the snapped cell.
+        gx, gy = (x, y) if planner.cm.is_traversable_xy(x, y) else planner.cm.grid.cell_to_world(*goal_cell)
         idx = 0
         version = base.map_version()
         next_check = base.now() + cfg.replan_period_s

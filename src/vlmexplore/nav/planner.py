@@ -91,7 +91,10 @@ class Planner:
             disc = (yy - sr) ** 2 + (xx - sc) ** 2 <= k * k
             sub = cost[a0:a1, b0:b1]
             occ = self.cm.grid.data[r0 + a0:r0 + a1, c0 + b0:c0 + b1] == OCCUPIED
-            escape = disc & ~np.isfinite(sub) & ~occ
+            # Only cells no nearer to an obstacle than the start: the way out never goes deeper in.
+            clr = self.cm.clearance[r0 + a0:r0 + a1, c0 + b0:c0 + b1]
+            deeper = clr < self.cm.clearance[start] - 0.5 * self.cm.grid.resolution
+            escape = disc & ~np.isfinite(sub) & ~occ & ~deeper
             sub[escape] = ESCAPE_COST
         mcp = MCP_Geometric(cost, fully_connected=True)
         local_ends = [(r - r0, c - c0) for r, c in ends]
