@@ -29,6 +29,11 @@ def _script() -> tuple[list[int], object]:
     return seen, act
 
 
+# Frontiers count as near when any of their points is within 3 m: more decision points, so the
+# scripted faults (500, garbage, corrective turn) all get a decision to happen in.
+DECIDE_MORE = "frontier.distance_to=nearest_point"
+
+
 def test_explore_with_a_fake_vlm_then_replay(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
                                              capsys: pytest.CaptureFixture[str],
                                              caplog: pytest.LogCaptureFixture) -> None:
@@ -39,7 +44,7 @@ def test_explore_with_a_fake_vlm_then_replay(tmp_path: Path, monkeypatch: pytest
     with FakeVlmServer(act) as srv:  # type: ignore[arg-type]
         rc = main(["explore", "--world", "apartment", "--seed", "1", "--selector", "vlm",
                    "--vlm-provider", "openai", "--vlm-base-url", srv.url("openai"),
-                   "--set", "vlm.backoff_s=0.01", "--out", str(live), "--quiet"])
+                   "--set", "vlm.backoff_s=0.01", "--set", DECIDE_MORE, "--out", str(live), "--quiet"])
     assert rc == 0
     res = json.loads((live / "result.json").read_text())
     assert res["termination"] == "complete"
@@ -55,7 +60,8 @@ def test_explore_with_a_fake_vlm_then_replay(tmp_path: Path, monkeypatch: pytest
 
     monkeypatch.delenv("OPENAI_API_KEY")
     rc = main(["explore", "--world", "apartment", "--seed", "1", "--selector", "vlm",
-               "--vlm-replay", str(live), "--set", "vlm.backoff_s=0.01", "--out", str(again), "--quiet"])
+               "--vlm-replay", str(live), "--set", "vlm.backoff_s=0.01", "--set", DECIDE_MORE, "--out", str(again),
+               "--quiet"])
     assert rc == 0
     assert (live / "trajectory.csv").read_text() == (again / "trajectory.csv").read_text()
     res2 = json.loads((again / "result.json").read_text())
