@@ -119,18 +119,40 @@ def clear_around(mask: np.ndarray, rc: tuple[int, int], radius_cells: float) -> 
     return out
 
 
-def distance_field(ok: np.ndarray, start_rc: tuple[int, int], resolution: float) -> np.ndarray:
-    """Shortest 8-connected path length (metres) from ``start_rc`` over True cells; inf elsewhere."""
+def distance_field(ok: np.ndarray, start_rc: tuple[int, int], resolution: float,
+                   window: tuple[int, int, int, int] | None = None) -> np.ndarray:
+    """Shortest 8-connected path length (metres) from ``start_rc`` over True cells; inf elsewhere.
+
+    With ``window`` (r0, r1, c0, c1) the search stays inside it (cells outside are inf): callers
+    pass the known part of the map plus a margin, which is all a frontier goal can need.
+    """
     h, w = ok.shape
     r, c = start_rc
     if not (0 <= r < h and 0 <= c < w) or not ok[r, c]:
         return np.full(ok.shape, np.inf)
-    costs = np.where(ok, 1.0, np.inf)
+    r0, r1, c0, c1 = window if window is not None else (0, h, 0, w)
+    r0, c0 = min(r0, r), min(c0, c)
+    r1, c1 = max(r1, r + 1), max(c1, c + 1)
+    sub = ok[r0:r1, c0:c1]
+    costs = np.where(sub, 1.0, np.inf)
     mcp = MCP_Geometric(costs)
-    dist, _ = mcp.find_costs([(r, c)])
-    dist = np.asarray(dist, dtype=float) * resolution
+    local, _ = mcp.find_costs([(r - r0, c - c0)])
+    dist = np.full(ok.shape, np.inf)
+    dist[r0:r1, c0:c1] = np.asarray(local, dtype=float) * resolution
     dist[~ok] = np.inf
     return dist
+
+
+def known_window(grid: OccupancyGrid, margin_m: float = 1.5) -> tuple[int, int, int, int] | None:
+    """Bounding box (r0, r1, c0, c1) of the known cells, grown by ``margin_m``; None if none known."""
+    known = grid.data != -1
+    rows = np.flatnonzero(known.any(axis=1))
+    if rows.size == 0:
+        return None
+    cols = np.flatnonzero(known.any(axis=0))
+    m = int(math.ceil(margin_m / grid.resolution))
+    return (max(0, int(rows[0]) - m), min(grid.height, int(rows[-1]) + m + 1),
+            max(0, int(cols[0]) - m), min(grid.width, int(cols[-1]) + m + 1))
 
 
 def path_lengths(
@@ -159,12 +181,23 @@ def path_lengths(
 
 def nearest_true(mask: np.ndarray, rc: tuple[float, float]) -> tuple[int, int] | None:
     """The True cell of ``mask`` nearest (Euclidean, in cells) to ``rc``; None if there is none."""
-    idx = np.argwhere(mask)
-    if idx.size == 0:
-        return None
-    d2 = (idx[:, 0] - rc[0]) ** 2 + (idx[:, 1] - rc[1]) ** 2
-    k = int(np.argmin(d2))
-    return int(idx[k, 0]), int(idx[k, 1])
+    h, w = mask.shape
+    r, c = int(round(rc[0])), int(round(rc[1]))
+    k = 16
+    while True:
+        # Search a window first; a hit nearer than the window's half-size is the global nearest.
+        r0, r1, c0, c1 = max(0, r - k), min(h, r + k + 1), max(0, c - k), min(w, c + k + 1)
+        whole = r0 == 0 and c0 == 0 and r1 == h and c1 == w
+        idx = np.argwhere(mask[r0:r1, c0:c1])
+        if idx.size:
+            idx += (r0, c0)
+            d2 = (idx[:, 0] - rc[0]) ** 2 + (idx[:, 1] - rc[1]) ** 2
+            i = int(np.argmin(d2))
+            if whole or d2[i] <= (k - 1) ** 2:
+                return int(idx[i, 0]), int(idx[i, 1])
+        elif whole:
+            return None
+        k *= 4
 
 
 def unknown_count_map(grid: OccupancyGrid, radius_m: float) -> np.ndarray:
@@ -213,7 +246,7 @@ def reachable_field(
     ok = traversable(grid, radius_m, allow_unknown)
     rc = robot_cell(grid, pose)
     ok = clear_around(ok, rc, radius_m / grid.resolution)
-    return ok, distance_field(ok, rc, grid.resolution)
+    return ok, distance_field(ok, rc, grid.resolution, known_window(grid))
 
 
 def reachable_goal(
