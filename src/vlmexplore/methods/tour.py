@@ -39,6 +39,7 @@ from ..record import EpisodeRecorder, StopCheck
 from .common import (
     blocked_mask,
     frontier_cells_free_side,
+    known_window,
     params,
     reachable_field,
     robot_cell,
@@ -372,7 +373,8 @@ class Tour:
             assert cl.view_rc is not None
             cost[0, j] = view_cost(float(dist[cl.view_rc]), pose.yaw, cl.yaw, v, yd)
         if n > 2:
-            lengths = self._pairwise(ok, [cl.view_rc for cl in good if cl.view_rc is not None], grid.resolution)
+            lengths = self._pairwise(ok, [cl.view_rc for cl in good if cl.view_rc is not None], grid.resolution,
+                                     known_window(grid))
             for i in range(1, n):
                 for j in range(1, n):
                     if i != j:
@@ -381,10 +383,21 @@ class Tour:
         self.replans += 1
         return TourPlan(good, [k - 1 for k in order[1:]], _tour_cost(order, np.where(np.isfinite(cost), cost, 0.0)))
 
-    def _pairwise(self, ok: np.ndarray, rcs: list[tuple[int, int]], res: float) -> np.ndarray:
+    def _pairwise(self, ok_full: np.ndarray, rcs_full: list[tuple[int, int]], res: float,
+                  window: tuple[int, int, int, int] | None = None) -> np.ndarray:
         """Symmetric path lengths between viewpoints, on a grid of about ``path_cell_m`` cells (a coarse cell is
         traversable when any of its cells is), cached by cell pair between plans (FUEL keeps them
         per cluster and recomputes only for changed clusters)."""
+        # Search only the known part of the map (plus a margin): viewpoints lie in it.
+        r0, r1, c0, c1 = window if window is not None else (0, ok_full.shape[0], 0, ok_full.shape[1])
+        if rcs_full:
+            r0 = min(r0, min(r for r, _ in rcs_full))
+            c0 = min(c0, min(c for _, c in rcs_full))
+            r1 = max(r1, max(r for r, _ in rcs_full) + 1)
+            c1 = max(c1, max(c for _, c in rcs_full) + 1)
+        ok = ok_full[r0:r1, c0:c1]
+        key_rcs = rcs_full  # cache keys stay in full-grid cells
+        rcs = [(r - r0, c - c0) for r, c in rcs_full]
         f = max(1, int(round(self.p["path_cell_m"] / res)))
         if f > 1:
             h, w = ok.shape
@@ -400,7 +413,7 @@ class Tour:
         out = np.zeros((m, m))
         mcp: MCP_Geometric | None = None  # built once, reused for every source
         for i in range(m):
-            missing = [j for j in range(m) if j != i and (rcs[i], rcs[j]) not in self._cache]
+            missing = [j for j in range(m) if j != i and (key_rcs[i], key_rcs[j]) not in self._cache]
             if missing:
                 d = np.full(len(missing), np.inf)
                 if coarse[crc[i]]:
@@ -411,11 +424,11 @@ class Tour:
                         dist, _ = mcp.find_costs([crc[i]], ends, find_all_ends=True)
                         d = np.array([float(dist[crc[j]]) * res * f if coarse[crc[j]] else np.inf for j in missing])
                 for j, dj in zip(missing, d, strict=True):
-                    self._cache[(rcs[i], rcs[j])] = float(dj)
-                    self._cache[(rcs[j], rcs[i])] = float(dj)
+                    self._cache[(key_rcs[i], key_rcs[j])] = float(dj)
+                    self._cache[(key_rcs[j], key_rcs[i])] = float(dj)
             for j in range(m):
                 if j != i:
-                    out[i, j] = self._cache[(rcs[i], rcs[j])]
+                    out[i, j] = self._cache[(key_rcs[i], key_rcs[j])]
         if len(self._cache) > 200000:
             self._cache.clear()
         return out
