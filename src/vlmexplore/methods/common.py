@@ -240,13 +240,23 @@ def robot_cell(grid: OccupancyGrid, pose: Pose) -> tuple[int, int]:
 
 
 def reachable_field(
-    grid: OccupancyGrid, pose: Pose, radius_m: float, allow_unknown: bool = True
+    grid: OccupancyGrid, pose: Pose, radius_m: float, allow_unknown: bool = True, lengths: bool = True
 ) -> tuple[np.ndarray, np.ndarray]:
-    """(traversable mask, path-length field from the robot). The robot's own disk counts as traversable."""
+    """(traversable mask, path-length field from the robot). The robot's own disk counts as traversable.
+
+    With ``lengths=False`` the field only tells reachability (0 where reachable, inf elsewhere),
+    from 8-connected components: far cheaper than Dijkstra on a large map.
+    """
     ok = traversable(grid, radius_m, allow_unknown)
     rc = robot_cell(grid, pose)
     ok = clear_around(ok, rc, radius_m / grid.resolution)
-    return ok, distance_field(ok, rc, grid.resolution, known_window(grid))
+    if lengths:
+        return ok, distance_field(ok, rc, grid.resolution, known_window(grid))
+    n, labels = cv2.connectedComponents(ok.astype(np.uint8), connectivity=8)
+    field = np.full(ok.shape, np.inf)
+    if ok[rc]:
+        field[labels == labels[rc]] = 0.0
+    return ok, field
 
 
 def reachable_goal(

@@ -278,7 +278,8 @@ class ExploreLite:
         assert plan.target is not None and plan.frontier is not None
         grid = robot.occupancy()
         pose = robot.pose()
-        _, dist = reachable_field(grid, pose, self.cfg.sim.robot_radius_m, self.cfg.nav.allow_unknown)
+        _, dist = reachable_field(grid, pose, self.cfg.sim.robot_radius_m, self.cfg.nav.allow_unknown,
+                                  lengths=False)
         goal = reachable_goal(grid, dist, plan.target)
         self._record(rec, pose, plan, goal, why)
         if goal is None:

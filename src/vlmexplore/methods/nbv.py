@@ -302,7 +302,8 @@ class Nbv:
         Returns (the reason for the next decision, a stop reason or None)."""
         period = self.p["reassign_period_s"]
         while True:
-            _, dist = reachable_field(grid, pose, self.cfg.sim.robot_radius_m, self.cfg.nav.allow_unknown)
+            _, dist = reachable_field(grid, pose, self.cfg.sim.robot_radius_m, self.cfg.nav.allow_unknown,
+                                  lengths=False)
             goal = reachable_goal(grid, dist, target, prefer_free=False)
             self.assigned = target
             self._record(rec, pose, rnd, target, goal, why)
