@@ -111,6 +111,7 @@ class LimitsConfig:
     max_sim_time_s: float = 20000.0
     max_wall_time_s: float = 1800.0
     max_decisions: int = 2000
+    stall_s: float = 900.0  # "stuck" when coverage grew by less than 0.1% in this much robot time; 0 = off
     max_iterations: int = 5000
 
 

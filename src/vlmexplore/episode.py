@@ -151,6 +151,7 @@ def run_episode(
 
         bar = tqdm(total=100, unit="%", bar_format="{desc} |{bar}| {n:.1f}% coverage {postfix}", leave=False)
     last_ui = [0.0]
+    best = [robot.coverage(), robot.now()]  # best coverage so far, and the robot time it was reached
 
     def stop() -> str | None:
         now_wall = time.perf_counter()
@@ -162,10 +163,16 @@ def run_episode(
                 bar.set_postfix_str(f"{robot.odometer():.1f} m")
             if on_progress is not None:
                 on_progress(cov, robot.odometer())
+            if cov >= best[0] + 0.001:
+                best[0], best[1] = cov, robot.now()
+            elif lim.stall_s > 0 and robot.now() - best[1] > lim.stall_s:
+                return "stuck"  # e.g. explore_lite switching between two goals for ever
         if robot.odometer() >= lim.max_distance_m:
             return "max_distance"
         if robot.now() >= lim.max_sim_time_s or now_wall - t_wall0 >= lim.max_wall_time_s:
             return "max_time"
+        if rec.decisions >= lim.max_decisions:
+            return "max_decisions"
         return None
 
     error: str | None = None
