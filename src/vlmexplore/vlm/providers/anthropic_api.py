@@ -11,22 +11,17 @@ from typing import Any
 
 from ...config import VlmConfig
 from ..chat import (
-    AuthError,
-    ClientError,
     EmptyReply,
     ImagePart,
     NetworkError,
     ProviderError,
     ProviderTimeout,
-    RateLimited,
     Refused,
     Reply,
-    ServerError,
     TextPart,
     Turn,
-    parse_retry_after,
 )
-from .base import elapsed_error_message, key_from_env, require_sdk
+from .base import elapsed_error_message, error_for_status, key_from_env, require_sdk
 
 DEFAULT_MODEL = "claude-sonnet-4-5"
 KEY_VARS = ("ANTHROPIC_API_KEY",)
@@ -95,14 +90,7 @@ class AnthropicProvider:
         if isinstance(exc, a.APIConnectionError):
             return NetworkError(msg, latency)
         if isinstance(exc, a.APIStatusError):
-            code = int(exc.status_code)
-            if code == 429:
-                return RateLimited(msg, parse_retry_after(exc.response.headers.get("retry-after")), latency)
-            if code in (401, 403):
-                return AuthError(msg, latency)
-            if code >= 500 or code == 408:  # 529 overloaded included
-                return ServerError(msg, latency)
-            return ClientError(msg, latency)
+            return error_for_status(int(exc.status_code), msg, exc.response.headers.get("retry-after"), latency)
         return ProviderError(msg, latency)
 
     def close(self) -> None:

@@ -7,7 +7,16 @@ import os
 from typing import Protocol, runtime_checkable
 
 from ...errors import UserError
-from ..chat import Reply, Turn
+from ..chat import (
+    AuthError,
+    ClientError,
+    ProviderError,
+    RateLimited,
+    Reply,
+    ServerError,
+    Turn,
+    parse_retry_after,
+)
 
 
 class ProviderSetupError(UserError):
@@ -57,3 +66,16 @@ def elapsed_error_message(exc: BaseException, secrets: list[str]) -> str:
 
     msg = str(exc).replace("\n", " ").strip() or exc.__class__.__name__
     return scrub(f"{exc.__class__.__name__}: {msg}"[:300], secrets)
+
+
+def error_for_status(code: int, msg: str, retry_after: str | None, latency: float) -> ProviderError:
+    """The typed error for an HTTP status, the same rule for every vendor: 429 rate limited
+    (honouring Retry-After), 401/403 auth, 408 and 5xx (Anthropic's 529 too) retryable server
+    errors, anything else a client error."""
+    if code == 429:
+        return RateLimited(msg, parse_retry_after(retry_after), latency)
+    if code in (401, 403):
+        return AuthError(msg, latency)
+    if code >= 500 or code == 408:
+        return ServerError(msg, latency)
+    return ClientError(msg, latency)

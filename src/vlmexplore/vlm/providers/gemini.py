@@ -11,22 +11,17 @@ from typing import Any
 
 from ...config import VlmConfig
 from ..chat import (
-    AuthError,
-    ClientError,
     EmptyReply,
     ImagePart,
     NetworkError,
     ProviderError,
     ProviderTimeout,
-    RateLimited,
     Refused,
     Reply,
-    ServerError,
     TextPart,
     Turn,
-    parse_retry_after,
 )
-from .base import elapsed_error_message, key_from_env, require_sdk
+from .base import elapsed_error_message, error_for_status, key_from_env, require_sdk
 
 DEFAULT_MODEL = "gemini-2.5-pro"
 KEY_VARS = ("GEMINI_API_KEY", "GOOGLE_API_KEY")
@@ -113,18 +108,10 @@ class GeminiProvider:
 
         msg = elapsed_error_message(exc, self.secrets())
         if isinstance(exc, ge.APIError):
-            code = int(getattr(exc, "code", 0) or 0)
-            if code == 429:
-                ra = None
-                resp = getattr(exc, "response", None)
-                if resp is not None and getattr(resp, "headers", None) is not None:
-                    ra = parse_retry_after(resp.headers.get("retry-after"))
-                return RateLimited(msg, ra, latency)
-            if code in (401, 403):
-                return AuthError(msg, latency)
-            if code >= 500 or code == 408:
-                return ServerError(msg, latency)
-            return ClientError(msg, latency)
+            resp = getattr(exc, "response", None)
+            headers = getattr(resp, "headers", None) if resp is not None else None
+            retry_after = headers.get("retry-after") if headers is not None else None
+            return error_for_status(int(getattr(exc, "code", 0) or 0), msg, retry_after, latency)
         name = exc.__class__.__name__
         if "Timeout" in name:
             return ProviderTimeout(msg, latency)

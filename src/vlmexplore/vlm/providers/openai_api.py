@@ -13,22 +13,18 @@ from typing import Any
 
 from ...config import VlmConfig
 from ..chat import (
-    AuthError,
     ClientError,
     EmptyReply,
     ImagePart,
     NetworkError,
     ProviderError,
     ProviderTimeout,
-    RateLimited,
     Refused,
     Reply,
-    ServerError,
     TextPart,
     Turn,
-    parse_retry_after,
 )
-from .base import elapsed_error_message, key_from_env, require_sdk
+from .base import elapsed_error_message, error_for_status, key_from_env, require_sdk
 
 DEFAULT_MODEL = "gpt-4o"  # the model the paper compared against
 KEY_VARS = ("OPENAI_API_KEY",)
@@ -120,14 +116,7 @@ class OpenAIProvider:
         if isinstance(exc, o.APIConnectionError):
             return NetworkError(msg, latency)
         if isinstance(exc, o.APIStatusError):
-            code = int(exc.status_code)
-            if code == 429:
-                return RateLimited(msg, parse_retry_after(exc.response.headers.get("retry-after")), latency)
-            if code in (401, 403):
-                return AuthError(msg, latency)
-            if code >= 500 or code == 408:
-                return ServerError(msg, latency)
-            return ClientError(msg, latency)
+            return error_for_status(int(exc.status_code), msg, exc.response.headers.get("retry-after"), latency)
         return ProviderError(msg, latency)
 
     def close(self) -> None:
