@@ -80,11 +80,9 @@ class LoopConfig:
     blacklist_radius_m: float = 0.5  # frontiers whose goal lies within this of a blacklisted point are ignored
     blacklist_mode: str = "radius"  # "radius" (the paper's text) or "grid" (its code: 0.15 m key match)
     backtrack_check_radius_m: float = 3.0  # a decision point is dead when no frontier lies within this
-    backtrack_goto: str = "dp"  # "dp": drive to the decision point itself
     final_sweep: bool = True  # when the DP list empties, look for frontiers anywhere (paper code: disabled)
     final_sweep_radius_m: float = 60.0
     face_frontier_yaw: bool = True  # goal yaw facing the unknown side (paper code: fitLine normal)
-    retry_on_failure: bool = False
 
 
 @dataclass

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import logging
 import math
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -94,8 +95,6 @@ class FrontierLoop:
                    limit: int | None = None) -> list[Frontier]:
         fcfg = self.cfg.frontier
         if limit is not None:
-            from dataclasses import replace
-
             fcfg = replace(fcfg, max_frontiers=limit)
         cands, _ = find_frontiers(grid, x, y, fcfg, self.blacklist.contains, max_distance_m=radius)
         return cands
