@@ -49,7 +49,7 @@ def candidate_worlds(limit_m: float = 30.0) -> list[str]:
 
 
 def one(args: tuple[str, str, int, str]) -> dict:
-    from vlmexplore.episode import EpisodeSpec, run_episode
+    from vlmexplore.runner.episode import EpisodeSpec, run_episode
 
     world, preset, seed, out = args
     name = Path(world).stem if "/" in world else world

@@ -5,7 +5,7 @@ coverage, and distance relative to the oracle. Prints one table (and writes it a
                                        [--seed 0] [--max-distance 1500] [--out runs/bench_methods]
 
 Methods: frontier+nearest, frontier+gain, frontier+random (the paper's loop with a geometric
-selector), explore_lite, nbv, tour. Each episode runs through ``vlmexplore.episode.run_episode``
+selector), explore_lite, nbv, tour. Each episode runs through ``vlmexplore.runner.episode.run_episode``
 (the same code as ``vlmexplore explore``) with the ``default`` preset and the same start for every
 method (the world's seeded start). The oracle runs with targets 0.90, 0.95 and 0.99 from that
 start; ``d95/or`` is a method's distance to 95 % divided by the oracle's distance to 95 %.
@@ -52,7 +52,7 @@ def distance_to(rows: list[tuple[float, float]], level: float) -> float:
 
 def run_one(args: tuple[str, str, str, int, float]) -> dict[str, Any]:
     world_path, method, out_root, seed, max_distance = args
-    from vlmexplore.episode import EpisodeSpec, run_episode
+    from vlmexplore.runner.episode import EpisodeSpec, run_episode
 
     name, _, selector = method.partition("+")
     label = Path(world_path).parent.name + "_" + Path(world_path).stem
@@ -72,7 +72,7 @@ def run_one(args: tuple[str, str, str, int, float]) -> dict[str, Any]:
 
 def run_oracle(args: tuple[str, int]) -> dict[str, Any]:
     world_path, seed = args
-    from vlmexplore.oracle import plan_oracle
+    from vlmexplore.eval.oracle import plan_oracle
     from vlmexplore.worlds.catalogue import load_world
 
     w = load_world(world_path, seed=seed)

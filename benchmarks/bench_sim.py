@@ -18,8 +18,8 @@ import time
 
 import numpy as np
 
-from vlmexplore.config import Config
-from vlmexplore.ports import Pose
+from vlmexplore.core.config import Config
+from vlmexplore.core.ports import Pose
 from vlmexplore.sim.robot import SimRobot
 from vlmexplore.worlds.world import OUT_OF_BOUNDS, WALL, World
 

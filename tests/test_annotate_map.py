@@ -8,7 +8,9 @@ import cv2
 import numpy as np
 import pytest
 
-from vlmexplore.annotate import (
+from vlmexplore.core.grid import OccupancyGrid
+from vlmexplore.core.ports import Frontier, Pose
+from vlmexplore.draw.annotate import (
     BLUE,
     GREEN,
     MAGENTA,
@@ -19,8 +21,6 @@ from vlmexplore.annotate import (
     annotate_map_frame,
     encode_png,
 )
-from vlmexplore.grid import OccupancyGrid
-from vlmexplore.ports import Frontier, Pose
 
 RES = 0.05
 

@@ -29,7 +29,7 @@ def test_method_ends_a_real_world(method: str, extra: list[str], min_coverage: f
         pytest.skip("shared worlds not present")
     out = tmp_path / method
     proc = subprocess.run(
-        [sys.executable, "-m", "vlmexplore.cli", "explore", "--method", method, "--world", str(WORLD),
+        [sys.executable, "-m", "vlmexplore.commands.main", "explore", "--method", method, "--world", str(WORLD),
          "--out", str(out), "--max-distance", "400", "--quiet", *extra],
         capture_output=True, text=True, timeout=300,
     )

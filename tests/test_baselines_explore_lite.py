@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from vlmexplore.config import make_config
-from vlmexplore.grid import OccupancyGrid
+from vlmexplore.core.config import make_config
+from vlmexplore.core.grid import OccupancyGrid
 from vlmexplore.methods.explore_lite import DEFAULTS, ExploreLite, on_blacklist, search_frontiers
 
 RES = 0.05
@@ -122,7 +122,7 @@ def test_parameters_from_config() -> None:
     cfg = make_config("default", overrides=["method.explore_lite={gain_scale: 0.5}"])
     assert ExploreLite(cfg, np.random.default_rng(0)).p["gain_scale"] == 0.5
     assert m.p["planner_frequency"] == pytest.approx(0.33)
-    from vlmexplore.errors import UserError
+    from vlmexplore.core.errors import UserError
 
     with pytest.raises(UserError):
         ExploreLite(make_config("default", overrides=["method.explore_lite={no_such: 1}"]), np.random.default_rng(0))

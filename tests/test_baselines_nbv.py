@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from vlmexplore.grid import OccupancyGrid
+from vlmexplore.core.grid import OccupancyGrid
 from vlmexplore.methods.common import unknown_area_at
 from vlmexplore.methods.nbv import discount, filter_points, mean_shift, opencv_frontier_points, revenues
 

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from vlmexplore.config import make_config
-from vlmexplore.grid import OccupancyGrid
-from vlmexplore.ports import DecisionContext, Frontier, Pose
-from vlmexplore.registry import selector_factory
+from vlmexplore.core.config import make_config
+from vlmexplore.core.grid import OccupancyGrid
+from vlmexplore.core.ports import DecisionContext, Frontier, Pose
+from vlmexplore.runner.registry import selector_factory
 
 RES = 0.05
 

@@ -8,7 +8,8 @@ import math
 import numpy as np
 import pytest
 
-from vlmexplore.grid import OccupancyGrid
+from vlmexplore.core.grid import OccupancyGrid
+from vlmexplore.core.ports import Pose
 from vlmexplore.methods.common import blocked_mask, reachable_field
 from vlmexplore.methods.tour import (
     DEFAULTS,
@@ -18,7 +19,6 @@ from vlmexplore.methods.tour import (
     solve_open_tour,
     split_cluster,
 )
-from vlmexplore.ports import Pose
 
 
 def euclid(points: list[tuple[float, float]]) -> np.ndarray:

@@ -1,6 +1,6 @@
 import pytest
 
-from vlmexplore.config import PAPER_OVERRIDES, ConfigError, config_from_dict, make_config
+from vlmexplore.core.config import PAPER_OVERRIDES, ConfigError, config_from_dict, make_config
 
 
 def test_defaults_are_the_papers_values():

@@ -3,10 +3,10 @@ import math
 import numpy as np
 import pytest
 
-from vlmexplore.config import FrontierConfig
-from vlmexplore.frontiers import detect_frontiers, filter_frontiers, find_frontiers, frontier_mask
-from vlmexplore.grid import OccupancyGrid
-from vlmexplore.memory import Blacklist
+from vlmexplore.core.config import FrontierConfig
+from vlmexplore.core.frontiers import detect_frontiers, filter_frontiers, find_frontiers, frontier_mask
+from vlmexplore.core.grid import OccupancyGrid
+from vlmexplore.core.memory import Blacklist
 
 
 def grid_from(data, res=0.05):

@@ -1,6 +1,6 @@
 import math
 
-from vlmexplore.memory import Blacklist, DecisionPointList
+from vlmexplore.core.memory import Blacklist, DecisionPointList
 
 
 def test_blacklist_true_radius():

@@ -2,12 +2,12 @@ import math
 
 import numpy as np
 
-from vlmexplore.config import NavConfig
-from vlmexplore.grid import OccupancyGrid
+from vlmexplore.core.config import NavConfig
+from vlmexplore.core.grid import OccupancyGrid
+from vlmexplore.core.ports import Pose
 from vlmexplore.nav.costmap import Costmap
 from vlmexplore.nav.navigator import Navigator
 from vlmexplore.nav.planner import Planner, path_length
-from vlmexplore.ports import Pose
 
 
 class PerfectBase:

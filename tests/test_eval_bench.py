@@ -12,8 +12,8 @@ from pathlib import Path
 
 import pytest
 
-from vlmexplore.cli import main
-from vlmexplore.errors import UserError
+from vlmexplore.commands.main import main
+from vlmexplore.core.errors import UserError
 from vlmexplore.eval.bench import expand_methods, expand_seeds, expand_worlds, plan_bench
 from vlmexplore.eval.executors import CRASH_MESSAGE, Task, is_done, publish, run_task
 
@@ -34,7 +34,7 @@ def leftovers(out: Path) -> list[str]:
 
 
 def bench_cmd(out: Path, worlds: str, seeds: int = 2, *extra: str) -> list[str]:
-    return [sys.executable, "-m", "vlmexplore.cli", "bench", "--worlds", worlds, "--methods", "nearest",
+    return [sys.executable, "-m", "vlmexplore.commands.main", "bench", "--worlds", worlds, "--methods", "nearest",
             "--seeds", str(seeds), "--workers", "2", "--out", str(out), "--runner", FAKE, "--no-animation", *extra]
 
 
@@ -152,7 +152,7 @@ def test_real_episodes_killed_and_resumed(tmp_path: Path) -> None:
     """The real run_episode: 2 small worlds x 1 method x 2 seeds, short episodes, SIGKILL after the
     first episode is published, then the same command again."""
     out = tmp_path / "out"
-    cmd = [sys.executable, "-m", "vlmexplore.cli", "bench", "--worlds", "apartment,tb3_sandbox", "--methods", "nearest",
+    cmd = [sys.executable, "-m", "vlmexplore.commands.main", "bench", "--worlds", "apartment,tb3_sandbox", "--methods", "nearest",
            "--seeds", "2", "--workers", "2", "--out", str(out), "--max-distance", "6", "-q", "--no-animation"]
     proc = subprocess.Popen([*cmd, "--no-report"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     deadline = time.monotonic() + 120

@@ -13,7 +13,7 @@ import pytest
 from PIL import Image
 
 from test_eval_synth import hand_path, write_episode
-from vlmexplore.cli import main
+from vlmexplore.commands.main import main
 from vlmexplore.eval.report import build_report
 
 CHROMIUM = Path("/usr/bin/chromium")

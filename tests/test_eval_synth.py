@@ -135,7 +135,7 @@ def write_episode(
 
 
 def fake_runner(spec: Any, out_dir: Path, progress: bool = False) -> dict[str, Any]:
-    """A stand-in for vlmexplore.episode.run_episode: seed-dependent synthetic episodes.
+    """A stand-in for vlmexplore.runner.episode.run_episode: seed-dependent synthetic episodes.
 
     World names containing "bad" raise; "crash" kills the worker process; "slow" sleeps."""
     if "crash" in spec.world:

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from vlmexplore.cli import main
+from vlmexplore.commands.main import main
 from vlmexplore.sim.coverage import reveal_along
 from vlmexplore.worlds.catalogue import load_world
 
@@ -120,7 +120,7 @@ def test_paper_preset_and_overrides_reach_the_config(tmp_path):
     ],
 )
 def test_bad_input_is_one_line_and_exit_2(tmp_path, argv, needle):
-    p = subprocess.run([sys.executable, "-m", "vlmexplore.cli", "explore", *argv, "--out", str(tmp_path / "x"),
+    p = subprocess.run([sys.executable, "-m", "vlmexplore.commands.main", "explore", *argv, "--out", str(tmp_path / "x"),
                         "--quiet"], capture_output=True, text=True, timeout=120)
     assert p.returncode == 2
     err = p.stderr.strip().splitlines()
@@ -131,7 +131,7 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path, argv, needle):
 def test_ctrl_c_writes_partial_results(tmp_path):
     out = tmp_path / "ep"
     env = dict(os.environ, PYTHONUNBUFFERED="1")
-    proc = subprocess.Popen([sys.executable, "-m", "vlmexplore.cli", "explore", "--world", "large_building",
+    proc = subprocess.Popen([sys.executable, "-m", "vlmexplore.commands.main", "explore", "--world", "large_building",
                              "--out", str(out), "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True, env=env)
     deadline = time.time() + 60

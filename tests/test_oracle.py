@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from vlmexplore.oracle import greedy_set_cover, plan_oracle
+from vlmexplore.eval.oracle import greedy_set_cover, plan_oracle
 from vlmexplore.worlds.world import World
 
 RES = 0.05
@@ -71,12 +71,12 @@ def test_oracle_cli_json_and_png(tmp_path: Path) -> None:
     if not world.exists():
         pytest.skip("shared worlds not present")
     png = tmp_path / "o.png"
-    out = subprocess.run([sys.executable, "-m", "vlmexplore.cli", "oracle", "--world", str(world), "--json",
+    out = subprocess.run([sys.executable, "-m", "vlmexplore.commands.main", "oracle", "--world", str(world), "--json",
                           "--png", str(png)], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     data = json.loads(out.stdout)
     assert data["distance_m"] > 0 and data["coverage"] >= 0.99 and data["n_viewpoints"] >= 2
     assert png.stat().st_size > 1000
-    bad = subprocess.run([sys.executable, "-m", "vlmexplore.cli", "oracle", "--world", str(world), "--target", "2"],
+    bad = subprocess.run([sys.executable, "-m", "vlmexplore.commands.main", "oracle", "--world", str(world), "--target", "2"],
                          capture_output=True, text=True, timeout=60)
     assert bad.returncode == 2 and "Traceback" not in bad.stderr

@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from vlmexplore.cli import main
-from vlmexplore.grid import OccupancyGrid
-from vlmexplore.ports import Frontier
+from vlmexplore.commands.main import main
+from vlmexplore.core.grid import OccupancyGrid
+from vlmexplore.core.ports import Frontier
 from vlmexplore.ros import convert
 from vlmexplore.ros.markers import DELETEALL, build_specs, summary
 
@@ -159,7 +159,7 @@ def test_core_never_imports_ros():
     import subprocess
     import sys
 
-    code = ("import sys, vlmexplore.cli, vlmexplore.episode, vlmexplore.methods.frontier_loop, vlmexplore.ros.cli;"
+    code = ("import sys, vlmexplore.commands.main, vlmexplore.runner.episode, vlmexplore.methods.frontier_loop, vlmexplore.commands.ros;"
             "bad = [m for m in sys.modules if m.split('.')[0] in ('rospy', 'actionlib', 'tf2_ros')];"
             "print(bad); sys.exit(1 if bad else 0)")
     assert subprocess.run([sys.executable, "-c", code], capture_output=True, timeout=60).returncode == 0

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import pytest
 
-from vlmexplore.episode import EpisodeSpec, run_episode
+from vlmexplore.runner.episode import EpisodeSpec, run_episode
 
 pytestmark = pytest.mark.ros
 
@@ -151,7 +151,7 @@ def ros(tmp_path, ros_python):
 
         @staticmethod
         def node(name: str, *args: str) -> subprocess.Popen:
-            return procs.start(name, [py, "-m", "vlmexplore.cli", *args])
+            return procs.start(name, [py, "-m", "vlmexplore.commands.main", *args])
 
         @staticmethod
         def module(name: str, module: str, *args: str) -> subprocess.Popen:

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from vlmexplore.config import SimConfig
+from vlmexplore.core.config import SimConfig
 from vlmexplore.sim.depth import DepthScanner, pinhole_beam_angles
 from vlmexplore.sim.geometry import Geometry
 from vlmexplore.worlds.world import WALL, World

@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from vlmexplore.config import Config
-from vlmexplore.ports import MobileBase, Pose, Robot
+from vlmexplore.core.config import Config
+from vlmexplore.core.ports import MobileBase, Pose, Robot
 from vlmexplore.sim.geometry import Geometry, SimError
 from vlmexplore.sim.kinematics import Kinematics
 from vlmexplore.sim.robot import SimRobot

@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from vlmexplore.config import Config, SimConfig
-from vlmexplore.ports import Pose
+from vlmexplore.core.config import Config, SimConfig
+from vlmexplore.core.ports import Pose
 from vlmexplore.sim.coverage import CoverageTracker, reveal_along
 from vlmexplore.sim.depth import DepthScanner
 from vlmexplore.sim.geometry import Geometry

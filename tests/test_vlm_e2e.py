@@ -10,7 +10,7 @@ import pytest
 
 from fakes.servers import Act, FakeVlmServer, Request, status, text
 from fakes.vlmctx import FAKE_KEY, clean_env  # noqa: F401
-from vlmexplore.cli import main
+from vlmexplore.commands.main import main
 
 
 def _script() -> tuple[list[int], object]:

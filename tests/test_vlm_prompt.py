@@ -8,7 +8,7 @@ import cv2
 import numpy as np
 import pytest
 
-from vlmexplore.errors import UserError
+from vlmexplore.core.errors import UserError
 from vlmexplore.vlm.chat import ImagePart, TextPart
 from vlmexplore.vlm.prompt import MAP_CAPTION, decision_parts, load_prompt, paper_prompt, to_png
 

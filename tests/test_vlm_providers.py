@@ -11,7 +11,7 @@ import pytest
 
 from fakes.servers import EMPTY, REFUSE, FakeVlmServer, Request, slow, status, text
 from fakes.vlmctx import FAKE_KEY, KEY_VARS, clean_env, frontier_image, make_ctx, vlm_config  # noqa: F401
-from vlmexplore.errors import UserError
+from vlmexplore.core.errors import UserError
 from vlmexplore.selectors.vlm import make_selector
 from vlmexplore.vlm.prompt import MAP_CAPTION, paper_prompt
 
@@ -76,7 +76,7 @@ def test_second_decision_carries_the_first_and_old_images_drop(
     with FakeVlmServer([text("1\nfirst"), text("0\nsecond"), text("2\nthird")]) as srv:
         sel = _selector(proto, srv, tmp_path, monkeypatch, keep_images_turns=2)
         c1 = sel.choose(make_ctx(step=1))
-        from vlmexplore.ports import DecisionRecord, Pose
+        from vlmexplore.core.ports import DecisionRecord, Pose
         sel.outcome(DecisionRecord(1, Pose(0, 0, 0), 3, c1.index, (0.0, 0.0), "reached"))
         sel.choose(make_ctx(step=2))
         sel.choose(make_ctx(step=3))

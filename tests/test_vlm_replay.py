@@ -9,8 +9,8 @@ import pytest
 
 from fakes.servers import EMPTY, FakeVlmServer, slow, status, text
 from fakes.vlmctx import FAKE_KEY, KEY_VARS, clean_env, make_ctx, vlm_config  # noqa: F401
-from vlmexplore.errors import UserError
-from vlmexplore.ports import Choice, DecisionRecord, Pose
+from vlmexplore.core.errors import UserError
+from vlmexplore.core.ports import Choice, DecisionRecord, Pose
 from vlmexplore.selectors.vlm import make_selector
 
 

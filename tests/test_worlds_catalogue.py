@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from vlmexplore.cli import main
+from vlmexplore.commands.main import main
 from vlmexplore.worlds.catalogue import data_path, default_world_name, list_worlds, load_world
 from vlmexplore.worlds.start import validate_start
 from vlmexplore.worlds.world import FREE, OUT_OF_BOUNDS, WALL, WorldError
@@ -154,12 +154,12 @@ def test_command_line_process(tmp_path: Path) -> None:
     bad = tmp_path / "bad.yaml"
     bad.write_text("image: m.pgm\norigin: [0, 0, 0]\n")
     proc = subprocess.run(
-        [sys.executable, "-m", "vlmexplore.cli", "worlds", "show", str(bad)], capture_output=True, text=True
+        [sys.executable, "-m", "vlmexplore.commands.main", "worlds", "show", str(bad)], capture_output=True, text=True
     )
     assert proc.returncode == 2 and proc.stdout == ""
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and "resolution" in lines[0] and "bad.yaml" in lines[0]
     ok = subprocess.run(
-        [sys.executable, "-m", "vlmexplore.cli", "worlds", "show", "office"], capture_output=True, text=True
+        [sys.executable, "-m", "vlmexplore.commands.main", "worlds", "show", "office"], capture_output=True, text=True
     )
     assert ok.returncode == 0 and "office" in ok.stdout

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from scipy import ndimage
 
-from vlmexplore.cli import main
+from vlmexplore.commands.main import main
 from vlmexplore.worlds.houseexpo import load_houseexpo
 from vlmexplore.worlds.world import FREE, OUT_OF_BOUNDS, WALL, WorldError
 

@@ -9,7 +9,7 @@ import pytest
 import yaml
 from PIL import Image
 
-from vlmexplore.cli import main
+from vlmexplore.commands.main import main
 from vlmexplore.worlds.map_server import load_map_server, map_server_values
 from vlmexplore.worlds.world import FREE, OUT_OF_BOUNDS, WALL, WorldError
 

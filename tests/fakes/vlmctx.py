@@ -8,9 +8,9 @@ from typing import Any
 import numpy as np
 import pytest
 
-from vlmexplore.config import Config
-from vlmexplore.grid import OccupancyGrid
-from vlmexplore.ports import DecisionContext, Frontier, Pose
+from vlmexplore.core.config import Config
+from vlmexplore.core.grid import OccupancyGrid
+from vlmexplore.core.ports import DecisionContext, Frontier, Pose
 
 FAKE_KEY = "sk-test-SECRET-123"
 KEY_VARS = {"gemini": "GEMINI_API_KEY", "openai": "OPENAI_API_KEY", "anthropic": "ANTHROPIC_API_KEY"}
@@ -26,7 +26,7 @@ def clean_env(monkeypatch: pytest.MonkeyPatch) -> None:
 
 
 def vlm_config(provider: str, base_url: str = "", preset_paper: bool = False, **vlm: Any) -> Config:
-    from vlmexplore.config import make_config
+    from vlmexplore.core.config import make_config
 
     cfg = make_config("paper" if preset_paper else "default")
     cfg.vlm.provider = provider

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 from PIL import Image, ImageDraw
 
-from .metrics import Episode, cumulative_distance
+from vlmexplore.eval.metrics import Episode, cumulative_distance
 
 FREE_SEEN = (212, 212, 212)
 FREE_UNSEEN = (97, 97, 97)
@@ -79,8 +79,8 @@ class _Revealer:
         self.mask = np.zeros(cells.shape, dtype=bool)
         self.tracker: Any = None
         try:
-            from ..sim.coverage import CoverageTracker
-            from ..sim.raycast import PaddedGrid
+            from vlmexplore.sim.coverage import CoverageTracker
+            from vlmexplore.sim.raycast import PaddedGrid
 
             pad = int(math.ceil(radius / res)) + 4
             self.tracker = CoverageTracker(PaddedGrid(self.blocked, pad), res, (origin[0], origin[1], 0.0), nav,

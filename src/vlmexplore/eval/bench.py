@@ -20,9 +20,17 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ..errors import UserError
-from ..registry import METHODS, SELECTORS
-from .executors import DEFAULT_RUNNER, Summary, Task, clean_partials, is_done, run_local, run_ray
+from vlmexplore.core.errors import UserError
+from vlmexplore.eval.executors import (
+    DEFAULT_RUNNER,
+    Summary,
+    Task,
+    clean_partials,
+    is_done,
+    run_local,
+    run_ray,
+)
+from vlmexplore.runner.registry import METHODS, SELECTORS
 
 WORLD_SUFFIXES = (".yaml", ".yml", ".json")
 

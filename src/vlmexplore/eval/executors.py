@@ -42,13 +42,13 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-from .. import __version__
-from ..errors import UserError
-from .metrics import BENCH_FILE
+from vlmexplore import __version__
+from vlmexplore.core.errors import UserError
+from vlmexplore.eval.metrics import BENCH_FILE
 
 log = logging.getLogger(__name__)
 
-DEFAULT_RUNNER = "vlmexplore.episode:run_episode"
+DEFAULT_RUNNER = "vlmexplore.runner.episode:run_episode"
 PARTIAL_PREFIX = ".partial-"
 TRASH_PREFIX = ".trash-"
 
@@ -184,7 +184,7 @@ def _load_runner(spec: str) -> Callable[..., Any]:
 
 def _make_spec(task: Task) -> Any:
     try:
-        from ..episode import EpisodeSpec  # type: ignore[attr-defined]
+        from vlmexplore.runner.episode import EpisodeSpec  # type: ignore[attr-defined]
     except ImportError:
         from types import SimpleNamespace
 

@@ -17,8 +17,8 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import UserError
-from .revisit import RADIUS_M, SPACING_M, revisit_counts, revisit_histogram
+from vlmexplore.core.errors import UserError
+from vlmexplore.eval.revisit import RADIUS_M, SPACING_M, revisit_counts, revisit_histogram
 
 COVERAGE_LEVELS = (0.90, 0.95, 0.99)
 BENCH_FILE = "bench.json"  # written by ``vlmexplore bench`` next to result.json: its labels

@@ -26,7 +26,7 @@ import numpy as np  # noqa: E402
 from matplotlib.axes import Axes  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
-from .metrics import Episode, coverage_curve, episode_revisits  # noqa: E402
+from vlmexplore.eval.metrics import Episode, coverage_curve, episode_revisits  # noqa: E402
 
 MARKERS = ["o", "s", "^", "D", "v", "P", "X", "*", "<", ">", "h", "p"]
 EXPLORED = (0.83, 0.83, 0.83)

@@ -25,9 +25,15 @@ import time
 from pathlib import Path
 from typing import Any
 
-from .. import __version__
-from .metrics import Episode, EpisodeError, episode_metrics, find_episodes, load_episode
-from .plots import coverage_curves_figure, method_order, paths_figure, revisits_figure, scatter_figure
+from vlmexplore import __version__
+from vlmexplore.eval.metrics import Episode, EpisodeError, episode_metrics, find_episodes, load_episode
+from vlmexplore.eval.plots import (
+    coverage_curves_figure,
+    method_order,
+    paths_figure,
+    revisits_figure,
+    scatter_figure,
+)
 
 log = logging.getLogger(__name__)
 
@@ -271,8 +277,8 @@ def build_report(root: str | Path, out: str | Path | None = None, animate: bool 
         }
         made["world_figures"][w] = entry
         if animate and (max_animations is None or len(anims) < max_animations):
-            from .animate import animate_episode
-            from .plots import pick_episode
+            from vlmexplore.eval.animate import animate_episode
+            from vlmexplore.eval.plots import pick_episode
 
             methods = method_order([e.method for e in episodes if e.world == w and e.ok])
             if methods:

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from typing import Protocol, runtime_checkable
 
-from ..ports import Robot
-from ..record import EpisodeRecorder, StopCheck
+from vlmexplore.core.ports import Robot
+from vlmexplore.runner.record import EpisodeRecorder, StopCheck
 
 # Termination reasons a strategy may return (result.json "termination").
 TERMINATIONS = (

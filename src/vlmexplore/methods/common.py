@@ -1,6 +1,6 @@
 """Helpers shared by the baseline methods (explore_lite, nbv, tour), the gain selector and the oracle.
 
-Pure functions on :class:`~vlmexplore.grid.OccupancyGrid` arrays: traversability with the robot's
+Pure functions on :class:`~vlmexplore.core.grid.OccupancyGrid` arrays: traversability with the robot's
 radius, geodesic (path) distances on the grid, nearest reachable cells, unknown area around points,
 and small robot-side routines (the 360-degree spin, method parameters with defaults).
 
@@ -19,9 +19,9 @@ import cv2
 import numpy as np
 from skimage.graph import MCP_Geometric
 
-from ..grid import OccupancyGrid
-from ..ports import Pose, Robot
-from ..record import EpisodeRecorder, StopCheck
+from vlmexplore.core.grid import OccupancyGrid
+from vlmexplore.core.ports import Pose, Robot
+from vlmexplore.runner.record import EpisodeRecorder, StopCheck
 
 
 def params(defaults: dict[str, Any], overrides: dict[str, Any] | None, prefix: str) -> dict[str, Any]:
@@ -32,7 +32,7 @@ def params(defaults: dict[str, Any], overrides: dict[str, Any] | None, prefix: s
     belong to this method (prefixed) raise ``ConfigError``; unprefixed unknown keys are ignored
     because they may belong to another method.
     """
-    from ..config import ConfigError
+    from vlmexplore.core.config import ConfigError
 
     out = dict(defaults)
     for key, value in (overrides or {}).items():
@@ -52,7 +52,7 @@ def params(defaults: dict[str, Any], overrides: dict[str, Any] | None, prefix: s
 
 
 def _like(value: Any, default: Any, key: str) -> Any:
-    from ..config import ConfigError
+    from vlmexplore.core.config import ConfigError
 
     if isinstance(default, bool):
         if isinstance(value, bool):

@@ -36,11 +36,11 @@ from typing import Any
 import cv2
 import numpy as np
 
-from ..config import Config
-from ..grid import OccupancyGrid
-from ..ports import Frontier, NavResult, Pose, Robot
-from ..record import EpisodeRecorder, StopCheck
-from .common import inflate, nearest_true, params, reachable_field, reachable_goal, spin
+from vlmexplore.core.config import Config
+from vlmexplore.core.grid import OccupancyGrid
+from vlmexplore.core.ports import Frontier, NavResult, Pose, Robot
+from vlmexplore.methods.common import inflate, nearest_true, params, reachable_field, reachable_goal, spin
+from vlmexplore.runner.record import EpisodeRecorder, StopCheck
 
 DEFAULTS: dict[str, Any] = {
     "planner_frequency": 0.33,  # Hz (explore.launch; code default 1.0)
@@ -173,7 +173,7 @@ class _Plan:
 
 
 class ExploreLite:
-    """The explore_lite node driving a :class:`~vlmexplore.ports.Robot`."""
+    """The explore_lite node driving a :class:`~vlmexplore.core.ports.Robot`."""
 
     name = "explore_lite"
 
@@ -181,7 +181,7 @@ class ExploreLite:
         self.cfg = cfg
         self.p = params(DEFAULTS, cfg.method, "explore_lite")
         if self.p["planner_frequency"] <= 0:
-            from ..config import ConfigError
+            from vlmexplore.core.config import ConfigError
 
             raise ConfigError("method.explore_lite.planner_frequency must be > 0")
         self.rng = rng

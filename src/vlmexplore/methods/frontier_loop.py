@@ -22,16 +22,25 @@ from typing import Any
 import cv2
 import numpy as np
 
-from ..config import Config
-from ..errors import UserError
-from ..frontiers import find_frontiers
-from ..grid import FREE, OccupancyGrid
-from ..memory import Blacklist, DecisionPointList
-from ..nav.costmap import Costmap
-from ..nav.planner import Planner
-from ..ports import Choice, DecisionContext, DecisionRecord, Frontier, NavResult, Pose, Robot, Selector
-from ..record import EpisodeRecorder, StopCheck, frontier_summary
-from ..registry import selector_factory
+from vlmexplore.core.config import Config
+from vlmexplore.core.errors import UserError
+from vlmexplore.core.frontiers import find_frontiers
+from vlmexplore.core.grid import FREE, OccupancyGrid
+from vlmexplore.core.memory import Blacklist, DecisionPointList
+from vlmexplore.core.ports import (
+    Choice,
+    DecisionContext,
+    DecisionRecord,
+    Frontier,
+    NavResult,
+    Pose,
+    Robot,
+    Selector,
+)
+from vlmexplore.nav.costmap import Costmap
+from vlmexplore.nav.planner import Planner
+from vlmexplore.runner.record import EpisodeRecorder, StopCheck, frontier_summary
+from vlmexplore.runner.registry import selector_factory
 
 log = logging.getLogger(__name__)
 

@@ -37,11 +37,18 @@ import cv2
 import numpy as np
 from scipy.spatial import cKDTree
 
-from ..config import Config, ConfigError
-from ..grid import OccupancyGrid
-from ..ports import Frontier, Pose, Robot
-from ..record import EpisodeRecorder, StopCheck
-from .common import blocked_mask, params, reachable_field, reachable_goal, spin, unknown_area_at
+from vlmexplore.core.config import Config, ConfigError
+from vlmexplore.core.grid import OccupancyGrid
+from vlmexplore.core.ports import Frontier, Pose, Robot
+from vlmexplore.methods.common import (
+    blocked_mask,
+    params,
+    reachable_field,
+    reachable_goal,
+    spin,
+    unknown_area_at,
+)
+from vlmexplore.runner.record import EpisodeRecorder, StopCheck
 
 DEFAULTS: dict[str, Any] = {
     "info_radius": 1.0,  # m

@@ -32,11 +32,10 @@ import cv2
 import numpy as np
 from skimage.graph import MCP_Geometric
 
-from ..config import Config, ConfigError
-from ..grid import OccupancyGrid
-from ..ports import Frontier, Pose, Robot
-from ..record import EpisodeRecorder, StopCheck
-from .common import (
+from vlmexplore.core.config import Config, ConfigError
+from vlmexplore.core.grid import OccupancyGrid
+from vlmexplore.core.ports import Frontier, Pose, Robot
+from vlmexplore.methods.common import (
     blocked_mask,
     frontier_cells_free_side,
     known_window,
@@ -46,6 +45,7 @@ from .common import (
     spin,
     wrap_angle,
 )
+from vlmexplore.runner.record import EpisodeRecorder, StopCheck
 
 DEFAULTS: dict[str, Any] = {
     "cluster_size_m": 2.0,  # FUEL cluster_size_xy: split clusters wider than this

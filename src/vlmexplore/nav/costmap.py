@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from ..grid import OCCUPIED, UNKNOWN, OccupancyGrid
+from vlmexplore.core.grid import OCCUPIED, UNKNOWN, OccupancyGrid
 
 HALF_DIAGONAL = 0.7072  # half a cell's diagonal, in cells
 

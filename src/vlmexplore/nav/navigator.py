@@ -16,11 +16,11 @@ from typing import Any
 import cv2
 import numpy as np
 
-from ..config import NavConfig
-from ..grid import OCCUPIED
-from ..ports import MobileBase, NavMonitor, NavResult
-from .costmap import Costmap
-from .planner import Planner
+from vlmexplore.core.config import NavConfig
+from vlmexplore.core.grid import OCCUPIED
+from vlmexplore.core.ports import MobileBase, NavMonitor, NavResult
+from vlmexplore.nav.costmap import Costmap
+from vlmexplore.nav.planner import Planner
 
 _CACHE: weakref.WeakKeyDictionary[Any, tuple[int, tuple[Any, ...], Planner]] = weakref.WeakKeyDictionary()
 # A bumper layer: where the base reported a collision that its map did not explain, an obstacle

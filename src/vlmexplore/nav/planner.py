@@ -11,8 +11,8 @@ import math
 import numpy as np
 from skimage.graph import MCP_Geometric
 
-from ..grid import OCCUPIED, UNKNOWN
-from .costmap import Costmap
+from vlmexplore.core.grid import OCCUPIED, UNKNOWN
+from vlmexplore.nav.costmap import Costmap
 
 ESCAPE_RADIUS_M = 0.5  # around a start inside the inflated zone, non-occupied cells are passable ...
 ESCAPE_COST = 20.0  # ... at this cost per cell

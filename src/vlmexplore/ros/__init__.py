@@ -12,7 +12,7 @@ import importlib
 import sys
 from types import ModuleType
 
-from ..errors import UserError
+from vlmexplore.core.errors import UserError
 
 INSTALL_HINT = (
     "install ROS 1 from Debian (sudo bash .ci/system-packages, or apt-get install ros-core python3-rospy "

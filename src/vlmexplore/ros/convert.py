@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from ..grid import FREE, OCCUPIED, UNKNOWN, OccupancyGrid
+from vlmexplore.core.grid import FREE, OCCUPIED, UNKNOWN, OccupancyGrid
 
 # actionlib_msgs/GoalStatus values (the same numbers in ROS 2's action_msgs/GoalStatus differ:
 # see docs/ros.md; a ROS 2 port maps its own states onto the same reasons).

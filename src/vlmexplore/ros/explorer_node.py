@@ -33,9 +33,9 @@ from typing import IO, Any
 
 import numpy as np
 
-from ..ports import Frontier
-from ..record import EpisodeRecorder, _jsonable
-from .markers import build_specs, summary, to_marker_array
+from vlmexplore.core.ports import Frontier
+from vlmexplore.ros.markers import build_specs, summary, to_marker_array
+from vlmexplore.runner.record import EpisodeRecorder, _jsonable
 
 log = logging.getLogger(__name__)
 
@@ -140,20 +140,20 @@ class RosRecorder(EpisodeRecorder):
 
 
 def _default_out(selector: str) -> Path:
-    from ..episode import new_run_dir
+    from vlmexplore.runner.episode import new_run_dir
 
     return new_run_dir(f"ros-{selector}")
 
 
 def run_explorer(args: argparse.Namespace) -> int:
-    from .. import __version__
-    from ..config import make_config
-    from ..errors import UserError
-    from ..explore_cli import vlm_overrides
-    from ..methods.frontier_loop import make_method
-    from . import RosSetupError, require_rospy
-    from .convert import parse_ros_args, resolve_params
-    from .robot import RosRobot, RosRobotParams, RosTimeout, Shutdown
+    from vlmexplore import __version__
+    from vlmexplore.commands.explore import vlm_overrides
+    from vlmexplore.core.config import make_config
+    from vlmexplore.core.errors import UserError
+    from vlmexplore.methods.frontier_loop import make_method
+    from vlmexplore.ros import RosSetupError, require_rospy
+    from vlmexplore.ros.convert import parse_ros_args, resolve_params
+    from vlmexplore.ros.robot import RosRobot, RosRobotParams, RosTimeout, Shutdown
 
     rospy = require_rospy()
     from std_msgs.msg import Bool
@@ -281,7 +281,7 @@ def run_explorer(args: argparse.Namespace) -> int:
 
 def _write_outputs(out: Path, robot: Any, rec: RosRecorder, start: Any, termination: str, error: str | None,
                    wall: float, returned: bool | None, args: argparse.Namespace, cfg: Any, version: str) -> None:
-    from ..annotate import annotate_map, encode_png
+    from vlmexplore.draw.annotate import annotate_map, encode_png
 
     rows = robot.trajectory_rows()
     lines = ["t,x,y,yaw"] + [f"{a:.4f},{b:.4f},{c:.4f},{d:.4f}" for a, b, c, d in rows]
@@ -289,7 +289,7 @@ def _write_outputs(out: Path, robot: Any, rec: RosRecorder, start: Any, terminat
     grid = robot.last_map()
     last = rows[-1] if rows else (0.0, start.x, start.y, start.yaw)
     if grid is not None:
-        from ..ports import Pose
+        from vlmexplore.core.ports import Pose
 
         xy = np.asarray([(r[1], r[2]) for r in rows], dtype=float).reshape(-1, 2)
         img = annotate_map(grid, Pose(last[1], last[2], last[3]), xy, rec.scan_points, rec.frontiers,

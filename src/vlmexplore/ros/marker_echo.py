@@ -13,8 +13,8 @@ from typing import Any
 
 
 def main(argv: list[str] | None = None) -> int:
-    from . import require_rospy
-    from .markers import specs_from_msg, summary
+    from vlmexplore.ros import require_rospy
+    from vlmexplore.ros.markers import specs_from_msg, summary
 
     ap = argparse.ArgumentParser(prog="python -m vlmexplore.ros.marker_echo")
     ap.add_argument("--topic", default="/vlmexplore_explorer/markers")

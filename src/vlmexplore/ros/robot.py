@@ -25,10 +25,10 @@ from typing import Any
 
 import numpy as np
 
-from ..grid import OccupancyGrid
-from ..ports import NavMonitor, NavResult, Pose
-from . import RosSetupError
-from .convert import (
+from vlmexplore.core.grid import OccupancyGrid
+from vlmexplore.core.ports import NavMonitor, NavResult, Pose
+from vlmexplore.ros import RosSetupError
+from vlmexplore.ros.convert import (
     REJECTED,
     STATE_NAMES,
     TERMINAL_STATES,

@@ -29,10 +29,10 @@ from typing import Any
 
 import numpy as np
 
-from ..config import Config
-from ..grid import OccupancyGrid
-from ..ports import Pose
-from .convert import grid_to_fields, quaternion_from_yaw
+from vlmexplore.core.config import Config
+from vlmexplore.core.grid import OccupancyGrid
+from vlmexplore.core.ports import Pose
+from vlmexplore.ros.convert import grid_to_fields, quaternion_from_yaw
 
 
 def _atomic_write(path: Path, text: str) -> None:
@@ -91,7 +91,7 @@ class _NavBase:
 class SimNode:
     def __init__(self, rospy: Any, world: Any, cfg: Config, start: Pose, seed: int, params: dict[str, Any],
                  out_dir: Path | None) -> None:
-        from ..sim.robot import SimRobot
+        from vlmexplore.sim.robot import SimRobot
 
         self.rospy = rospy
         self.world = world
@@ -169,8 +169,8 @@ class SimNode:
             self.cmd_vel = (float(msg.linear.x), float(msg.angular.z), self.robot.now())
 
     def _execute(self, goal: Any) -> None:
-        from ..nav.navigator import Navigator
-        from .convert import yaw_from_quaternion
+        from vlmexplore.nav.navigator import Navigator
+        from vlmexplore.ros.convert import yaw_from_quaternion
 
         rospy = self.rospy
         self.goals["received"] += 1
@@ -391,14 +391,14 @@ GOAL_MODES = ("navigate", "reject", "abort")
 
 
 def run_sim(args: Any) -> int:
-    from ..config import make_config
-    from ..errors import UserError
-    from ..explore_cli import parse_start
-    from ..worlds.catalogue import load_world
-    from ..worlds.resample import resample
-    from ..worlds.start import validate_start
-    from . import require_rospy
-    from .convert import parse_ros_args, resolve_params
+    from vlmexplore.commands.explore import parse_start
+    from vlmexplore.core.config import make_config
+    from vlmexplore.core.errors import UserError
+    from vlmexplore.ros import require_rospy
+    from vlmexplore.ros.convert import parse_ros_args, resolve_params
+    from vlmexplore.worlds.catalogue import load_world
+    from vlmexplore.worlds.resample import resample
+    from vlmexplore.worlds.start import validate_start
 
     rospy = require_rospy()
     try:

@@ -20,9 +20,9 @@ from typing import Any
 
 import numpy as np
 
-from ..config import Config, ConfigError
-from ..methods.common import params, unknown_area_at
-from ..ports import Choice, DecisionContext, DecisionRecord
+from vlmexplore.core.config import Config, ConfigError
+from vlmexplore.core.ports import Choice, DecisionContext, DecisionRecord
+from vlmexplore.methods.common import params, unknown_area_at
 
 DEFAULTS: dict[str, Any] = {"radius_m": 2.0, "min_distance_m": 0.5}
 

@@ -11,8 +11,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..config import Config
-from ..ports import Choice, DecisionContext, DecisionRecord
+from vlmexplore.core.config import Config
+from vlmexplore.core.ports import Choice, DecisionContext, DecisionRecord
 
 
 class RandomSelector:

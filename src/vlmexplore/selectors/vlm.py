@@ -28,15 +28,15 @@ from typing import Any
 
 import numpy as np
 
-from ..annotate import annotate_map
-from ..config import Config
-from ..ports import Choice, DecisionContext, DecisionRecord, Selector
-from ..vlm.chat import EmptyReply, TextPart
-from ..vlm.parse import parse_reply
-from ..vlm.prompt import corrective_text, decision_parts, load_prompt, to_png
-from ..vlm.providers import Provider, make_provider
-from ..vlm.providers.base import ProviderSetupError
-from ..vlm.session import ChatSession
+from vlmexplore.core.config import Config
+from vlmexplore.core.ports import Choice, DecisionContext, DecisionRecord, Selector
+from vlmexplore.draw.annotate import annotate_map
+from vlmexplore.vlm.chat import EmptyReply, TextPart
+from vlmexplore.vlm.parse import parse_reply
+from vlmexplore.vlm.prompt import corrective_text, decision_parts, load_prompt, to_png
+from vlmexplore.vlm.providers import Provider, make_provider
+from vlmexplore.vlm.providers.base import ProviderSetupError
+from vlmexplore.vlm.session import ChatSession
 
 log = logging.getLogger(__name__)
 
@@ -62,7 +62,7 @@ def _make_fallback(cfg: Config, rng: np.random.Generator) -> Selector:
     name = cfg.vlm.fallback or "nearest"
     if name == "vlm":
         raise ProviderSetupError("vlm.fallback cannot be 'vlm'")
-    from ..registry import UnknownName, selector_factory
+    from vlmexplore.runner.registry import UnknownName, selector_factory
 
     try:
         sel: Selector = selector_factory(name)(cfg, rng, None)

@@ -3,8 +3,8 @@
 ``SimRobot`` implements ``ports.Robot`` and ``ports.MobileBase``; see docs/simulator.md.
 """
 
-from .coverage import reveal_along
-from .geometry import SimError
-from .robot import SimRobot
+from vlmexplore.sim.coverage import reveal_along
+from vlmexplore.sim.geometry import SimError
+from vlmexplore.sim.robot import SimRobot
 
 __all__ = ["SimError", "SimRobot", "reveal_along"]

@@ -17,8 +17,8 @@ import math
 import cv2
 import numpy as np
 
-from ..worlds.world import World
-from .raycast import DiscTable, PaddedGrid, disc_table, first_blocked, ragged_prefix
+from vlmexplore.sim.raycast import DiscTable, PaddedGrid, disc_table, first_blocked, ragged_prefix
+from vlmexplore.worlds.world import World
 
 
 def _wrap(a: np.ndarray) -> np.ndarray:

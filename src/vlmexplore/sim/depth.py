@@ -17,9 +17,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..config import SimConfig
-from .geometry import Geometry
-from .raycast import PaddedGrid, RayTable, face_distance, first_blocked, uniform_table
+from vlmexplore.core.config import SimConfig
+from vlmexplore.sim.geometry import Geometry
+from vlmexplore.sim.raycast import PaddedGrid, RayTable, face_distance, first_blocked, uniform_table
 
 N_DIRECTIONS = 4096  # angular resolution of the ray table (0.088 degrees)
 

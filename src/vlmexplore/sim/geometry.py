@@ -13,8 +13,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from ..errors import UserError
-from ..worlds.world import World
+from vlmexplore.core.errors import UserError
+from vlmexplore.worlds.world import World
 
 
 class SimError(UserError):

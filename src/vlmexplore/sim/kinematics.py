@@ -13,8 +13,8 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Iterator
 
-from ..ports import Pose
-from .geometry import Geometry
+from vlmexplore.core.ports import Pose
+from vlmexplore.sim.geometry import Geometry
 
 
 def wrap_angle(a: float) -> float:

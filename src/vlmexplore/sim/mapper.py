@@ -12,10 +12,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..config import SimConfig
-from ..grid import OccupancyGrid
-from .depth import Scan
-from .raycast import PaddedGrid
+from vlmexplore.core.config import SimConfig
+from vlmexplore.core.grid import OccupancyGrid
+from vlmexplore.sim.depth import Scan
+from vlmexplore.sim.raycast import PaddedGrid
 
 
 class OccupancyMapper:

@@ -18,10 +18,10 @@ import cv2
 import numpy as np
 from scipy import ndimage
 
-from ..config import SimConfig
-from ..worlds.world import OUT_OF_BOUNDS, World
-from .geometry import Geometry
-from .raycast import PaddedGrid, face_distance, first_blocked, uniform_table
+from vlmexplore.core.config import SimConfig
+from vlmexplore.sim.geometry import Geometry
+from vlmexplore.sim.raycast import PaddedGrid, face_distance, first_blocked, uniform_table
+from vlmexplore.worlds.world import OUT_OF_BOUNDS, World
 
 N_DIRECTIONS = 8192
 

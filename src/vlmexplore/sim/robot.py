@@ -14,17 +14,17 @@ import math
 
 import numpy as np
 
-from ..config import Config
-from ..grid import OccupancyGrid
-from ..ports import NavMonitor, NavResult, Pose
-from ..worlds.world import World
-from .coverage import CoverageTracker
-from .depth import DepthScanner, Scan
-from .geometry import Geometry
-from .kinematics import Kinematics, wrap_angle
-from .mapper import OccupancyMapper
-from .raycast import PaddedGrid
-from .render import Renderer
+from vlmexplore.core.config import Config
+from vlmexplore.core.grid import OccupancyGrid
+from vlmexplore.core.ports import NavMonitor, NavResult, Pose
+from vlmexplore.sim.coverage import CoverageTracker
+from vlmexplore.sim.depth import DepthScanner, Scan
+from vlmexplore.sim.geometry import Geometry
+from vlmexplore.sim.kinematics import Kinematics, wrap_angle
+from vlmexplore.sim.mapper import OccupancyMapper
+from vlmexplore.sim.raycast import PaddedGrid
+from vlmexplore.sim.render import Renderer
+from vlmexplore.worlds.world import World
 
 
 class SimRobot:
@@ -108,7 +108,7 @@ class SimRobot:
 
     def navigate(self, x: float, y: float, yaw: float | None = None,
                  monitor: NavMonitor | None = None) -> NavResult:
-        from ..nav.navigator import Navigator  # lazy: the simulator works without the nav package
+        from vlmexplore.nav.navigator import Navigator  # lazy: the simulator works without the nav package
 
         sc = self.cfg.sim
         nav = Navigator(base=self, cfg=self.cfg.nav, robot_radius_m=sc.robot_radius_m, max_speed_mps=sc.max_speed_mps,

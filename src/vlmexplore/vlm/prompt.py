@@ -15,9 +15,9 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from ..annotate import encode_png
-from ..errors import UserError
-from .chat import ImagePart, Part, TextPart
+from vlmexplore.core.errors import UserError
+from vlmexplore.draw.annotate import encode_png
+from vlmexplore.vlm.chat import ImagePart, Part, TextPart
 
 MAP_CAPTION = "Current occupancy map."
 

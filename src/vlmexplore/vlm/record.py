@@ -20,7 +20,7 @@ import os
 from pathlib import Path
 from typing import Any
 
-from .chat import ImagePart, ProviderError, RateLimited, Reply, TextPart, Turn, scrub
+from vlmexplore.vlm.chat import ImagePart, ProviderError, RateLimited, Reply, TextPart, Turn, scrub
 
 
 class ExchangeLog:

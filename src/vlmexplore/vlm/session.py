@@ -26,8 +26,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ..config import VlmConfig
-from .chat import (
+from vlmexplore.core.config import VlmConfig
+from vlmexplore.vlm.chat import (
     AuthError,
     EmptyReply,
     ImagePart,
@@ -39,8 +39,8 @@ from .chat import (
     Turn,
     scrub,
 )
-from .providers.base import Provider
-from .record import ExchangeLog
+from vlmexplore.vlm.providers.base import Provider
+from vlmexplore.vlm.record import ExchangeLog
 
 log = logging.getLogger(__name__)
 

@@ -23,11 +23,24 @@ from pathlib import Path
 
 from PIL import Image
 
-from .generator import DEFAULT_RESOLUTION, DEFAULT_SIZES_M, GENERATED_LICENSE, STYLES, generate, parse_size
-from .houseexpo import load_houseexpo
-from .map_server import load_map_server, read_map_yaml
-from .start import DEFAULT_ROBOT_RADIUS_M, START_MARGIN_M, choose_start, point_clearance, validate_start
-from .world import FREE, World, WorldError
+from vlmexplore.worlds.generator import (
+    DEFAULT_RESOLUTION,
+    DEFAULT_SIZES_M,
+    GENERATED_LICENSE,
+    STYLES,
+    generate,
+    parse_size,
+)
+from vlmexplore.worlds.houseexpo import load_houseexpo
+from vlmexplore.worlds.map_server import load_map_server, read_map_yaml
+from vlmexplore.worlds.start import (
+    DEFAULT_ROBOT_RADIUS_M,
+    START_MARGIN_M,
+    choose_start,
+    point_clearance,
+    validate_start,
+)
+from vlmexplore.worlds.world import FREE, World, WorldError
 
 DEFAULT_WORLD = "office"
 

@@ -26,7 +26,7 @@ from fractions import Fraction
 
 import numpy as np
 
-from .world import FREE, OUT_OF_BOUNDS, WALL, World, WorldError
+from vlmexplore.worlds.world import FREE, OUT_OF_BOUNDS, WALL, World, WorldError
 
 UNIT = Fraction(1, 20)  # metres per layout unit (5 cm)
 STYLES = ("apartment", "office", "large")

@@ -19,7 +19,7 @@ from typing import Any
 import cv2
 import numpy as np
 
-from .world import FREE, OUT_OF_BOUNDS, WALL, World, WorldError
+from vlmexplore.worlds.world import FREE, OUT_OF_BOUNDS, WALL, World, WorldError
 
 DEFAULT_RESOLUTION = 0.05
 SHIFT = 4  # fixed-point bits for cv2 polygon vertices (1/16 of a cell)

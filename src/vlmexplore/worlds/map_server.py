@@ -33,7 +33,7 @@ import numpy as np
 import yaml
 from PIL import Image, UnidentifiedImageError
 
-from .world import FREE, OUT_OF_BOUNDS, WALL, World, WorldError
+from vlmexplore.worlds.world import FREE, OUT_OF_BOUNDS, WALL, World, WorldError
 
 MODES = ("trinary", "scale", "raw")
 # ROS 1 map_saver's thresholds; used when a YAML leaves them out (ROS 1 itself requires them).

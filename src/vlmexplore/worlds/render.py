@@ -11,7 +11,7 @@ import cv2
 import numpy as np
 from PIL import Image
 
-from .world import FREE, OUT_OF_BOUNDS, WALL, World
+from vlmexplore.worlds.world import FREE, OUT_OF_BOUNDS, WALL, World
 
 COLOURS = {FREE: (255, 255, 255), WALL: (0, 0, 0), OUT_OF_BOUNDS: (160, 160, 160)}
 START_COLOUR = (220, 30, 30)

@@ -12,7 +12,7 @@ from dataclasses import replace
 import cv2
 import numpy as np
 
-from .world import FREE, OUT_OF_BOUNDS, WALL, World
+from vlmexplore.worlds.world import FREE, OUT_OF_BOUNDS, WALL, World
 
 
 def resample(world: World, cell_m: float) -> World:

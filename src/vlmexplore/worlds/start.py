@@ -7,7 +7,7 @@ import math
 import cv2
 import numpy as np
 
-from .world import FREE, OUT_OF_BOUNDS, WALL, World, WorldError
+from vlmexplore.worlds.world import FREE, OUT_OF_BOUNDS, WALL, World, WorldError
 
 DEFAULT_ROBOT_RADIUS_M = 0.18  # the paper's robot
 START_MARGIN_M = 0.05  # extra clearance asked of a chosen start beyond the robot radius

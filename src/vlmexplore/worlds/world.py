@@ -6,8 +6,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import UserError
-from ..grid import OccupancyGrid, cell_to_world, world_to_cell
+from vlmexplore.core.errors import UserError
+from vlmexplore.core.grid import OccupancyGrid, cell_to_world, world_to_cell
 
 # Ground-truth cell classes (uint8).
 FREE = 0

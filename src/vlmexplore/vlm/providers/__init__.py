@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import importlib
 
-from ...config import VlmConfig
-from .base import Provider, ProviderSetupError
+from vlmexplore.core.config import VlmConfig
+from vlmexplore.vlm.providers.base import Provider, ProviderSetupError
 
 PROVIDERS: dict[str, str] = {
     "gemini": "vlmexplore.vlm.providers.gemini:GeminiProvider",

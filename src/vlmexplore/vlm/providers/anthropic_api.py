@@ -9,8 +9,8 @@ import base64
 import time
 from typing import Any
 
-from ...config import VlmConfig
-from ..chat import (
+from vlmexplore.core.config import VlmConfig
+from vlmexplore.vlm.chat import (
     EmptyReply,
     ImagePart,
     NetworkError,
@@ -21,7 +21,7 @@ from ..chat import (
     TextPart,
     Turn,
 )
-from .base import elapsed_error_message, error_for_status, key_from_env, require_sdk
+from vlmexplore.vlm.providers.base import elapsed_error_message, error_for_status, key_from_env, require_sdk
 
 DEFAULT_MODEL = "claude-sonnet-4-5"
 KEY_VARS = ("ANTHROPIC_API_KEY",)

@@ -6,8 +6,8 @@ import importlib
 import os
 from typing import Protocol, runtime_checkable
 
-from ...errors import UserError
-from ..chat import (
+from vlmexplore.core.errors import UserError
+from vlmexplore.vlm.chat import (
     AuthError,
     ClientError,
     ProviderError,
@@ -62,7 +62,7 @@ def key_from_env(names: tuple[str, ...], provider: str, required: bool = True) -
 
 def elapsed_error_message(exc: BaseException, secrets: list[str]) -> str:
     """A one-line, key-free description of an SDK exception."""
-    from ..chat import scrub
+    from vlmexplore.vlm.chat import scrub
 
     msg = str(exc).replace("\n", " ").strip() or exc.__class__.__name__
     return scrub(f"{exc.__class__.__name__}: {msg}"[:300], secrets)

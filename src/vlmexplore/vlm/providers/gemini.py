@@ -9,8 +9,8 @@ from __future__ import annotations
 import time
 from typing import Any
 
-from ...config import VlmConfig
-from ..chat import (
+from vlmexplore.core.config import VlmConfig
+from vlmexplore.vlm.chat import (
     EmptyReply,
     ImagePart,
     NetworkError,
@@ -21,7 +21,7 @@ from ..chat import (
     TextPart,
     Turn,
 )
-from .base import elapsed_error_message, error_for_status, key_from_env, require_sdk
+from vlmexplore.vlm.providers.base import elapsed_error_message, error_for_status, key_from_env, require_sdk
 
 DEFAULT_MODEL = "gemini-2.5-pro"
 KEY_VARS = ("GEMINI_API_KEY", "GOOGLE_API_KEY")

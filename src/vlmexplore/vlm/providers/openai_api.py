@@ -11,8 +11,8 @@ import base64
 import time
 from typing import Any
 
-from ...config import VlmConfig
-from ..chat import (
+from vlmexplore.core.config import VlmConfig
+from vlmexplore.vlm.chat import (
     ClientError,
     EmptyReply,
     ImagePart,
@@ -24,7 +24,7 @@ from ..chat import (
     TextPart,
     Turn,
 )
-from .base import elapsed_error_message, error_for_status, key_from_env, require_sdk
+from vlmexplore.vlm.providers.base import elapsed_error_message, error_for_status, key_from_env, require_sdk
 
 DEFAULT_MODEL = "gpt-4o"  # the model the paper compared against
 KEY_VARS = ("OPENAI_API_KEY",)

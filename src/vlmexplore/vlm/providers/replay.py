@@ -13,11 +13,11 @@ import json
 import logging
 from typing import Any
 
-from ...config import VlmConfig
-from ...errors import UserError
-from ..chat import ERROR_TYPES, ImagePart, ProviderError, RateLimited, Reply, Turn
-from ..record import read_exchanges
-from .base import ProviderSetupError
+from vlmexplore.core.config import VlmConfig
+from vlmexplore.core.errors import UserError
+from vlmexplore.vlm.chat import ERROR_TYPES, ImagePart, ProviderError, RateLimited, Reply, Turn
+from vlmexplore.vlm.providers.base import ProviderSetupError
+from vlmexplore.vlm.record import read_exchanges
 
 log = logging.getLogger(__name__)
 

@@ -14,7 +14,7 @@ import json
 import math
 import sys
 
-from .errors import UserError
+from vlmexplore.core.errors import UserError
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -37,12 +37,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
 
 
 def run(args: argparse.Namespace) -> int:
-    from .config import SimConfig
-    from .explore_cli import parse_start
-    from .oracle import draw_oracle, plan_oracle
-    from .worlds.catalogue import load_world
-    from .worlds.resample import resample
-    from .worlds.start import validate_start
+    from vlmexplore.commands.explore import parse_start
+    from vlmexplore.core.config import SimConfig
+    from vlmexplore.eval.oracle import draw_oracle, plan_oracle
+    from vlmexplore.worlds.catalogue import load_world
+    from vlmexplore.worlds.resample import resample
+    from vlmexplore.worlds.start import validate_start
 
     for name, v in (("--target", args.target), ("--spacing", args.spacing), ("--radius", args.radius),
                     ("--robot-radius", args.robot_radius)):
@@ -62,7 +62,7 @@ def run(args: argparse.Namespace) -> int:
     except ValueError as exc:  # the simulator's geometry refuses the start
         raise UserError(str(exc)) from None
     if args.png:
-        from .worlds.render import save_png
+        from vlmexplore.worlds.render import save_png
 
         try:
             save_png(args.png, draw_oracle(world, result))

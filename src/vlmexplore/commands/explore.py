@@ -7,8 +7,8 @@ import math
 import sys
 from pathlib import Path
 
-from .errors import UserError
-from .registry import METHODS, SELECTORS
+from vlmexplore.core.errors import UserError
+from vlmexplore.runner.registry import METHODS, SELECTORS
 
 
 def parse_start(text: str) -> tuple[float, float, float]:
@@ -60,7 +60,7 @@ def vlm_overrides(args: argparse.Namespace) -> list[str]:
 
 
 def _default_out(world: str, method: str, selector: str, seed: int) -> Path:
-    from .episode import new_run_dir
+    from vlmexplore.runner.episode import new_run_dir
 
     stem = Path(world).stem if ("/" in world or world.endswith((".yaml", ".yml", ".json"))) else world
     stem = stem.replace(":", "_")
@@ -69,7 +69,7 @@ def _default_out(world: str, method: str, selector: str, seed: int) -> Path:
 
 
 def cmd_explore(args: argparse.Namespace) -> int:
-    from .episode import EpisodeSpec, run_episode, summary_line
+    from vlmexplore.runner.episode import EpisodeSpec, run_episode, summary_line
 
     spec = EpisodeSpec(
         world=args.world, method=args.method, selector=args.selector, preset=args.preset, seed=args.seed,

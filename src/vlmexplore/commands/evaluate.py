@@ -7,8 +7,8 @@ import os
 import sys
 from pathlib import Path
 
-from ..errors import UserError
-from .executors import DEFAULT_RUNNER
+from vlmexplore.core.errors import UserError
+from vlmexplore.eval.executors import DEFAULT_RUNNER
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -55,14 +55,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
 
 
 def _write_report(root: Path, out: Path | None, animate: bool, embed: bool) -> Path:
-    from .report import build_report
+    from vlmexplore.eval.report import build_report
 
     made = build_report(root, out, animate=animate, embed=embed)
     return Path(made["html"])
 
 
 def _bench(args: argparse.Namespace) -> int:
-    from .bench import plan_bench, run_bench
+    from vlmexplore.eval.bench import plan_bench, run_bench
 
     if args.workers is not None and args.workers < 1:
         raise UserError("--workers must be at least 1")

@@ -9,16 +9,16 @@ import os
 import sys
 from collections.abc import Sequence
 
-from . import __version__
-from .errors import UserError
+from vlmexplore import __version__
+from vlmexplore.core.errors import UserError
 
 # Modules that add sub-commands: each defines register(subparsers) and sets ``func`` on its parser.
 COMMAND_MODULES = (
-    "vlmexplore.worlds.cli",  # worlds list / show
-    "vlmexplore.explore_cli",  # explore
-    "vlmexplore.oracle_cli",  # oracle
-    "vlmexplore.eval.cli",  # bench, report
-    "vlmexplore.ros.cli",  # ros, ros-sim
+    "vlmexplore.commands.worlds",  # worlds list / show
+    "vlmexplore.commands.explore",  # explore
+    "vlmexplore.commands.oracle",  # oracle
+    "vlmexplore.commands.evaluate",  # bench, report
+    "vlmexplore.commands.ros",  # ros, ros-sim
 )
 
 

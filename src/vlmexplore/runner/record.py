@@ -16,7 +16,7 @@ from typing import IO, Any
 
 import numpy as np
 
-from .ports import Frontier
+from vlmexplore.core.ports import Frontier
 
 # A StopCheck returns a termination reason ("max_distance", "max_time", "interrupted", ...) or None.
 StopCheck = Callable[[], str | None]

@@ -14,7 +14,7 @@ from typing import Any
 
 import yaml
 
-from .errors import UserError
+from vlmexplore.core.errors import UserError
 
 
 class ConfigError(UserError):

@@ -24,12 +24,12 @@ from typing import Any
 import numpy as np
 import yaml
 
-from . import __version__
-from .config import Config, make_config
-from .errors import UserError
-from .ports import Pose
-from .record import EpisodeRecorder, _jsonable
-from .registry import METHODS, SELECTORS, method_factory
+from vlmexplore import __version__
+from vlmexplore.core.config import Config, make_config
+from vlmexplore.core.errors import UserError
+from vlmexplore.core.ports import Pose
+from vlmexplore.runner.record import EpisodeRecorder, _jsonable
+from vlmexplore.runner.registry import METHODS, SELECTORS, method_factory
 
 log = logging.getLogger(__name__)
 
@@ -106,9 +106,9 @@ def run_episode(
 
     Raises UserError for bad input (unknown world, start in a wall, bad config) before anything runs.
     """
-    from .sim.robot import SimRobot
-    from .worlds.catalogue import choose_start, load_world, validate_start
-    from .worlds.resample import resample
+    from vlmexplore.sim.robot import SimRobot
+    from vlmexplore.worlds.catalogue import choose_start, load_world, validate_start
+    from vlmexplore.worlds.resample import resample
 
     validate_names(spec)
     cfg = spec.config()
@@ -200,7 +200,7 @@ def run_episode(
 def write_outputs(out_dir: Path, spec: EpisodeSpec, cfg: Config, world: Any, robot: Any, rec: EpisodeRecorder,
                   start: tuple[float, float, float], termination: str, wall: float, error: str | None,
                   selector_name: str) -> dict[str, Any]:
-    from .annotate import annotate_map, encode_png
+    from vlmexplore.draw.annotate import annotate_map, encode_png
 
     traj = robot.trajectory_rows()
     cov_rows = robot.coverage_log()

@@ -9,10 +9,10 @@ from typing import Any
 
 import numpy as np
 
-from .catalogue import default_world_name, list_worlds, load_world
-from .render import save_png, world_image
-from .start import DEFAULT_ROBOT_RADIUS_M, validate_start
-from .world import FREE, OUT_OF_BOUNDS, WALL, World, WorldError
+from vlmexplore.worlds.catalogue import default_world_name, list_worlds, load_world
+from vlmexplore.worlds.render import save_png, world_image
+from vlmexplore.worlds.start import DEFAULT_ROBOT_RADIUS_M, validate_start
+from vlmexplore.worlds.world import FREE, OUT_OF_BOUNDS, WALL, World, WorldError
 
 
 def register(subparsers: Any) -> None:

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import argparse
 
-from ..registry import SELECTORS
+from vlmexplore.runner.registry import SELECTORS
 
 
 def _ros_args(p: argparse.ArgumentParser) -> None:
@@ -27,13 +27,13 @@ def _config_args(p: argparse.ArgumentParser) -> None:
 
 
 def cmd_ros(args: argparse.Namespace) -> int:
-    from .explorer_node import run_explorer
+    from vlmexplore.ros.explorer_node import run_explorer
 
     return run_explorer(args)
 
 
 def cmd_ros_sim(args: argparse.Namespace) -> int:
-    from .sim_node import run_sim
+    from vlmexplore.ros.sim_node import run_sim
 
     return run_sim(args)
 

@@ -11,7 +11,7 @@ import importlib
 from collections.abc import Callable
 from typing import Any
 
-from .errors import UserError
+from vlmexplore.core.errors import UserError
 
 SELECTORS: dict[str, str] = {
     "nearest": "vlmexplore.selectors.nearest:make_selector",

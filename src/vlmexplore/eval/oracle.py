@@ -33,8 +33,8 @@ import numpy as np
 from scipy.sparse.csgraph import minimum_spanning_tree
 from skimage.graph import MCP_Geometric
 
-from .errors import UserError
-from .worlds.world import World
+from vlmexplore.core.errors import UserError
+from vlmexplore.worlds.world import World
 
 
 @dataclass
@@ -78,7 +78,7 @@ def _visible_sets(
     world: World, cand_rc: np.ndarray, radius_m: float, fov_pad: int, sample: np.ndarray
 ) -> list[np.ndarray]:
     """For each candidate cell, the ids (into ``sample``'s True cells) of sampled cells it reveals."""
-    from .sim.raycast import PaddedGrid, disc_table, first_blocked
+    from vlmexplore.sim.raycast import PaddedGrid, disc_table, first_blocked
 
     res = world.resolution
     pad = int(math.ceil(radius_m / res)) + fov_pad
@@ -149,10 +149,10 @@ def plan_oracle(
     solver: str = "elkai",
 ) -> OracleResult:
     """Plan the oracle tour (see the module docstring)."""
-    from .methods.tour import solve_open_tour
-    from .sim.coverage import CoverageTracker
-    from .sim.geometry import Geometry
-    from .sim.raycast import PaddedGrid
+    from vlmexplore.methods.tour import solve_open_tour
+    from vlmexplore.sim.coverage import CoverageTracker
+    from vlmexplore.sim.geometry import Geometry
+    from vlmexplore.sim.raycast import PaddedGrid
 
     if not (0.0 < target <= 1.0):
         raise OracleError(f"coverage target must be in (0, 1], got {target}")
@@ -241,7 +241,7 @@ def draw_oracle(world: World, result: OracleResult, scale: int = 2) -> np.ndarra
     """RGB image (+y up) of the world with the oracle's tour (blue) and numbered viewpoints (red)."""
     import cv2
 
-    from .worlds.render import world_image
+    from vlmexplore.worlds.render import world_image
 
     img = np.ascontiguousarray(world_image(world, start=result.start, scale=scale))
     h = img.shape[0]

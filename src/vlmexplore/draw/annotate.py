@@ -31,8 +31,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from .grid import OccupancyGrid
-from .ports import Frontier, Pose
+from vlmexplore.core.grid import OccupancyGrid
+from vlmexplore.core.ports import Frontier, Pose
 
 # RGB colours.
 YELLOW = (255, 220, 0)

@@ -14,7 +14,7 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from .grid import OccupancyGrid
+from vlmexplore.core.grid import OccupancyGrid
 
 
 @dataclass(frozen=True)

@@ -18,9 +18,9 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from .config import FrontierConfig
-from .grid import FREE, UNKNOWN, OccupancyGrid
-from .ports import Frontier
+from vlmexplore.core.config import FrontierConfig
+from vlmexplore.core.grid import FREE, UNKNOWN, OccupancyGrid
+from vlmexplore.core.ports import Frontier
 
 _KERNEL = np.ones((3, 3), np.uint8)
 
