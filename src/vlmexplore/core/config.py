@@ -83,6 +83,9 @@ class LoopConfig:
     final_sweep: bool = True  # when the DP list empties, look for frontiers anywhere (paper code: disabled)
     final_sweep_radius_m: float = 60.0
     face_frontier_yaw: bool = True  # goal yaw facing the unknown side (paper code: fitLine normal)
+    rescan_min_move_m: float = 0.25  # scan again only after moving more than this since the last scan (code: every iteration)
+    dp_merge_radius_m: float = 0.3  # no new decision point within this of an existing one; also "standing on it"
+    max_consecutive_failures: int = 25  # "stuck" after this many navigation failures in a row
 
 
 @dataclass
@@ -92,6 +95,7 @@ class NavConfig:
     inflation_m: float = 0.05  # extra clearance added to the robot radius when planning (one 5 cm cell)
     allow_unknown: bool = True  # plan through unknown cells (move_base default)
     goal_tolerance_m: float = 0.25
+    goal_snap_m: float = 0.5  # a goal on a blocked cell moves to the nearest traversable cell within this
     lookahead_m: float = 0.35
     replan_period_s: float = 2.0  # check the remaining path against the updated map this often
     progress_window_s: float = 60.0  # fail "no_progress" when ...

@@ -44,9 +44,6 @@ from vlmexplore.runner.registry import selector_factory
 
 log = logging.getLogger(__name__)
 
-MAX_CONSECUTIVE_FAILURES = 25
-
-
 def facing_unknown_yaw(grid: OccupancyGrid, f: Frontier, probe_m: float = 0.2) -> float | None:
     """The paper's goal yaw: perpendicular to cv2.fitLine of the contour, on the side whose point
     ``probe_m`` away is not free (facing the unknown)."""
@@ -124,7 +121,7 @@ class FrontierLoop:
         def path_distances() -> list[float]:
             if "d" not in cache:
                 planner = self._planner(robot)
-                cache["d"] = planner.path_lengths((pose.x, pose.y), [f.goal for f in cands], snap_m=0.5)
+                cache["d"] = planner.path_lengths((pose.x, pose.y), [f.goal for f in cands], snap_m=self.cfg.nav.goal_snap_m)
             return cache["d"]
 
         def capture(i: int) -> np.ndarray:
@@ -169,7 +166,7 @@ class FrontierLoop:
             if rec.decisions >= cfg.limits.max_decisions:
                 return "max_decisions"
             p = self._note_pose(robot)
-            if self._last_scan is None or math.hypot(p.x - self._last_scan[0], p.y - self._last_scan[1]) > 0.25:
+            if self._last_scan is None or math.hypot(p.x - self._last_scan[0], p.y - self._last_scan[1]) > cfg.loop.rescan_min_move_m:
                 if cfg.loop.scan_on_goal:
                     self.scan(robot, rec)
                     p = self._note_pose(robot)
@@ -206,7 +203,7 @@ class FrontierLoop:
                 self._outcome(n, p, cands, 0, res)
                 failures = failures + 1 if not res.success else 0
             else:
-                if not any(math.hypot(q[0] - p.x, q[1] - p.y) < 0.3 for q in self.dps.points):
+                if not any(math.hypot(q[0] - p.x, q[1] - p.y) < cfg.loop.dp_merge_radius_m for q in self.dps.points):
                     self.dps.push((p.x, p.y))
                 self.decision_points_seen += 1
                 rec.decision_points = list(self.dps.points)
@@ -238,7 +235,7 @@ class FrontierLoop:
                 res = self._goto_frontier(robot, rec, stop, grid, cands[choice.index], n)
                 self._outcome(n, p, cands, choice.index, res)
                 failures = failures + 1 if not res.success else 0
-            if failures >= MAX_CONSECUTIVE_FAILURES:
+            if failures >= cfg.loop.max_consecutive_failures:
                 return "stuck"
 
     def _choose(self, ctx: DecisionContext) -> Choice:
@@ -264,7 +261,7 @@ class FrontierLoop:
                           p: Pose) -> tuple[str, Any] | None:
         radius = self.cfg.loop.backtrack_check_radius_m
         for dp in self.dps.by_distance(p.x, p.y):
-            if math.hypot(dp[0] - p.x, dp[1] - p.y) < 0.3 or not self._frontiers(grid, dp[0], dp[1], radius=radius, limit=1):
+            if math.hypot(dp[0] - p.x, dp[1] - p.y) < self.cfg.loop.dp_merge_radius_m or not self._frontiers(grid, dp[0], dp[1], radius=radius, limit=1):
                 # Dead (no frontier left near it), or we are standing on it and see none: remove.
                 self.dps.remove(dp)
                 rec.event({"event": "dp_removed", "point": list(dp), "t": robot.now()})
@@ -277,7 +274,7 @@ class FrontierLoop:
         if not far:
             return None
         planner = self._planner(robot)
-        dists = planner.path_lengths((p.x, p.y), [f.goal for f in far], snap_m=0.5)
+        dists = planner.path_lengths((p.x, p.y), [f.goal for f in far], snap_m=self.cfg.nav.goal_snap_m)
         order = sorted(range(len(far)), key=lambda i: dists[i])
         best = far[order[0]]
         if not math.isfinite(dists[order[0]]):

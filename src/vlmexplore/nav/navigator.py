@@ -124,7 +124,7 @@ class Navigator:
         self.dt = control_dt_s
 
     def _snap_goal(self, planner: Planner, x: float, y: float) -> tuple[int, int] | None:
-        return planner.cm.nearest_traversable(x, y, max_m=max(self.cfg.goal_tolerance_m, 0.5))
+        return planner.cm.nearest_traversable(x, y, max_m=max(self.cfg.goal_tolerance_m, self.cfg.goal_snap_m))
 
     def go(self, x: float, y: float, yaw: float | None = None, monitor: NavMonitor | None = None) -> NavResult:
         base, cfg = self.base, self.cfg
