@@ -12,9 +12,19 @@ import pytest
 from PIL import Image
 
 from vlmexplore.commands.main import main
-from vlmexplore.worlds.catalogue import data_path, default_world_name, list_worlds, load_world
+from vlmexplore.worlds import catalogue
+from vlmexplore.worlds.catalogue import (
+    WORLD_SETS,
+    data_path,
+    default_world_name,
+    expand_world_set,
+    list_worlds,
+    load_world,
+    register_world_format,
+    world_formats,
+)
 from vlmexplore.worlds.start import validate_start
-from vlmexplore.worlds.world import FREE, OUT_OF_BOUNDS, WALL, WorldError
+from vlmexplore.worlds.world import FREE, OUT_OF_BOUNDS, WALL, World, WorldError
 
 NAMES = [w["name"] for w in list_worlds()]
 
@@ -22,9 +32,9 @@ NAMES = [w["name"] for w in list_worlds()]
 def test_catalogue_lists_worlds() -> None:
     rows = list_worlds()
     assert default_world_name() == "office" and "office" in NAMES
-    assert {"apartment", "office_large", "large_building", "tb3_sandbox", "depot", "aws_small_house"} <= set(
-        NAMES
-    )
+    assert {
+        "apartment", "office_large", "large_building", "tb3_sandbox", "depot", "warehouse", "aws_small_house"
+    } <= set(NAMES)
     for row in rows:
         assert set(row) >= {"name", "kind", "size", "source", "license"}
         assert row["license"] and row["source"] and row["size"].endswith(" m")
@@ -42,9 +52,12 @@ def test_every_catalogue_world_loads(name: str) -> None:
 
 def test_bundled_maps_are_the_files_named_in_notice() -> None:
     notice = (Path(__file__).resolve().parents[1] / "NOTICE").read_text()
-    for rel in ("nav2/tb3_sandbox.yaml", "nav2/depot.yaml", "aws_small_house/map.yaml"):
-        assert data_path(rel).is_file()
-        assert rel.split("/")[0] in notice
+    for entry in catalogue.CATALOGUE:
+        if entry.kind != "map_server":
+            continue
+        assert data_path(entry.file).is_file()
+        assert f"src/vlmexplore/data/worlds/{entry.file.rsplit('.', 1)[0]}" in notice, entry.name
+        assert f'(world "{entry.name}")' in notice
 
 
 def test_office_size() -> None:
@@ -163,3 +176,77 @@ def test_command_line_process(tmp_path: Path) -> None:
         [sys.executable, "-m", "vlmexplore.commands.main", "worlds", "show", "office"], capture_output=True, text=True
     )
     assert ok.returncode == 0 and "office" in ok.stdout
+
+
+def test_world_sets_name_catalogue_worlds() -> None:
+    assert set(WORLD_SETS["real"]) == {"tb3_sandbox", "depot", "warehouse", "aws_small_house"}
+    assert set(WORLD_SETS["generated"]) | set(WORLD_SETS["real"]) == set(WORLD_SETS["catalogue"])
+    assert list(WORLD_SETS["catalogue"]) == NAMES
+    assert not set(WORLD_SETS) & set(NAMES)  # a set name never hides a world
+    assert expand_world_set("real") == list(WORLD_SETS["real"])
+    assert expand_world_set("office") == ["office"] and expand_world_set("a/b.yaml") == ["a/b.yaml"]
+    with pytest.raises(WorldError, match="set of worlds.*bench --worlds"):
+        load_world("real")
+
+
+def test_unknown_world_suggests_the_near_name() -> None:
+    with pytest.raises(WorldError, match="did you mean 'office'.*WxH"):
+        load_world("ofice")
+
+
+def test_unknown_file_type_lists_the_formats(tmp_path: Path) -> None:
+    odd = tmp_path / "plan.dxf"
+    odd.write_text("")
+    with pytest.raises(WorldError, match=r"unknown world file type.*\.yaml.*\.json"):
+        load_world(str(odd))
+
+
+@pytest.fixture
+def formats(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Registrations made by a test are undone after it."""
+    monkeypatch.setattr(catalogue, "_FORMATS", dict(catalogue._FORMATS))
+
+
+def _load_ascii(text: str, resolution: float | None) -> World:
+    """A toy format: one character per cell, '#' wall, '.' free, anything else out of bounds; the
+    first line is the top row."""
+    rows = Path(text).read_text().splitlines()
+    lut = {"#": WALL, ".": FREE}
+    cells = np.array([[lut.get(ch, OUT_OF_BOUNDS) for ch in row] for row in rows[::-1]], dtype=np.uint8)
+    return World(Path(text).stem, cells, 0.1 if resolution is None else resolution, source=text)
+
+
+def test_a_registered_format_loads_through_the_catalogue(tmp_path: Path, formats: None) -> None:
+    plan = tmp_path / "hall.ascii"
+    plan.write_text("\n".join(["#" * 40] + ["#" + "." * 38 + "#"] * 18 + ["#" * 40]))
+    with pytest.raises(WorldError, match="unknown world file type"):
+        load_world(str(plan))
+    register_world_format("ascii", _load_ascii, suffixes=(".ASCII",), description="a character map")
+    assert "ascii" in [f.name for f in world_formats()]
+    world = load_world(str(plan))
+    assert world.name == "hall" and world.cells.shape == (20, 40) and world.resolution == 0.1
+    assert (world.cells == FREE).sum() == 38 * 18
+    assert world.start is not None  # load_world still chooses a safe start for a new format
+    validate_start(world, *world.start, robot_radius_m=0.18)
+    assert load_world(str(plan), resolution=0.2).resolution == 0.2
+
+
+def test_a_prefix_format_and_conflicts(formats: None) -> None:
+    made: list[str] = []
+
+    def toy(text: str, resolution: float | None) -> World:
+        made.append(text)
+        return load_world("generated:apartment:1")
+
+    register_world_format("toy", toy, prefix="toy:")
+    assert load_world("toy:kitchen").cells.shape == load_world("generated:apartment:1").cells.shape
+    assert made == ["toy:kitchen"]
+    with pytest.raises(ValueError, match="already belongs to 'map_server'"):
+        register_world_format("other", toy, suffixes=(".yaml",))
+    with pytest.raises(ValueError, match="already registered"):
+        register_world_format("toy", toy, prefix="toy2:")
+    with pytest.raises(ValueError, match="suffix or a prefix"):
+        register_world_format("none", toy)
+    register_world_format("yaml2", toy, suffixes=(".yaml",), replace=True)
+    assert load_world("anything.yaml") is not None and made[-1] == "anything.yaml"
+    assert ".yaml" not in next(f for f in world_formats() if f.name == "map_server").suffixes
