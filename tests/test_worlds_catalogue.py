@@ -189,6 +189,13 @@ def test_world_sets_name_catalogue_worlds() -> None:
         load_world("real")
 
 
+def test_bench_expands_a_world_set() -> None:
+    from vlmexplore.eval.bench import expand_worlds
+
+    assert expand_worlds("real") == [(n, n) for n in WORLD_SETS["real"]]
+    assert [label for label, _ in expand_worlds("generated,depot")] == [*WORLD_SETS["generated"], "depot"]
+
+
 def test_unknown_world_suggests_the_near_name() -> None:
     with pytest.raises(WorldError, match="did you mean 'office'.*WxH"):
         load_world("ofice")

@@ -19,7 +19,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
         "run again with the same --out to resume (finished episodes are skipped). Then writes "
         "results.csv, table.md, figures/ and report.html.",
     )
-    b.add_argument("--worlds", required=True, help="comma-separated world names or files, or a folder of *.yaml / *.json")
+    b.add_argument("--worlds", required=True, help="comma-separated world names or files, a folder of *.yaml / *.json, or a set: real, generated, catalogue")
     b.add_argument("--methods", default="nearest",
                    help="comma-separated: a selector (nearest, gain, random, vlm) runs the paper's loop with it; "
                    "a method (explore_lite, nbv, tour) runs that method (default: nearest)")

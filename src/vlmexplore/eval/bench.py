@@ -31,6 +31,7 @@ from vlmexplore.eval.executors import (
     run_ray,
 )
 from vlmexplore.runner.registry import METHODS, SELECTORS
+from vlmexplore.worlds.catalogue import expand_world_set
 
 WORLD_SUFFIXES = (".yaml", ".yml", ".json")
 
@@ -49,7 +50,7 @@ def expand_worlds(spec: str) -> list[tuple[str, str]]:
     A folder means every *.yaml / *.yml / *.json under it (recursively), labelled by its path
     relative to the folder (``nav2-depot``); a file is labelled by its name (with its parent's
     name when two files share one); a name is passed through as it is."""
-    items = [s.strip() for s in spec.split(",") if s.strip()]
+    items = [w for s in spec.split(",") if s.strip() for w in expand_world_set(s.strip())]  # "real" -> its worlds
     if not items:
         raise BenchError("--worlds is empty")
     out: list[tuple[str, str]] = []
