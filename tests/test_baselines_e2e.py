@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-WORLD = Path(__file__).resolve().parents[1].parent / "shared" / "worlds" / "explore_bench" / "room.yaml"
+from external import external_world
 
 
 @pytest.mark.slow
@@ -25,11 +25,10 @@ WORLD = Path(__file__).resolve().parents[1].parent / "shared" / "worlds" / "expl
     ],
 )
 def test_method_ends_a_real_world(method: str, extra: list[str], min_coverage: float, tmp_path: Path) -> None:
-    if not WORLD.exists():
-        pytest.skip("shared worlds not present")
+    world = external_world("explore_bench/room.yaml")
     out = tmp_path / method
     proc = subprocess.run(
-        [sys.executable, "-m", "vlmexplore.commands.main", "explore", "--method", method, "--world", str(WORLD),
+        [sys.executable, "-m", "vlmexplore.commands.main", "explore", "--method", method, "--world", str(world),
          "--out", str(out), "--max-distance", "400", "--quiet", *extra],
         capture_output=True, text=True, timeout=300,
     )

@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from external import external_world
 from vlmexplore.eval.oracle import greedy_set_cover, plan_oracle
 from vlmexplore.worlds.world import World
 
@@ -67,9 +68,7 @@ def test_greedy_set_cover_picks_the_big_set_first() -> None:
 
 
 def test_oracle_cli_json_and_png(tmp_path: Path) -> None:
-    world = Path(__file__).resolve().parents[1].parent / "shared" / "worlds" / "explore_bench" / "corridor.yaml"
-    if not world.exists():
-        pytest.skip("shared worlds not present")
+    world = external_world("explore_bench/corridor.yaml")
     png = tmp_path / "o.png"
     out = subprocess.run([sys.executable, "-m", "vlmexplore.commands.main", "oracle", "--world", str(world), "--json",
                           "--png", str(png)], capture_output=True, text=True, timeout=120)

@@ -8,18 +8,19 @@ import cv2
 import numpy as np
 import pytest
 
+from external import paper_dir
 from vlmexplore.core.errors import UserError
 from vlmexplore.vlm.chat import ImagePart, TextPart
 from vlmexplore.vlm.prompt import MAP_CAPTION, decision_parts, load_prompt, paper_prompt, to_png
 
-PAPER = Path(__file__).resolve().parents[2] / "shared" / "paper"
+PAPER = paper_dir()
 
 
 def test_paper_prompt_is_the_papers_text() -> None:
     text = paper_prompt()
     assert text.startswith("You are an autonomous exploration robot.")
     assert "Your answer must be only the number of the chosen frontier" in text
-    src = next(iter(PAPER.glob("*.txt")), None) if PAPER.is_dir() else None
+    src = next(iter(PAPER.glob("*.txt")), None) if PAPER is not None else None
     if src is not None:
         assert text in src.read_text()
 

@@ -9,11 +9,12 @@ import numpy as np
 import pytest
 from scipy import ndimage
 
+from external import WORLDS_ENV, external_worlds
 from vlmexplore.commands.main import main
 from vlmexplore.worlds.houseexpo import load_houseexpo
 from vlmexplore.worlds.world import FREE, OUT_OF_BOUNDS, WALL, WorldError
 
-SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "worlds" / "houseexpo"
+EXTERNAL = external_worlds()
 
 # Two 4 x 3 m rooms side by side, split by a 0.1 m thick interior wall (a notch in the polygon)
 # with a 1 m doorway between y = 1.0 and y = 2.0.
@@ -89,9 +90,9 @@ def test_resolution_is_chosen(tmp_path: Path) -> None:
         assert ndimage.label(w.cells == FREE)[1] == 1
 
 
-@pytest.mark.skipif(not SHARED.is_dir(), reason="../shared/worlds is not here")
-def test_shared_sample_loads() -> None:
-    for path in SHARED.glob("*.json"):
+@pytest.mark.skipif(EXTERNAL is None or not (EXTERNAL / "houseexpo").is_dir(), reason=f"no houseexpo/ under ${WORLDS_ENV}")
+def test_external_sample_loads() -> None:
+    for path in (EXTERNAL or Path()).joinpath("houseexpo").glob("*.json"):
         world = load_houseexpo(path)
         doc = json.loads(path.read_text())
         assert set(world.label_names.values()) == set(doc["room_category"])

@@ -9,12 +9,13 @@ import pytest
 import yaml
 from PIL import Image
 
+from external import WORLDS_ENV, external_worlds
 from vlmexplore.commands.main import main
 from vlmexplore.worlds.map_server import load_map_server, map_server_values
 from vlmexplore.worlds.world import FREE, OUT_OF_BOUNDS, WALL, WorldError
 
-SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "worlds"
-SHARED_YAMLS = sorted(SHARED.glob("**/*.yaml")) if SHARED.is_dir() else []
+EXTERNAL = external_worlds()
+EXTERNAL_YAMLS = sorted(EXTERNAL.glob("**/*.yaml")) if EXTERNAL is not None else []
 
 
 def expected_classes(yaml_path: Path) -> np.ndarray:
@@ -50,9 +51,9 @@ def counts(cells: np.ndarray) -> tuple[int, int, int]:
     return int(c[FREE]), int(c[WALL]), int(c[OUT_OF_BOUNDS])
 
 
-@pytest.mark.skipif(not SHARED_YAMLS, reason="../shared/worlds is not here")
-@pytest.mark.parametrize("path", SHARED_YAMLS, ids=lambda p: str(p.relative_to(SHARED)))
-def test_every_shared_map_loads_with_map_server_counts(path: Path) -> None:
+@pytest.mark.skipif(not EXTERNAL_YAMLS, reason=f"no map_server YAML under ${WORLDS_ENV}")
+@pytest.mark.parametrize("path", EXTERNAL_YAMLS, ids=lambda p: str(p.relative_to(EXTERNAL or ".")))
+def test_every_external_map_loads_with_map_server_counts(path: Path) -> None:
     world = load_map_server(path)
     expected = expected_classes(path)
     assert world.cells.shape == expected.shape
