@@ -1,11 +1,11 @@
 """Exploration quality and speed of the paper's loop (`nearest`) on real maps.
 
-Runs every map in ../shared/worlds/ (and the built-in catalogue's real maps when ../shared is
-absent) whose free area fits in 30 x 30 m, with the `default` and the `paper` presets, and
+Runs every map under --worlds-dir (default: $VLMEXPLORE_WORLDS_DIR; without either, the
+catalogue's bundled real maps, the ``real`` world set) whose free area fits in 30 x 30 m, with the `default` and the `paper` presets, and
 prints: world, preset, coverage, distance, termination, decisions, sim time, wall time and the
 real-time factor (sim_time_s / wall_time_s), then medians.
 
-    python benchmarks/bench_explore.py [--presets default,paper] [--workers 2] [--out bench_out/explore]
+    python benchmarks/bench_explore.py [--worlds-dir DIR] [--presets default,paper] [--workers 2] [--out bench_out/explore]
 """
 
 from __future__ import annotations
@@ -20,19 +20,16 @@ from pathlib import Path
 
 import numpy as np
 
-HERE = Path(__file__).resolve().parent
-SHARED = HERE.parent.parent / "shared" / "worlds"
 
-
-def candidate_worlds(limit_m: float = 30.0) -> list[str]:
-    from vlmexplore.worlds.catalogue import load_world
+def candidate_worlds(worlds_dir: str | None, limit_m: float = 30.0) -> list[str]:
+    from vlmexplore.worlds.catalogue import WORLD_SETS, load_world
     from vlmexplore.worlds.world import FREE
 
     paths: list[str] = []
-    if SHARED.is_dir():
-        paths = sorted(str(p) for p in SHARED.rglob("*") if p.suffix in (".yaml", ".json"))
+    if worlds_dir:
+        paths = sorted(str(p) for p in Path(worlds_dir).rglob("*") if p.suffix in (".yaml", ".json"))
     else:
-        paths = ["tb3_sandbox", "aws_small_house", "depot"]
+        paths = list(WORLD_SETS["real"])
     out = []
     for p in paths:
         try:
@@ -64,13 +61,14 @@ def one(args: tuple[str, str, int, str]) -> dict:
 
 def main() -> int:
     ap = argparse.ArgumentParser()
+    ap.add_argument("--worlds-dir", default=os.environ.get("VLMEXPLORE_WORLDS_DIR") or None)
     ap.add_argument("--presets", default="default,paper")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     ap.add_argument("--out", default=None)
     a = ap.parse_args()
     out = a.out or tempfile.mkdtemp(prefix="bench_explore_")
-    worlds = candidate_worlds()
+    worlds = candidate_worlds(a.worlds_dir)
     jobs = [(w, p, a.seed, out) for w in worlds for p in a.presets.split(",")]
     with ProcessPoolExecutor(max_workers=a.workers) as ex:
         results = list(ex.map(one, jobs))

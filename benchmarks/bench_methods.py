@@ -1,7 +1,7 @@
-"""Every method on every shared world up to 30 x 30 m: coverage, distance, distance to 90 / 95 %
+"""Every method on every world under --worlds-dir up to 30 x 30 m: coverage, distance, distance to 90 / 95 %
 coverage, and distance relative to the oracle. Prints one table (and writes it as CSV).
 
-    python benchmarks/bench_methods.py [--worlds-dir ../shared/worlds] [--methods a,b] [--jobs 2]
+    python benchmarks/bench_methods.py --worlds-dir DIR [--methods a,b] [--jobs 2]
                                        [--seed 0] [--max-distance 1500] [--out runs/bench_methods]
 
 Methods: frontier+nearest, frontier+gain, frontier+random (the paper's loop with a geometric
@@ -9,6 +9,8 @@ selector), explore_lite, nbv, tour. Each episode runs through ``vlmexplore.runne
 (the same code as ``vlmexplore explore``) with the ``default`` preset and the same start for every
 method (the world's seeded start). The oracle runs with targets 0.90, 0.95 and 0.99 from that
 start; ``d95/or`` is a method's distance to 95 % divided by the oracle's distance to 95 %.
+DIR is a folder of map files (default: $VLMEXPLORE_WORLDS_DIR); without one the script says so
+and exits 0.
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ from __future__ import annotations
 import argparse
 import csv
 import math
+import os
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -90,7 +93,7 @@ def fmt(v: float, digits: int = 1) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--worlds-dir", default=str(Path(__file__).resolve().parents[2] / "shared" / "worlds"))
+    ap.add_argument("--worlds-dir", default=os.environ.get("VLMEXPLORE_WORLDS_DIR") or None)
     ap.add_argument("--max-side", type=float, default=30.0)
     ap.add_argument("--methods", default=",".join(METHODS))
     ap.add_argument("--worlds", default="", help="comma-separated substrings of world paths to keep")
@@ -100,6 +103,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", default="runs/bench_methods")
     a = ap.parse_args(argv)
     methods = [m for m in a.methods.split(",") if m]
+    if not a.worlds_dir or not Path(a.worlds_dir).is_dir():
+        print("bench_methods: skipped: give --worlds-dir DIR (or set VLMEXPLORE_WORLDS_DIR) to a folder of maps")
+        return 0
     worlds = find_worlds(Path(a.worlds_dir), a.max_side)
     if a.worlds:
         keys = a.worlds.split(",")

@@ -2,7 +2,7 @@
 
     python benchmarks/bench_sim.py [--repeat N]
 
-Prints medians (milliseconds) with the targets of issue 2 next to them: each figure is the lowest
+Prints medians (milliseconds) with the project's speed targets next to them: each figure is the lowest
 of five block medians, so that other work on a shared machine inflates it less. The world is a
 25 x 25 m office at 0.05 m (``generated:office:1:25x25`` from the catalogue when it exists,
 else a room-and-corridor building drawn here with NumPy).
