@@ -6,7 +6,7 @@ and small robot-side routines (the 360-degree spin, method parameters with defau
 
 Path lengths use :class:`skimage.graph.MCP_Geometric` (8-connected, diagonal steps cost sqrt(2)),
 a C implementation of Dijkstra on a cost raster. That keeps a whole distance field on a
-500 x 500 grid under 0.1 s. The lead's nav planner plans the robot's actual path; these distances
+500 x 500 grid under 0.1 s. The navigation stack (nav/) plans the robot's actual path; these distances
 are the methods' own *estimates*, as each original method makes its own.
 """
 
