@@ -43,8 +43,13 @@ def frontier_mask(grid: OccupancyGrid) -> np.ndarray:
     return mask.astype(np.uint8) * 255
 
 
-def detect_frontiers(grid: OccupancyGrid, min_contour_points: int = 20, snap: bool = True) -> list[RawFrontier]:
-    """All frontiers of the map whose contour has more than ``min_contour_points`` points."""
+def detect_frontiers(grid: OccupancyGrid, min_contour_points: int = 20, snap: bool = True,
+                     drop_zero_area: bool = False) -> list[RawFrontier]:
+    """All frontiers of the map whose contour has more than ``min_contour_points`` points.
+
+    ``drop_zero_area``: drop contours whose moment area is zero, as the paper's code does (its
+    midpoint function returns nothing for them); that is every one-cell-thick frontier line.
+    Otherwise their midpoint is the mean of the points."""
     mask = frontier_mask(grid)
     if not mask.any():
         return []
@@ -56,6 +61,8 @@ def detect_frontiers(grid: OccupancyGrid, min_contour_points: int = 20, snap: bo
             continue
         pts = c.reshape(-1, 2)  # (col, row)
         m = cv2.moments(c)
+        if abs(m["m00"]) <= 1e-9 and drop_zero_area:
+            continue
         if abs(m["m00"]) > 1e-9:
             ccol, crow = m["m10"] / m["m00"], m["m01"] / m["m00"]
         else:  # a degenerate (line-like) contour: its point mean
@@ -118,6 +125,6 @@ def find_frontiers(
     max_distance_m: float | None = None,
 ) -> tuple[list[Frontier], list[RawFrontier]]:
     """Detect and filter; returns (candidates, all detected frontiers)."""
-    raw = detect_frontiers(grid, cfg.min_contour_points, cfg.snap_goal)
+    raw = detect_frontiers(grid, cfg.min_contour_points, cfg.snap_goal, cfg.drop_zero_area)
     radius = cfg.max_distance_m if max_distance_m is None else max_distance_m
     return filter_frontiers(raw, x, y, radius, cfg.max_frontiers, is_blacklisted, cfg.distance_to), raw

@@ -88,6 +88,21 @@ class Robot(Protocol):
 
 
 @runtime_checkable
+class Forkable(Protocol):
+    """A robot whose whole state can be copied, with privileged coverage: the simulator.
+
+    Only privileged references (the ``rollout`` selector, the oracle) use it; the core never needs it."""
+
+    def fork(self) -> Robot:
+        """An independent copy (pose, maps, coverage, clock, random state); the original is untouched."""
+        ...
+
+    def coverage(self) -> float:
+        """Ground-truth coverage in [0, 1]."""
+        ...
+
+
+@runtime_checkable
 class MobileBase(Protocol):
     """The low-level base a path follower drives (the simulator implements it)."""
 
@@ -134,6 +149,32 @@ class DecisionRecord:
 
 
 @dataclass
+class Continuation:
+    """How a forked copy of an episode went on after one choice (privileged, simulation only).
+
+    ``trace`` holds (metres driven since the fork, coverage) each time coverage grew, starting with
+    (0, coverage at the fork); ``termination`` is why the copy stopped (``target`` when it reached
+    the target coverage, ``horizon`` at the distance cap, or the loop's own termination)."""
+
+    choice: int
+    trace: list[tuple[float, float]]
+    distance_m: float  # metres driven by the copy in all
+    time_s: float  # robot seconds the copy ran
+    termination: str
+
+    @property
+    def final_coverage(self) -> float:
+        return self.trace[-1][1] if self.trace else 0.0
+
+    def distance_to(self, coverage: float) -> float:
+        """Metres after the fork at which coverage first reached ``coverage`` (inf if never)."""
+        for d, c in self.trace:
+            if c >= coverage - 1e-9:
+                return d
+        return math.inf
+
+
+@dataclass
 class DecisionContext:
     """Everything a selector may use to pick a frontier at a decision point."""
 
@@ -150,6 +191,11 @@ class DecisionContext:
     robot_radius_m: float
     capture: Callable[[int], np.ndarray]  # image facing frontier i (the robot turns toward it)
     path_distances: Callable[[], list[float]]  # path length on the current map to each frontier goal
+    # Privileged, simulation only: continue a copy of the whole episode after choosing frontier i
+    # (see Continuation); None on a real robot. Used by the ``rollout`` reference selector.
+    simulate: Callable[..., Continuation] | None = None
+    # Every frontier the detector kept (the candidates among them), drawn on the VLM's map.
+    all_frontiers: list[Frontier] = field(default_factory=list)
 
 
 @dataclass
@@ -165,6 +211,7 @@ class Choice:
     calls: int = 0  # provider requests made
     fallback: bool = False
     events: list[dict[str, Any]] = field(default_factory=list)  # faults, retries, corrective turns
+    record: dict[str, Any] = field(default_factory=dict)  # extra fields for this decision's line in decisions.jsonl
 
 
 @runtime_checkable

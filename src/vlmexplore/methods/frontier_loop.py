@@ -4,18 +4,28 @@ Each iteration: a 360-degree scan (nine 40-degree turns) where the robot has mov
 one; detect and filter frontiers; then
 - 2+ frontiers: a decision point is pushed on the decision-point list and the selector chooses;
 - exactly 1: go there;
-- none: backtrack to the nearest decision point (Euclidean) that still has a frontier within
-  3 m on the current map, removing the dead ones; if none is left: stop (``complete``), or in the
-  ``default`` preset first sweep the whole map for frontiers left far away (the paper's code has
-  this sweep but disabled).
+- none: backtrack to the nearest decision point that still has a frontier within 3 m on the
+  current map, removing the dead ones; if none is left: stop (``complete``), or in the ``default``
+  preset first sweep the whole map for frontiers left far away (the paper's code has this sweep
+  but disabled). With ``loop.sweep_candidates`` >= 2 the sweep's nearest candidates go to the
+  selector as a decision point.
 A chosen frontier's goal is blacklisted after the robot reaches it and after navigation fails.
+
+Every goal the robot drives to is counted by how it was chosen (``goals`` in result.json): by the
+selector at a decision point (``decision_point``, or ``sweep_decision`` at a final sweep), as the
+only candidate (``single``), by the final sweep handing one candidate (``sweep``), or by
+backtracking to a decision point (``backtrack``). ``selector_share`` is the selector's part.
+
+A simulated robot (``ports.Forkable``) lets a privileged selector continue copies of the episode
+after each candidate (``DecisionContext.simulate``, used by the ``rollout`` reference).
 """
 
 from __future__ import annotations
 
+import copy
 import logging
 import math
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -23,14 +33,16 @@ import cv2
 import numpy as np
 
 from vlmexplore.core.config import Config
-from vlmexplore.core.errors import UserError
-from vlmexplore.core.frontiers import find_frontiers
+from vlmexplore.core.errors import EpisodeStop, UserError
+from vlmexplore.core.frontiers import RawFrontier, find_frontiers
 from vlmexplore.core.grid import FREE, OccupancyGrid
 from vlmexplore.core.memory import Blacklist, DecisionPointList
 from vlmexplore.core.ports import (
     Choice,
+    Continuation,
     DecisionContext,
     DecisionRecord,
+    Forkable,
     Frontier,
     NavResult,
     Pose,
@@ -40,9 +52,12 @@ from vlmexplore.core.ports import (
 from vlmexplore.nav.costmap import Costmap
 from vlmexplore.nav.planner import Planner
 from vlmexplore.runner.record import EpisodeRecorder, StopCheck, frontier_summary
-from vlmexplore.runner.registry import selector_factory
 
 log = logging.getLogger(__name__)
+
+GOAL_KINDS = ("decision_point", "sweep_decision", "single", "sweep", "backtrack")
+SELECTOR_KINDS = ("decision_point", "sweep_decision")
+
 
 def facing_unknown_yaw(grid: OccupancyGrid, f: Frontier, probe_m: float = 0.2) -> float | None:
     """The paper's goal yaw: perpendicular to cv2.fitLine of the contour, on the side whose point
@@ -59,6 +74,23 @@ def facing_unknown_yaw(grid: OccupancyGrid, f: Frontier, probe_m: float = 0.2) -
     return float(math.atan2(-vy, vx))
 
 
+def goal_shares(goals: dict[str, int]) -> float | None:
+    """The share of goals the selector chose (None when no goal was driven to)."""
+    total = sum(goals.values())
+    return sum(goals.get(k, 0) for k in SELECTOR_KINDS) / total if total else None
+
+
+@dataclass
+class _Backtrack:
+    point: tuple[float, float]
+    yaw: float | None
+
+
+@dataclass
+class _Sweep:
+    frontiers: list[Frontier]  # nearest by path first; 1 = go there, 2+ = a decision
+
+
 class FrontierLoop:
     """The paper's loop as a Strategy."""
 
@@ -71,10 +103,15 @@ class FrontierLoop:
         self.blacklist = Blacklist(cfg.loop.blacklist_radius_m, cfg.loop.blacklist_mode)
         self.dps = DecisionPointList()
         self.history: list[DecisionRecord] = []
-        self.trajectory: list[tuple[float, float]] = []
+        self.trajectory: list[tuple[float, float]] = []  # the driven path, a point every few cm
+        self.vertices: list[tuple[float, float]] = []  # scan positions, in order (the code's graph)
         self._last_scan: tuple[float, float] | None = None
         self.decision_points_seen = 0
-        self._pd_cache: dict[str, list[float]] = {}
+        self.goals: dict[str, int] = dict.fromkeys(GOAL_KINDS, 0)
+        self.failures = 0
+        self.iterations = 0
+        self.started = False
+        self.forked = False  # True in a copy made for a privileged look-ahead
 
     # -- pieces -----------------------------------------------------------------------------
     def scan(self, robot: Robot, rec: EpisodeRecorder) -> None:
@@ -83,11 +120,12 @@ class FrontierLoop:
             robot.rotate(step)
         p = robot.pose()
         self._last_scan = (p.x, p.y)
+        self.vertices.append((p.x, p.y))
         rec.scan_point(p.x, p.y)
 
-    def _note_pose(self, robot: Robot) -> Pose:
+    def _note_pose(self, robot: Robot, min_step_m: float = 1e-3) -> Pose:
         p = robot.pose()
-        if not self.trajectory or math.hypot(p.x - self.trajectory[-1][0], p.y - self.trajectory[-1][1]) > 1e-3:
+        if not self.trajectory or math.hypot(p.x - self.trajectory[-1][0], p.y - self.trajectory[-1][1]) > min_step_m:
             self.trajectory.append((p.x, p.y))
         return p
 
@@ -97,16 +135,24 @@ class FrontierLoop:
         cm = Costmap.build(robot.occupancy(), sim.robot_radius_m, nav.inflation_m, nav.allow_unknown, nav.cost_near_wall)
         return Planner(cm)
 
-    def _frontiers(self, grid: OccupancyGrid, x: float, y: float, radius: float | None = None,
-                   limit: int | None = None) -> list[Frontier]:
+    def _find(self, grid: OccupancyGrid, x: float, y: float, radius: float | None = None,
+              limit: int | None = None) -> tuple[list[Frontier], list[RawFrontier]]:
         fcfg = self.cfg.frontier
         if limit is not None:
             fcfg = replace(fcfg, max_frontiers=limit)
-        cands, _ = find_frontiers(grid, x, y, fcfg, self.blacklist.contains, max_distance_m=radius)
-        return cands
+        cands, raw = find_frontiers(grid, x, y, fcfg, self.blacklist.contains, max_distance_m=radius)
+        self._all_frontiers = raw  # every frontier of this map (radius and blacklist do not change it)
+        return cands, raw
+
+    def _frontiers(self, grid: OccupancyGrid, x: float, y: float, radius: float | None = None,
+                   limit: int | None = None) -> list[Frontier]:
+        return self._find(grid, x, y, radius, limit)[0]
 
     def _navigate(self, robot: Robot, stop: StopCheck, x: float, y: float, yaw: float | None) -> NavResult:
+        step = self.cfg.sim.trajectory_log_every_m
+
         def monitor() -> bool:
+            self._note_pose(robot, step)
             return stop() is not None
 
         res = robot.navigate(x, y, yaw, monitor)
@@ -114,9 +160,8 @@ class FrontierLoop:
         return res
 
     def _context(self, robot: Robot, rec: EpisodeRecorder, step: int, pose: Pose, grid: OccupancyGrid,
-                 cands: list[Frontier]) -> DecisionContext:
+                 cands: list[Frontier], kind: str) -> tuple[DecisionContext, dict[str, list[float]]]:
         cache: dict[str, list[float]] = {}
-        self._pd_cache = cache
 
         def path_distances() -> list[float]:
             if "d" not in cache:
@@ -128,18 +173,28 @@ class FrontierLoop:
             g = cands[i].goal
             return robot.capture_rgb(math.atan2(g[1] - pose.y, g[0] - pose.x))
 
-        return DecisionContext(
+        simulate = None
+        if isinstance(robot, Forkable) and not self.forked:
+            def simulate(i: int, base: Selector, target: float = 0.99, horizon_m: float = 0.0) -> Continuation:
+                return self._simulate(robot, rec, grid, pose, cands, i, kind, base, target, horizon_m)
+
+        ctx = DecisionContext(
             step=step, pose=pose, grid=grid, frontiers=cands,
             trajectory=np.asarray(self.trajectory, dtype=float).reshape(-1, 2),
             scan_points=list(rec.scan_points), decision_points=list(self.dps.points),
             blacklist=list(self.blacklist.points), history=list(self.history), rng=self.rng,
             robot_radius_m=self.cfg.sim.robot_radius_m, capture=capture, path_distances=path_distances,
+            simulate=simulate,
+            all_frontiers=[Frontier(-1, r.goal, r.centroid, r.points, r.size, pose.dist(*r.goal))
+                           for r in getattr(self, "_all_frontiers", [])],
         )
+        return ctx, cache
 
     def _goto_frontier(self, robot: Robot, rec: EpisodeRecorder, stop: StopCheck, grid: OccupancyGrid,
-                       f: Frontier, decision_no: int) -> NavResult:
+                       f: Frontier, decision_no: int, kind: str) -> NavResult:
         yaw = facing_unknown_yaw(grid, f) if self.cfg.loop.face_frontier_yaw else None
         rec.goal = f.goal
+        self.goals[kind] += 1
         res = self._navigate(robot, stop, f.goal[0], f.goal[1], yaw)
         if res.reason != "cancelled":
             self.blacklist.add(f.goal)  # after success and after failure, as the paper
@@ -147,101 +202,109 @@ class FrontierLoop:
         rec.event({"event": "nav", "decision": decision_no, "goal": list(f.goal), "success": res.success,
                    "reason": res.reason, "distance_m": res.distance_m, "duration_s": res.duration_s,
                    "t": robot.now()})
+        self.failures = self.failures + 1 if not res.success else 0
         return res
 
     # -- the loop ---------------------------------------------------------------------------
     def run(self, robot: Robot, rec: EpisodeRecorder, stop: StopCheck) -> str:
-        cfg = self.cfg
-        self._note_pose(robot)
-        self.scan(robot, rec)
-        failures = 0
-        iterations = 0
+        if not self.started:
+            self.started = True
+            self._note_pose(robot)
+            self.scan(robot, rec)
         while True:
-            reason = stop()
+            reason = self.step(robot, rec, stop)
             if reason:
                 return reason
-            iterations += 1
-            if iterations > cfg.limits.max_iterations:
-                return "stuck"
-            if rec.decisions >= cfg.limits.max_decisions:
-                return "max_decisions"
-            p = self._note_pose(robot)
-            if self._last_scan is None or math.hypot(p.x - self._last_scan[0], p.y - self._last_scan[1]) > cfg.loop.rescan_min_move_m:
-                if cfg.loop.scan_on_goal:
-                    self.scan(robot, rec)
-                    p = self._note_pose(robot)
-            grid = robot.occupancy()
-            cands = self._frontiers(grid, p.x, p.y)
-            rec.frontiers = cands
-            if not cands:
-                target = self._backtrack_target(robot, rec, grid, p)
-                if target is None:
-                    return "complete"
-                kind, point = target
-                if kind == "dp":
-                    rec.event({"event": "backtrack", "to": list(point), "t": robot.now(),
-                               "pose": [p.x, p.y, p.yaw], "decision_points": len(self.dps)})
-                    res = self._navigate(robot, stop, point[0], point[1], None)
-                    if res.reason == "cancelled":
-                        continue
-                    self._after_backtrack(robot, rec, point, res)
-                    failures = failures + 1 if not res.success else 0
-                else:  # a far frontier from the final sweep
-                    f: Frontier = point  # type: ignore[assignment]
-                    n = rec.decisions + 1
-                    rec.decision({"t": robot.now(), "pose": [p.x, p.y, p.yaw], "kind": "sweep",
-                                  "candidates": [frontier_summary(f)], "choice": 0, "reason": "final_sweep",
-                                  "selector": "sweep"})
-                    res = self._goto_frontier(robot, rec, stop, grid, f, n)
-                    failures = failures + 1 if not res.success else 0
-            elif len(cands) == 1:
+
+    def step(self, robot: Robot, rec: EpisodeRecorder, stop: StopCheck) -> str | None:
+        """One iteration of the loop; returns a termination reason, or None to go on."""
+        cfg = self.cfg
+        reason = stop()
+        if reason:
+            return reason
+        self.iterations += 1
+        if self.iterations > cfg.limits.max_iterations:
+            return "stuck"
+        p = self._note_pose(robot)
+        if self._last_scan is None or math.hypot(p.x - self._last_scan[0], p.y - self._last_scan[1]) > cfg.loop.rescan_min_move_m:
+            if cfg.loop.scan_on_goal:
+                self.scan(robot, rec)
+                p = self._note_pose(robot)
+        grid = robot.occupancy()
+        cands = self._frontiers(grid, p.x, p.y)
+        rec.frontiers = cands
+        if not cands:
+            target = self._backtrack_target(robot, rec, grid, p)
+            if target is None:
+                return "complete"
+            if isinstance(target, _Backtrack):
+                self._backtrack(robot, rec, stop, p, target)
+            elif len(target.frontiers) == 1:
+                f = target.frontiers[0]
                 n = rec.decisions + 1
-                rec.decision({"t": robot.now(), "pose": [p.x, p.y, p.yaw], "kind": "single",
-                              "candidates": [frontier_summary(cands[0])], "choice": 0,
-                              "reason": "only_frontier", "selector": "none"})
-                res = self._goto_frontier(robot, rec, stop, grid, cands[0], n)
-                self._outcome(n, p, cands, 0, res)
-                failures = failures + 1 if not res.success else 0
+                rec.decision({"t": robot.now(), "pose": [p.x, p.y, p.yaw], "kind": "sweep",
+                              "candidates": [frontier_summary(f)], "choice": 0, "reason": "final_sweep",
+                              "selector": "sweep"})
+                self._goto_frontier(robot, rec, stop, grid, f, n, "sweep")
             else:
-                if not any(math.hypot(q[0] - p.x, q[1] - p.y) < cfg.loop.dp_merge_radius_m for q in self.dps.points):
-                    self.dps.push((p.x, p.y))
-                self.decision_points_seen += 1
-                rec.decision_points = list(self.dps.points)
-                n = rec.decisions + 1
-                ctx = self._context(robot, rec, n, p, grid, cands)
-                choice = self._choose(ctx)
-                if choice.latency_s > 0:
-                    robot.wait(choice.latency_s)
-                rec.add_vlm(choice.calls, choice.latency_s, choice.tokens_in, choice.tokens_out, choice.fallback)
-                entry: dict[str, Any] = {
-                    "t": robot.now(), "pose": [p.x, p.y, p.yaw], "kind": "decision_point",
-                    "candidates": [frontier_summary(f) for f in cands], "choice": choice.index,
-                    "reason": choice.reason, "selector": self.selector.name, "latency_s": choice.latency_s,
-                    "tokens_in": choice.tokens_in, "tokens_out": choice.tokens_out, "calls": choice.calls,
-                    "fallback": choice.fallback, "reasoning": choice.reasoning[:2000],
-                }
-                if "d" in self._pd_cache:  # only when the selector asked for them
-                    entry["path_distances"] = self._pd_cache["d"]
-                if choice.events:
-                    entry["events"] = choice.events
-                rec.decision(entry)
-                if choice.index < 0 or choice.index >= len(cands):
-                    # The paper's rule for an unreadable reply: blacklist every visible frontier.
-                    for f in cands:
-                        self.blacklist.add(f.goal)
-                    rec.blacklist = list(self.blacklist.points)
-                    rec.event({"event": "blacklist_all", "decision": n, "goals": [list(f.goal) for f in cands]})
-                    continue
-                res = self._goto_frontier(robot, rec, stop, grid, cands[choice.index], n)
-                self._outcome(n, p, cands, choice.index, res)
-                failures = failures + 1 if not res.success else 0
-            if failures >= cfg.loop.max_consecutive_failures:
-                return "stuck"
+                self._decide(robot, rec, stop, p, grid, target.frontiers, "sweep_decision")
+        elif len(cands) == 1:
+            n = rec.decisions + 1
+            rec.decision({"t": robot.now(), "pose": [p.x, p.y, p.yaw], "kind": "single",
+                          "candidates": [frontier_summary(cands[0])], "choice": 0,
+                          "reason": "only_frontier", "selector": "none"})
+            res = self._goto_frontier(robot, rec, stop, grid, cands[0], n, "single")
+            self._outcome(n, p, cands, 0, res)
+        else:
+            if not any(math.hypot(q[0] - p.x, q[1] - p.y) < cfg.loop.dp_merge_radius_m for q in self.dps.points):
+                self.dps.push((p.x, p.y))
+            self.decision_points_seen += 1
+            rec.decision_points = list(self.dps.points)
+            self._decide(robot, rec, stop, p, grid, cands, "decision_point")
+        if self.failures >= cfg.loop.max_consecutive_failures:
+            return "stuck"
+        return None
+
+    def _decide(self, robot: Robot, rec: EpisodeRecorder, stop: StopCheck, p: Pose, grid: OccupancyGrid,
+                cands: list[Frontier], kind: str) -> None:
+        """Ask the selector among 2+ candidates, record the decision, then act on it."""
+        n = rec.decisions + 1
+        ctx, cache = self._context(robot, rec, n, p, grid, cands, kind)
+        choice = self._choose(ctx)
+        if choice.latency_s > 0:
+            robot.wait(choice.latency_s)
+        rec.add_vlm(choice.calls, choice.latency_s, choice.tokens_in, choice.tokens_out, choice.fallback)
+        entry: dict[str, Any] = {
+            "t": robot.now(), "pose": [p.x, p.y, p.yaw], "kind": kind,
+            "candidates": [frontier_summary(f) for f in cands], "choice": choice.index,
+            "reason": choice.reason, "selector": self.selector.name, "latency_s": choice.latency_s,
+            "tokens_in": choice.tokens_in, "tokens_out": choice.tokens_out, "calls": choice.calls,
+            "fallback": choice.fallback, "reasoning": choice.reasoning[:2000],
+        }
+        if "d" in cache:  # only when the selector asked for them
+            entry["path_distances"] = cache["d"]
+        if choice.events:
+            entry["events"] = choice.events
+        entry.update(choice.record)
+        rec.decision(entry)
+        self._act(robot, rec, stop, p, grid, cands, choice.index, n, kind)
+
+    def _act(self, robot: Robot, rec: EpisodeRecorder, stop: StopCheck, p: Pose, grid: OccupancyGrid,
+             cands: list[Frontier], index: int, n: int, kind: str) -> None:
+        if index < 0 or index >= len(cands):
+            # The paper's rule for an unreadable reply: blacklist every visible frontier.
+            for f in cands:
+                self.blacklist.add(f.goal)
+            rec.blacklist = list(self.blacklist.points)
+            rec.event({"event": "blacklist_all", "decision": n, "goals": [list(f.goal) for f in cands]})
+            return
+        res = self._goto_frontier(robot, rec, stop, grid, cands[index], n, kind)
+        self._outcome(n, p, cands, index, res)
 
     def _choose(self, ctx: DecisionContext) -> Choice:
         try:
             return self.selector.choose(ctx)
-        except UserError:  # the user's setup (e.g. a replay that diverges): stop, say why
+        except (UserError, EpisodeStop):  # the user's setup, or a selector ending the episode: stop, say why
             raise
         except Exception as exc:  # a selector bug must not end the episode: nearest instead, logged
             log.warning("selector %s failed (%s); using the nearest frontier", self.selector.name, exc)
@@ -257,41 +320,146 @@ class FrontierLoop:
         except Exception as exc:
             log.warning("selector %s outcome() failed: %s", self.selector.name, exc)
 
+    # -- backtracking and the final sweep ---------------------------------------------------
+    def _dp_order(self, robot: Robot, p: Pose) -> list[tuple[float, float]]:
+        order = self.dps.by_distance(p.x, p.y)  # the paper: Euclidean, nearest first
+        if self.cfg.loop.backtrack_order == "path" and len(order) > 1:
+            dists = self._planner(robot).path_lengths((p.x, p.y), order, snap_m=self.cfg.nav.goal_snap_m)
+            euclid = [math.hypot(q[0] - p.x, q[1] - p.y) for q in order]
+            keyed = sorted(range(len(order)), key=lambda i: (dists[i] if math.isfinite(dists[i]) else 1e9 + euclid[i]))
+            order = [order[i] for i in keyed]
+        return order
+
     def _backtrack_target(self, robot: Robot, rec: EpisodeRecorder, grid: OccupancyGrid,
-                          p: Pose) -> tuple[str, Any] | None:
-        radius = self.cfg.loop.backtrack_check_radius_m
-        for dp in self.dps.by_distance(p.x, p.y):
-            if math.hypot(dp[0] - p.x, dp[1] - p.y) < self.cfg.loop.dp_merge_radius_m or not self._frontiers(grid, dp[0], dp[1], radius=radius, limit=1):
+                          p: Pose) -> _Backtrack | _Sweep | None:
+        lcfg = self.cfg.loop
+        for dp in self._dp_order(robot, p):
+            if math.hypot(dp[0] - p.x, dp[1] - p.y) < lcfg.dp_merge_radius_m or not self._frontiers(
+                    grid, dp[0], dp[1], radius=lcfg.backtrack_check_radius_m, limit=1):
                 # Dead (no frontier left near it), or we are standing on it and see none: remove.
                 self.dps.remove(dp)
                 rec.event({"event": "dp_removed", "point": list(dp), "t": robot.now()})
                 continue
-            return "dp", dp
+            yaw = self._graph_yaw(p, dp) if lcfg.backtrack_via_graph else None
+            if lcfg.backtrack_pop_picked:  # the paper's code pops the decision point it goes to
+                self.dps.remove(dp)
+            rec.decision_points = list(self.dps.points)
+            return _Backtrack(dp, yaw)
         rec.decision_points = list(self.dps.points)
-        if not self.cfg.loop.final_sweep:
+        if not lcfg.final_sweep:
             return None
-        far = self._frontiers(grid, p.x, p.y, radius=self.cfg.loop.final_sweep_radius_m, limit=10_000)
+        far = self._frontiers(grid, p.x, p.y, radius=lcfg.final_sweep_radius_m, limit=10_000)
         if not far:
             return None
-        planner = self._planner(robot)
-        dists = planner.path_lengths((p.x, p.y), [f.goal for f in far], snap_m=self.cfg.nav.goal_snap_m)
-        order = sorted(range(len(far)), key=lambda i: dists[i])
-        best = far[order[0]]
-        if not math.isfinite(dists[order[0]]):
+        dists = self._planner(robot).path_lengths((p.x, p.y), [f.goal for f in far], snap_m=self.cfg.nav.goal_snap_m)
+        order = [i for i in sorted(range(len(far)), key=lambda i: dists[i]) if math.isfinite(dists[i])]
+        if not order:
             # None reachable on the current map: blacklist them all and finish.
             for f in far:
                 self.blacklist.add(f.goal)
             rec.event({"event": "sweep_unreachable", "goals": [list(f.goal) for f in far]})
             return None
-        rec.event({"event": "final_sweep", "candidates": len(far), "t": robot.now()})
-        return "frontier", best
+        k = max(1, min(lcfg.sweep_candidates, self.cfg.frontier.max_frontiers))
+        picked = [replace(far[i], index=j) for j, i in enumerate(order[:k])]
+        rec.event({"event": "final_sweep", "candidates": len(far), "offered": len(picked), "t": robot.now()})
+        return _Sweep(picked)
 
-    def _after_backtrack(self, robot: Robot, rec: EpisodeRecorder, dp: tuple[float, float], res: NavResult) -> None:
-        if not res.success and dp in self.dps.points:
+    def _graph_yaw(self, p: Pose, dp: tuple[float, float]) -> float | None:
+        """The paper's code drives to a decision point along the graph of visited vertices (scan
+        positions, consecutive ones linked), arriving with the yaw of the path's last edge."""
+        from scipy.sparse import csr_matrix
+        from scipy.sparse.csgraph import dijkstra
+
+        v = self.vertices
+        if len(v) < 2:
+            return None
+        pts = np.asarray(v, dtype=float)
+        w = np.hypot(*(pts[1:] - pts[:-1]).T) + 1e-6
+        idx = np.arange(len(v) - 1)
+        graph = csr_matrix((w, (idx, idx + 1)), shape=(len(v), len(v)))
+        src = int(np.argmin(np.hypot(pts[:, 0] - p.x, pts[:, 1] - p.y)))
+        dst = int(np.argmin(np.hypot(pts[:, 0] - dp[0], pts[:, 1] - dp[1])))
+        if src == dst:
+            return None
+        _, pred = dijkstra(graph, directed=False, indices=src, return_predecessors=True)
+        prev = int(pred[dst])
+        if prev < 0:
+            return None
+        return float(math.atan2(dp[1] - pts[prev, 1], dp[0] - pts[prev, 0]))
+
+    def _backtrack(self, robot: Robot, rec: EpisodeRecorder, stop: StopCheck, p: Pose, target: _Backtrack) -> None:
+        point = target.point
+        rec.event({"event": "backtrack", "to": list(point), "t": robot.now(),
+                   "pose": [p.x, p.y, p.yaw], "decision_points": len(self.dps)})
+        self.goals["backtrack"] += 1
+        res = self._navigate(robot, stop, point[0], point[1], target.yaw)
+        if res.reason == "cancelled":
+            return
+        if not res.success and point in self.dps.points:
             # Unreachable decision point: drop it rather than retry forever.
-            self.dps.remove(dp)
-            rec.event({"event": "dp_removed", "point": list(dp), "reason": res.reason, "t": robot.now()})
+            self.dps.remove(point)
+            rec.event({"event": "dp_removed", "point": list(point), "reason": res.reason, "t": robot.now()})
         rec.decision_points = list(self.dps.points)
+        self.failures = self.failures + 1 if not res.success else 0
+
+    # -- privileged look-ahead (simulation only) --------------------------------------------
+    def fork(self, selector: Selector) -> FrontierLoop:
+        """A copy of the loop's memory (decision points, blacklist, history, trajectory, random
+        state) that drives with ``selector``; the original is untouched."""
+        new = copy.copy(self)
+        new.selector = selector
+        new.rng = copy.deepcopy(self.rng)
+        new.blacklist = copy.deepcopy(self.blacklist)
+        new.dps = copy.deepcopy(self.dps)
+        new.history = list(self.history)
+        new.trajectory = list(self.trajectory)
+        new.vertices = list(self.vertices)
+        new.goals = dict(self.goals)
+        new.forked = True
+        return new
+
+    def _simulate(self, robot: Robot, rec: EpisodeRecorder, grid: OccupancyGrid, p: Pose, cands: list[Frontier],
+                  index: int, kind: str, base: Selector, target: float, horizon_m: float) -> Continuation:
+        """Continue a copy of the episode after choosing ``cands[index]``, with ``base`` choosing from
+        then on, until coverage reaches ``target``, the copy drives ``horizon_m`` (0 = no cap) or it ends."""
+        assert isinstance(robot, Forkable)
+        r2 = robot.fork()
+        loop2 = self.fork(base)
+        rec2 = EpisodeRecorder(out_dir=None, decisions=rec.decisions, scan_points=list(rec.scan_points))
+        odo0, t0 = r2.odometer(), r2.now()
+        cov0 = float(robot.coverage())
+        trace: list[tuple[float, float]] = [(0.0, cov0)]
+        lim = self.cfg.limits
+        best = [cov0, t0]
+
+        def stop2() -> str | None:
+            cov = float(r2.coverage())  # type: ignore[attr-defined]
+            d = r2.odometer() - odo0
+            if cov > trace[-1][1] + 1e-12:
+                trace.append((d, cov))
+            if cov >= target:
+                return "target"
+            if horizon_m > 0 and d >= horizon_m:
+                return "horizon"
+            if r2.odometer() >= lim.max_distance_m:
+                return "max_distance"
+            if r2.now() >= lim.max_sim_time_s:
+                return "max_time"
+            if cov >= best[0] + 0.001:
+                best[0], best[1] = cov, r2.now()
+            elif lim.stall_s > 0 and r2.now() - best[1] > lim.stall_s:
+                return "stuck"
+            return None
+
+        n = rec.decisions + 1
+        try:
+            loop2._act(r2, rec2, stop2, p, grid, cands, index, n, kind)
+            termination = stop2() or loop2.run(r2, rec2, stop2)
+        except EpisodeStop as exc:
+            termination = exc.termination
+        stop2()
+        return Continuation(choice=index, trace=trace, distance_m=r2.odometer() - odo0, time_s=r2.now() - t0,
+                            termination=termination)
 
 
 class FrontierMethod:
@@ -307,6 +475,9 @@ class FrontierMethod:
         finally:
             rec.extra["decision_points_pushed"] = self.loop.decision_points_seen
             rec.extra["blacklisted"] = len(self.loop.blacklist)
+            rec.extra["goals"] = dict(self.loop.goals)
+            share = goal_shares(self.loop.goals)
+            rec.extra["selector_share"] = None if share is None else round(share, 4)
             try:
                 self.loop.selector.close()
             except Exception as exc:
@@ -315,5 +486,8 @@ class FrontierMethod:
 
 def make_method(cfg: Config, rng: np.random.Generator, out_dir: Path | None = None, selector: str = "nearest",
                 selector_obj: Selector | None = None) -> FrontierMethod:
-    sel = selector_obj if selector_obj is not None else selector_factory(selector)(cfg, rng, out_dir)
-    return FrontierMethod(FrontierLoop(cfg, sel, rng))
+    if selector_obj is None:
+        from vlmexplore.runner.registry import selector_factory  # the runner normally passes the selector in
+
+        selector_obj = selector_factory(selector)(cfg, rng, out_dir)
+    return FrontierMethod(FrontierLoop(cfg, selector_obj, rng))

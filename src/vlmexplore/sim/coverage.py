@@ -12,6 +12,7 @@ corner). A cell is revealed when its centre is within the radius and in the fiel
 
 from __future__ import annotations
 
+import copy
 import math
 
 import cv2
@@ -86,6 +87,12 @@ class CoverageTracker:
         self._revealed[cells] = True
         self.nav_revealed += int(np.count_nonzero(rev2[win] & nav2[win])) - before
         return True
+
+    def fork(self) -> CoverageTracker:
+        """An independent copy: the revealed mask is copied, the fixed tables shared."""
+        new = copy.copy(self)
+        new._revealed = self._revealed.copy()
+        return new
 
     @property
     def coverage(self) -> float:

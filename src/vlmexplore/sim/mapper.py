@@ -10,6 +10,8 @@ that changed it.
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 
 from vlmexplore.core.config import SimConfig
@@ -92,6 +94,17 @@ class OccupancyMapper:
             self._snapshot = OccupancyGrid(data, self.resolution, self.origin)
             self._snapshot_version = self.version
         return self._snapshot
+
+    def fork(self) -> OccupancyMapper:
+        """An independent copy: the log-odds and the map are copied, the fixed tables shared."""
+        new = copy.copy(self)
+        new._lo = self._lo.copy()
+        new._map_pad = self._map_pad.copy()
+        new._flat_map = new._map_pad.ravel()
+        p = self.padded.pad
+        new._view = new._map_pad[p : p + self.shape[0], p : p + self.shape[1]]
+        new._scratch = np.zeros_like(self._scratch)
+        return new
 
     def log_odds(self) -> np.ndarray:
         p = self.padded.pad

@@ -10,6 +10,7 @@ of every in-place turn.
 
 from __future__ import annotations
 
+import copy
 import math
 
 import numpy as np
@@ -20,10 +21,11 @@ from vlmexplore.core.ports import NavMonitor, NavResult, Pose
 from vlmexplore.sim.coverage import CoverageTracker
 from vlmexplore.sim.depth import DepthScanner, Scan
 from vlmexplore.sim.geometry import Geometry
-from vlmexplore.sim.kinematics import Kinematics, wrap_angle
+from vlmexplore.sim.kinematics import Kinematics
 from vlmexplore.sim.mapper import OccupancyMapper
 from vlmexplore.sim.raycast import PaddedGrid
 from vlmexplore.sim.render import Renderer
+from vlmexplore.util.angles import wrap_angle
 from vlmexplore.worlds.world import World
 
 
@@ -115,6 +117,21 @@ class SimRobot:
                         max_yaw_rate_rps=sc.max_yaw_rate_rps, control_dt_s=sc.control_dt_s)
         result: NavResult = nav.go(x, y, yaw, monitor)
         return result
+
+    def fork(self) -> SimRobot:
+        """An independent copy of the whole robot (pose, map, coverage, clock, logs, random state,
+        bumper layer) for privileged look-ahead (the ``rollout`` selector). The ground truth, the
+        geometry and the renderer are shared: they never change."""
+        from vlmexplore.nav.navigator import bumps_of
+
+        new = copy.copy(self)
+        new.mapper = self.mapper.fork()
+        new.coverage_tracker = self.coverage_tracker.fork()
+        new.rng = copy.deepcopy(self.rng)
+        new._traj = list(self._traj)
+        new._cov_log = list(self._cov_log)
+        bumps_of(new).extend(bumps_of(self))
+        return new
 
     # ------------------------------------------------------------------ sensing and rendering
     def sense(self) -> None:
