@@ -1,6 +1,8 @@
 """The headless 2D simulator: ground truth, kinematics, depth scan, mapper, coverage, RGB render.
 
-``SimRobot`` implements ``ports.Robot`` and ``ports.MobileBase``; see docs/simulator.md.
+``SimRobot`` implements the ``Robot`` and ``MobileBase`` ports of :mod:`vlmexplore.core.ports`; see
+docs/simulator.md. Nothing outside ``sim/`` needs it except the runner and the ROS sim node: the
+methods and selectors see only the ports.
 """
 
 from vlmexplore.sim.coverage import reveal_along
