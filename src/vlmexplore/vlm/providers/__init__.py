@@ -1,4 +1,29 @@
-"""Providers by name. Each is built through its vendor SDK, imported only when asked for."""
+"""VLM providers by name: one client per vendor, built through its own SDK, imported only when asked for.
+
+``gemini`` (google-genai), ``openai`` (any OpenAI-compatible server: OpenAI, vLLM, Ollama, ...),
+``anthropic``, and ``replay`` (the answers recorded in an earlier episode, no network). The chat
+session (:mod:`vlmexplore.vlm.session`) owns retries, timeouts and records; a provider only turns
+one chat history into one request.
+
+Adding a provider
+-----------------
+1. Create ``vlm/providers/myvendor.py`` with a class that implements the ``Provider`` protocol in
+   ``vlm/providers/base.py`` (``name``, ``model``, ``simulated = False``, ``send``, ``check``,
+   ``secrets``, ``close``; ``anthropic_api.py`` is the shortest complete example). Its
+   ``__init__(cfg: VlmConfig)`` calls ``require_sdk(...)`` before importing the SDK and takes the
+   key with ``key_from_env(("MYVENDOR_API_KEY",), "myvendor")``. ``send(history, timeout_s)``
+   turns the ``Turn`` list (``TextPart`` / ``ImagePart``) into the SDK's messages and returns a
+   ``Reply``, mapping every failure to a :mod:`vlmexplore.vlm.chat` error (``error_for_status`` for
+   HTTP codes); it never retries and never puts the key in a message.
+2. Register it with one line in ``PROVIDERS`` below::
+
+       "myvendor": "vlmexplore.vlm.providers.myvendor:MyVendorProvider",
+
+   ``--selector vlm --vlm-provider myvendor`` then works in ``explore``, ``bench`` and ``ros``.
+3. Test it against the fake HTTP server in ``tests/fakes/servers.py`` (``tests/test_vlm_providers.py``
+   shows replies, faults and timeouts), with the SDK pointed at it through ``vlm.base_url``, and
+   add the SDK to the ``vlm`` extra in pyproject.toml.
+"""
 
 from __future__ import annotations
 
