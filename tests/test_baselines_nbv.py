@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from vlmexplore.core.grid import OccupancyGrid
-from vlmexplore.methods.common import unknown_area_at
 from vlmexplore.methods.nbv import discount, filter_points, mean_shift, opencv_frontier_points, revenues
+from vlmexplore.nav.gridops import unknown_area_at
 
 RES = 0.05
 

@@ -10,15 +10,15 @@ import pytest
 
 from vlmexplore.core.grid import OccupancyGrid
 from vlmexplore.core.ports import Pose
-from vlmexplore.methods.common import blocked_mask, reachable_field
 from vlmexplore.methods.tour import (
     DEFAULTS,
     Cluster,
     frontier_clusters,
     sample_viewpoints,
-    solve_open_tour,
     split_cluster,
 )
+from vlmexplore.nav.gridops import blocked_mask, reachable_field
+from vlmexplore.nav.tsp import solve_open_tour
 
 
 def euclid(points: list[tuple[float, float]]) -> np.ndarray:

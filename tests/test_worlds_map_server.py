@@ -203,11 +203,14 @@ def test_pgm_with_absolute_image_path(tmp_path: Path) -> None:
     assert counts(world.cells) == (90, 10, 0) and world.name == "a"
 
 
-def test_large_map_is_fast(tmp_path: Path) -> None:
+def test_large_map_loads_every_cell(tmp_path: Path) -> None:
     img = np.full((1600, 1000), 254, dtype=np.uint8)
     img[::50] = 0
     world = load_map_server(write_map(tmp_path, img, ext="pgm"))
     assert world.cells.shape == (1600, 1000)
+    assert counts(world.cells) == (1568 * 1000, 32 * 1000, 0)
+    wall_rows = np.flatnonzero((world.cells == WALL).all(axis=1))
+    assert len(wall_rows) == 32 and (np.diff(wall_rows) == 50).all()
 
 
 BAD = {

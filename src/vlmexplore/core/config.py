@@ -7,7 +7,6 @@ A :class:`Config` is built from a preset (``default`` or ``paper``), then a YAML
 from __future__ import annotations
 
 import dataclasses
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -15,6 +14,7 @@ from typing import Any
 import yaml
 
 from vlmexplore.core.errors import UserError
+from vlmexplore.util.coerce import coerce_like
 
 
 class ConfigError(UserError):
@@ -173,33 +173,6 @@ PAPER_OVERRIDES: dict[str, Any] = {
 PRESETS = ("default", "paper")
 
 
-def _coerce(value: str, like: Any) -> Any:
-    if isinstance(like, bool):
-        low = value.strip().lower()
-        if low in ("1", "true", "yes", "on"):
-            return True
-        if low in ("0", "false", "no", "off"):
-            return False
-        raise ConfigError(f"expected true/false, got {value!r}")
-    if isinstance(like, int):
-        try:
-            return int(value)
-        except ValueError:
-            raise ConfigError(f"expected an integer, got {value!r}") from None
-    if isinstance(like, float):
-        try:
-            out = float(value)
-        except ValueError:
-            raise ConfigError(f"expected a number, got {value!r}") from None
-        if not math.isfinite(out):
-            raise ConfigError(f"expected a finite number, got {value!r}")
-        return out
-    if isinstance(like, str):
-        return value
-    parsed = yaml.safe_load(value)
-    return parsed
-
-
 def set_value(cfg: Config, key: str, value: Any) -> None:
     """Set ``section.key`` (or ``method.key``) on ``cfg``; strings are coerced to the field's type."""
     parts = key.split(".")
@@ -223,7 +196,7 @@ def set_value(cfg: Config, key: str, value: Any) -> None:
         raise ConfigError(f"unknown config key {key!r}")
     like = getattr(obj, name)
     if isinstance(value, str) and not isinstance(like, str):
-        value = _coerce(value, like)
+        value = coerce_like(value, like, error=ConfigError)
     elif isinstance(like, float) and isinstance(value, int) and not isinstance(value, bool):
         value = float(value)
     elif type(value) is not type(like) and not (isinstance(like, float) and isinstance(value, float)):

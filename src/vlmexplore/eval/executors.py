@@ -23,7 +23,6 @@ import importlib
 import io
 import json
 import logging
-import math
 import multiprocessing as mp
 import os
 import secrets
@@ -45,6 +44,9 @@ from typing import Any
 from vlmexplore import __version__
 from vlmexplore.core.errors import UserError
 from vlmexplore.eval.metrics import BENCH_FILE
+from vlmexplore.util.atomic import atomic_write
+from vlmexplore.util.jsonsafe import jsonable
+from vlmexplore.util.loader import load_attr
 
 log = logging.getLogger(__name__)
 
@@ -109,20 +111,8 @@ def is_done(folder: Path, retry_failed: bool = False) -> bool:
     return str(res.get("termination", "")) not in UNFINISHED
 
 
-def _json_safe(obj: Any) -> Any:
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    if isinstance(obj, dict):
-        return {str(k): _json_safe(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_json_safe(v) for v in obj]
-    return obj
-
-
 def _write_json(path: Path, data: dict[str, Any]) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(json.dumps(_json_safe(data), indent=1, default=str), encoding="utf-8")
-    tmp.replace(path)
+    atomic_write(path, json.dumps(jsonable(data, digits=None), indent=1, default=str))
 
 
 def failed_result(task: Task, error: str, partial: dict[str, Any] | None = None) -> dict[str, Any]:
@@ -177,21 +167,9 @@ def summarize(task: Task, result: dict[str, Any], state: str = "published") -> S
     }
 
 
-def _load_runner(spec: str) -> Callable[..., Any]:
-    module, _, attr = spec.partition(":")
-    return getattr(importlib.import_module(module), attr)  # type: ignore[no-any-return]
-
-
 def _make_spec(task: Task) -> Any:
-    try:
-        from vlmexplore.runner.episode import EpisodeSpec  # type: ignore[attr-defined]
-    except ImportError:
-        from types import SimpleNamespace
+    from vlmexplore.runner.episode import EpisodeSpec
 
-        return SimpleNamespace(
-            world=task.world, method=task.method, selector=task.selector, preset=task.preset, seed=task.seed,
-            start=None, config_file=task.config_file, overrides=list(task.overrides), max_distance=task.max_distance,
-        )
     return EpisodeSpec(
         world=task.world, method=task.method, selector=task.selector, preset=task.preset, seed=task.seed,
         config_file=task.config_file, overrides=list(task.overrides), max_distance=task.max_distance,
@@ -206,7 +184,7 @@ def run_into(task: Task, folder: Path) -> dict[str, Any]:
     error: str | None = None
     returned: Any = None
     try:
-        runner = _load_runner(task.runner)
+        runner = load_attr(task.runner)
         returned = runner(_make_spec(task), folder, progress=False)
     except KeyboardInterrupt:
         error = "interrupted"

@@ -8,7 +8,7 @@ Given a :class:`~vlmexplore.worlds.world.World` and a start pose it:
 3. picks viewpoints by greedy set cover (lazy evaluation) until ``target`` of the navigable cells
    is covered, the start always included (the robot sees from there anyway);
 4. orders them by an open TSP from the start over shortest-path distances (elkai / LKH, the
-   depot trick of :func:`vlmexplore.methods.tour.solve_open_tour`), and joins them by shortest paths;
+   depot trick of :func:`vlmexplore.nav.tsp.solve_open_tour`), and joins them by shortest paths;
 5. replays the joined path through the simulator's coverage tracker (everything seen on the way
    counts, as for an explorer) and reports the distance at which ``target`` was first reached.
 
@@ -34,6 +34,7 @@ from scipy.sparse.csgraph import minimum_spanning_tree
 from skimage.graph import MCP_Geometric
 
 from vlmexplore.core.errors import UserError
+from vlmexplore.nav.tsp import solve_open_tour
 from vlmexplore.worlds.world import World
 
 
@@ -149,7 +150,6 @@ def plan_oracle(
     solver: str = "elkai",
 ) -> OracleResult:
     """Plan the oracle tour (see the module docstring)."""
-    from vlmexplore.methods.tour import solve_open_tour
     from vlmexplore.sim.coverage import CoverageTracker
     from vlmexplore.sim.geometry import Geometry
     from vlmexplore.sim.raycast import PaddedGrid

@@ -39,7 +39,8 @@ import numpy as np
 from vlmexplore.core.config import Config
 from vlmexplore.core.grid import OccupancyGrid
 from vlmexplore.core.ports import Frontier, NavResult, Pose, Robot
-from vlmexplore.methods.common import inflate, nearest_true, params, reachable_field, reachable_goal, spin
+from vlmexplore.methods.base import params, spin
+from vlmexplore.nav.gridops import inflate, nearest_true, reachable_field, reachable_goal
 from vlmexplore.runner.record import EpisodeRecorder, StopCheck
 
 DEFAULTS: dict[str, Any] = {

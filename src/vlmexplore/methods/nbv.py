@@ -40,14 +40,8 @@ from scipy.spatial import cKDTree
 from vlmexplore.core.config import Config, ConfigError
 from vlmexplore.core.grid import OccupancyGrid
 from vlmexplore.core.ports import Frontier, Pose, Robot
-from vlmexplore.methods.common import (
-    blocked_mask,
-    params,
-    reachable_field,
-    reachable_goal,
-    spin,
-    unknown_area_at,
-)
+from vlmexplore.methods.base import params, spin
+from vlmexplore.nav.gridops import blocked_mask, reachable_field, reachable_goal, unknown_area_at
 from vlmexplore.runner.record import EpisodeRecorder, StopCheck
 
 DEFAULTS: dict[str, Any] = {

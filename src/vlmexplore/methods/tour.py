@@ -35,17 +35,17 @@ from skimage.graph import MCP_Geometric
 from vlmexplore.core.config import Config, ConfigError
 from vlmexplore.core.grid import OccupancyGrid
 from vlmexplore.core.ports import Frontier, Pose, Robot
-from vlmexplore.methods.common import (
+from vlmexplore.methods.base import params, spin
+from vlmexplore.nav.gridops import (
     blocked_mask,
     frontier_cells_free_side,
     known_window,
-    params,
     reachable_field,
     robot_cell,
-    spin,
-    wrap_angle,
 )
+from vlmexplore.nav.tsp import solve_open_tour, tour_cost
 from vlmexplore.runner.record import EpisodeRecorder, StopCheck
+from vlmexplore.util.angles import wrap_angle
 
 DEFAULTS: dict[str, Any] = {
     "cluster_size_m": 2.0,  # FUEL cluster_size_xy: split clusters wider than this
@@ -240,89 +240,6 @@ def view_cost(path_m: float, yaw_from: float, yaw_to: float, v_max: float, yaw_r
     return max(path_m / v_max, abs(wrap_angle(yaw_to - yaw_from)) / yaw_rate)
 
 
-def _tour_cost(order: list[int], cost: np.ndarray) -> float:
-    return float(sum(cost[a, b] for a, b in zip(order[:-1], order[1:], strict=False)))
-
-
-def solve_open_tour(cost: np.ndarray, solver: str = "elkai", runs: int = 5) -> list[int]:
-    """Order of nodes 1..n-1 visited from node 0 (an open path): the ATSP with zero cost back to 0.
-
-    ``cost[i, j]`` is the cost of going from i to j. Returns [0, ...] without the return to 0.
-    """
-    n = len(cost)
-    if n <= 1:
-        return [0]
-    if n == 2:
-        return [0, 1]
-    big = float(np.nanmax(np.where(np.isfinite(cost), cost, np.nan))) if np.isfinite(cost).any() else 1.0
-    c = np.where(np.isfinite(cost), cost, 1e3 * (big + 1.0))
-    c = c.copy()
-    c[:, 0] = 0.0  # the depot trick
-    np.fill_diagonal(c, 0.0)
-    if n <= 8:
-        return _brute_force(c)
-    order: list[int] | None = None
-    if solver == "elkai":
-        try:
-            import elkai
-
-            scale = 1000.0 / max(1e-9, float(c.max())) if c.max() > 0 else 1.0
-            mat = np.rint(c * scale * 1000.0).astype(np.int64).tolist()
-            tour = elkai.DistanceMatrix(mat).solve_tsp(runs=runs)
-            if tour and tour[-1] == tour[0]:
-                tour = tour[:-1]
-            k = tour.index(0)
-            order = tour[k:] + tour[:k]
-        except Exception:  # noqa: BLE001 - any solver failure falls back to the heuristic
-            order = None
-    if order is None or sorted(order) != list(range(n)):
-        return _two_opt(_nearest_neighbour(c), c)
-    return order
-
-
-def _brute_force(c: np.ndarray) -> list[int]:
-    import itertools
-
-    n = len(c)
-    best, best_cost = None, math.inf
-    for perm in itertools.permutations(range(1, n)):
-        order = [0, *perm]
-        v = _tour_cost(order, c)
-        if v < best_cost - 1e-12:
-            best, best_cost = order, v
-    assert best is not None
-    return best
-
-
-def _nearest_neighbour(c: np.ndarray) -> list[int]:
-    n = len(c)
-    order = [0]
-    left = set(range(1, n))
-    while left:
-        last = order[-1]
-        nxt = min(left, key=lambda j: (c[last, j], j))
-        order.append(nxt)
-        left.remove(nxt)
-    return order
-
-
-def _two_opt(order: list[int], c: np.ndarray, max_rounds: int = 50) -> list[int]:
-    """2-opt on an open path with fixed start (segment reversal; costs may be asymmetric)."""
-    best = list(order)
-    best_cost = _tour_cost(best, c)
-    for _ in range(max_rounds):
-        improved = False
-        for i in range(1, len(best) - 1):
-            for j in range(i + 1, len(best)):
-                cand = best[:i] + best[i : j + 1][::-1] + best[j + 1 :]
-                v = _tour_cost(cand, c)
-                if v < best_cost - 1e-12:
-                    best, best_cost, improved = cand, v, True
-        if not improved:
-            break
-    return best
-
-
 @dataclass
 class TourPlan:
     clusters: list[Cluster]
@@ -381,7 +298,7 @@ class Tour:
                         cost[i, j] = view_cost(lengths[i - 1, j - 1], yaws[i], yaws[j], v, yd)
         order = solve_open_tour(cost, p["solver"], int(p["elkai_runs"]))
         self.replans += 1
-        return TourPlan(good, [k - 1 for k in order[1:]], _tour_cost(order, np.where(np.isfinite(cost), cost, 0.0)))
+        return TourPlan(good, [k - 1 for k in order[1:]], tour_cost(order, np.where(np.isfinite(cost), cost, 0.0)))
 
     def _pairwise(self, ok_full: np.ndarray, rcs_full: list[tuple[int, int]], res: float,
                   window: tuple[int, int, int, int] | None = None) -> np.ndarray:

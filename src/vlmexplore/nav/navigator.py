@@ -21,6 +21,7 @@ from vlmexplore.core.grid import OCCUPIED
 from vlmexplore.core.ports import MobileBase, NavMonitor, NavResult
 from vlmexplore.nav.costmap import Costmap
 from vlmexplore.nav.planner import Planner
+from vlmexplore.util.angles import wrap_angle
 
 _CACHE: weakref.WeakKeyDictionary[Any, tuple[int, tuple[Any, ...], Planner]] = weakref.WeakKeyDictionary()
 # A bumper layer: where the base reported a collision that its map did not explain, an obstacle
@@ -33,10 +34,6 @@ def bumps_of(base: MobileBase) -> list[tuple[float, float]]:
         return _BUMPS.setdefault(base, [])
     except TypeError:  # not weak-referenceable: no persistent bumper layer
         return []
-
-
-def wrap_angle(a: float) -> float:
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def planner_for(base: MobileBase, cfg: NavConfig, robot_radius_m: float) -> Planner:

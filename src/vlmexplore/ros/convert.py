@@ -13,6 +13,8 @@ from typing import Any
 import numpy as np
 
 from vlmexplore.core.grid import FREE, OCCUPIED, UNKNOWN, OccupancyGrid
+from vlmexplore.util.angles import wrap_angle
+from vlmexplore.util.coerce import coerce_like
 
 # actionlib_msgs/GoalStatus values (the same numbers in ROS 2's action_msgs/GoalStatus differ:
 # see docs/ros.md; a ROS 2 port maps its own states onto the same reasons).
@@ -36,10 +38,6 @@ STATE_REASONS = {
 def nav_reason(state: int) -> str:
     """NavResult.reason for a terminal move_base (actionlib) state."""
     return STATE_REASONS.get(int(state), "no_path")
-
-
-def wrap_angle(a: float) -> float:
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def yaw_from_quaternion(x: float, y: float, z: float, w: float) -> float:
@@ -174,21 +172,5 @@ def resolve_params(defaults: dict[str, Any], flags: dict[str, Any], get: Any) ->
         value = flags.get(name)
         if value is None:
             value = get(name, default)
-        if isinstance(default, bool):
-            if isinstance(value, str):
-                low = value.strip().lower()
-                if low not in ("1", "true", "yes", "on", "0", "false", "no", "off"):
-                    raise ValueError(f"parameter {name}: expected true/false, got {value!r}")
-                value = low in ("1", "true", "yes", "on")
-            value = bool(value)
-        elif isinstance(default, float) or isinstance(default, int):
-            try:
-                value = type(default)(value)
-            except (TypeError, ValueError):
-                raise ValueError(f"parameter {name}: expected a number, got {value!r}") from None
-            if isinstance(value, float) and not math.isfinite(value):
-                raise ValueError(f"parameter {name}: expected a finite number, got {value!r}")
-        else:
-            value = str(value)
-        out[name] = value
+        out[name] = coerce_like(value, default if default is not None else "", f"parameter {name}")
     return out

@@ -35,7 +35,8 @@ import numpy as np
 
 from vlmexplore.core.ports import Frontier
 from vlmexplore.ros.markers import build_specs, summary, to_marker_array
-from vlmexplore.runner.record import EpisodeRecorder, _jsonable
+from vlmexplore.runner.record import EpisodeRecorder
+from vlmexplore.util.jsonsafe import jsonable
 
 log = logging.getLogger(__name__)
 
@@ -130,7 +131,7 @@ class RosRecorder(EpisodeRecorder):
         self.published += 1
         if self._mfh is not None:
             line = {"seq": self.published, "trigger": trigger, "decision": self.decisions, **summary(specs)}
-            self._mfh.write(json.dumps(_jsonable(line)) + "\n")
+            self._mfh.write(json.dumps(jsonable(line)) + "\n")
             self._mfh.flush()
         if self.publish is not None:
             try:
@@ -223,7 +224,7 @@ def run_explorer(args: argparse.Namespace) -> int:
                   "params": params, "overrides": list(args.overrides), "config": cfg.to_dict()}
     import yaml
 
-    (out / "config.yaml").write_text(yaml.safe_dump(_jsonable(run_config), sort_keys=False))
+    (out / "config.yaml").write_text(yaml.safe_dump(jsonable(run_config), sort_keys=False))
     rec.open()
     lim = cfg.limits
     t_wall0 = time.monotonic()
@@ -307,4 +308,4 @@ def _write_outputs(out: Path, robot: Any, rec: RosRecorder, start: Any, terminat
         **rec.extra, "status": "ok" if termination != "error" else "failed", "error": error,
         "config": cfg.to_dict(), "version": version,
     }
-    (out / "result.json").write_text(json.dumps(_jsonable(result), indent=1))
+    (out / "result.json").write_text(json.dumps(jsonable(result), indent=1))

@@ -38,9 +38,9 @@ from vlmexplore.ros.convert import (
     image_from_fields,
     nav_reason,
     quaternion_from_yaw,
-    wrap_angle,
     yaw_from_quaternion,
 )
+from vlmexplore.util.angles import wrap_angle
 
 
 class Shutdown(Exception):

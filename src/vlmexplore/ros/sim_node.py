@@ -20,8 +20,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import tempfile
 import threading
 import time
 from pathlib import Path
@@ -33,14 +31,7 @@ from vlmexplore.core.config import Config
 from vlmexplore.core.grid import OccupancyGrid
 from vlmexplore.core.ports import Pose
 from vlmexplore.ros.convert import grid_to_fields, quaternion_from_yaw
-
-
-def _atomic_write(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    with os.fdopen(fd, "w", encoding="utf-8") as fh:
-        fh.write(text)
-    os.replace(tmp, path)
+from vlmexplore.util.atomic import atomic_write
 
 
 class _NavBase:
@@ -336,9 +327,9 @@ class SimNode:
                 "goals": dict(self.goals), "speedup": self.speedup, "step_s": self.step_s,
             }
             rows = r.trajectory_rows()
-        _atomic_write(self.out_dir / "sim_result.json", json.dumps(result, indent=1))
+        atomic_write(self.out_dir / "sim_result.json", json.dumps(result, indent=1))
         lines = ["t,x,y,yaw"] + [f"{a:.4f},{b:.4f},{c:.4f},{d:.4f}" for a, b, c, d in rows]
-        _atomic_write(self.out_dir / "trajectory.csv", "\n".join(lines) + "\n")
+        atomic_write(self.out_dir / "trajectory.csv", "\n".join(lines) + "\n")
 
     def spin(self) -> None:
         rospy = self.rospy

@@ -28,8 +28,9 @@ from vlmexplore import __version__
 from vlmexplore.core.config import Config, make_config
 from vlmexplore.core.errors import UserError
 from vlmexplore.core.ports import Pose
-from vlmexplore.runner.record import EpisodeRecorder, _jsonable
+from vlmexplore.runner.record import EpisodeRecorder
 from vlmexplore.runner.registry import METHODS, SELECTORS, method_factory
+from vlmexplore.util.jsonsafe import jsonable
 
 log = logging.getLogger(__name__)
 
@@ -137,7 +138,7 @@ def run_episode(
         "seed": spec.seed, "start": list(start), "max_distance": spec.max_distance,
         "overrides": list(spec.overrides), "config_file": spec.config_file, "config": cfg.to_dict(),
     }
-    _atomic_write(out_dir / "config.yaml", yaml.safe_dump(_jsonable(run_config), sort_keys=False))
+    _atomic_write(out_dir / "config.yaml", yaml.safe_dump(jsonable(run_config), sort_keys=False))
 
     robot = SimRobot(world, cfg, np.random.default_rng([spec.seed, 1]), Pose(*start))
     rec = EpisodeRecorder(out_dir=out_dir)
@@ -200,7 +201,7 @@ def run_episode(
 def write_outputs(out_dir: Path, spec: EpisodeSpec, cfg: Config, world: Any, robot: Any, rec: EpisodeRecorder,
                   start: tuple[float, float, float], termination: str, wall: float, error: str | None,
                   selector_name: str) -> dict[str, Any]:
-    from vlmexplore.draw.annotate import annotate_map, encode_png
+    from vlmexplore.draw.annotate import encode_png, final_map
 
     traj = robot.trajectory_rows()
     cov_rows = robot.coverage_log()
@@ -249,10 +250,10 @@ def write_outputs(out_dir: Path, spec: EpisodeSpec, cfg: Config, world: Any, rob
     _atomic_write(out_dir / "episode.npz", buf.getvalue())
     p = robot.pose()
     xy = np.asarray([(r[1], r[2]) for r in traj], dtype=float).reshape(-1, 2)
-    img = annotate_map(robot.occupancy(), p, xy, rec.scan_points, rec.frontiers, rec.decision_points,
-                       rec.blacklist, None, max_px=1024)
+    img = final_map(robot.occupancy(), p, xy, rec.scan_points, rec.frontiers, rec.decision_points, rec.blacklist,
+                    max_px=1024, min_contour_points=cfg.frontier.min_contour_points)
     _atomic_write(out_dir / "map.png", encode_png(img))
-    _atomic_write(out_dir / "result.json", json.dumps(_jsonable(result), indent=1))
+    _atomic_write(out_dir / "result.json", json.dumps(jsonable(result), indent=1))
     return result
 
 

@@ -8,35 +8,16 @@ crash or Ctrl-C loses nothing that was decided.
 from __future__ import annotations
 
 import json
-import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
-import numpy as np
-
 from vlmexplore.core.ports import Frontier
+from vlmexplore.util.jsonsafe import jsonable
 
 # A StopCheck returns a termination reason ("max_distance", "max_time", "interrupted", ...) or None.
 StopCheck = Callable[[], str | None]
-
-
-def _jsonable(obj: Any) -> Any:
-    if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _jsonable(obj.tolist())
-    if isinstance(obj, (np.floating, float)):
-        f = float(obj)
-        return round(f, 6) if math.isfinite(f) else None
-    if isinstance(obj, (np.integer,)):
-        return int(obj)
-    if isinstance(obj, (np.bool_,)):
-        return bool(obj)
-    return obj
 
 
 @dataclass
@@ -76,13 +57,13 @@ class EpisodeRecorder:
         self.decisions += 1
         entry = {"decision": self.decisions, **entry}
         if self._fh is not None:
-            self._fh.write(json.dumps(_jsonable(entry)) + "\n")
+            self._fh.write(json.dumps(jsonable(entry)) + "\n")
             self._fh.flush()
 
     def event(self, entry: dict[str, Any]) -> None:
         """A line in decisions.jsonl that is not a decision (a fault, a backtrack, a blacklist)."""
         if self._fh is not None:
-            self._fh.write(json.dumps(_jsonable(entry)) + "\n")
+            self._fh.write(json.dumps(jsonable(entry)) + "\n")
             self._fh.flush()
 
     def scan_point(self, x: float, y: float) -> None:

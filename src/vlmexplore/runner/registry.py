@@ -7,17 +7,18 @@ a method factory is ``f(cfg: Config, rng, out_dir) -> Strategy`` (see ``vlmexplo
 
 from __future__ import annotations
 
-import importlib
 from collections.abc import Callable
 from typing import Any
 
 from vlmexplore.core.errors import UserError
+from vlmexplore.util.loader import load_named
 
 SELECTORS: dict[str, str] = {
     "nearest": "vlmexplore.selectors.nearest:make_selector",
     "gain": "vlmexplore.selectors.gain:make_selector",
     "random": "vlmexplore.selectors.random_choice:make_selector",
     "vlm": "vlmexplore.selectors.vlm:make_selector",
+    "rollout": "vlmexplore.selectors.rollout:make_selector",  # privileged reference (simulation only)
 }
 
 # The paper's loop is the method "frontier" (the default); it takes --selector.
@@ -33,16 +34,11 @@ class UnknownName(UserError):
     pass
 
 
-def _load(table: dict[str, str], name: str, kind: str) -> Callable[..., Any]:
-    if name not in table:
-        raise UnknownName(f"unknown {kind} {name!r}; choose from {', '.join(sorted(table))}")
-    module, _, attr = table[name].partition(":")
-    return getattr(importlib.import_module(module), attr)  # type: ignore[no-any-return]
-
-
 def selector_factory(name: str) -> Callable[..., Any]:
-    return _load(SELECTORS, name, "selector")
+    factory: Callable[..., Any] = load_named(SELECTORS, name, "selector", UnknownName)
+    return factory
 
 
 def method_factory(name: str) -> Callable[..., Any]:
-    return _load(METHODS, name, "method")
+    factory: Callable[..., Any] = load_named(METHODS, name, "method", UnknownName)
+    return factory

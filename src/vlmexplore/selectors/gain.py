@@ -22,7 +22,8 @@ import numpy as np
 
 from vlmexplore.core.config import Config, ConfigError
 from vlmexplore.core.ports import Choice, DecisionContext, DecisionRecord
-from vlmexplore.methods.common import params, unknown_area_at
+from vlmexplore.methods.base import params
+from vlmexplore.nav.gridops import unknown_area_at
 
 DEFAULTS: dict[str, Any] = {"radius_m": 2.0, "min_distance_m": 0.5}
 

@@ -15,10 +15,7 @@ from collections.abc import Callable, Iterator
 
 from vlmexplore.core.ports import Pose
 from vlmexplore.sim.geometry import Geometry
-
-
-def wrap_angle(a: float) -> float:
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
+from vlmexplore.util.angles import wrap_angle
 
 
 def arc_pose(x: float, y: float, yaw: float, v: float, w: float, t: float) -> tuple[float, float, float]:

@@ -16,10 +16,10 @@ Nothing written here ever contains the API key: every string goes through :func:
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 from typing import Any
 
+from vlmexplore.util.atomic import atomic_write
 from vlmexplore.vlm.chat import ImagePart, ProviderError, RateLimited, Reply, TextPart, Turn, scrub
 
 
@@ -86,10 +86,7 @@ class ExchangeLog:
         if self.folder is not None and self._fh is not None:
             req = {"seq": self.seq, "step": step, "kind": kind, "attempt": attempt, "provider": self.provider,
                    "model": entry["model"], "timeout_s": timeout_s, "turns": self._turns_json(sent)}
-            path = self.folder / entry["request"]
-            tmp = path.with_suffix(".json.tmp")
-            tmp.write_text(json.dumps(req, indent=1), encoding="utf-8")
-            os.replace(tmp, path)
+            atomic_write(self.folder / entry["request"], json.dumps(req, indent=1))
             self._fh.write(json.dumps(entry) + "\n")
             self._fh.flush()
         return entry

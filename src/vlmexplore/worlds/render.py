@@ -2,15 +2,15 @@
 
 from __future__ import annotations
 
+import io
 import math
-import os
-import tempfile
 from pathlib import Path
 
 import cv2
 import numpy as np
 from PIL import Image
 
+from vlmexplore.util.atomic import atomic_write
 from vlmexplore.worlds.world import FREE, OUT_OF_BOUNDS, WALL, World
 
 COLOURS = {FREE: (255, 255, 255), WALL: (0, 0, 0), OUT_OF_BOUNDS: (160, 160, 160)}
@@ -54,14 +54,6 @@ def world_image(
 
 def save_png(path: str | Path, image: np.ndarray) -> None:
     """Write an RGB image atomically (temp file in the same folder, then rename)."""
-    path = Path(path)
-    folder = path.parent if str(path.parent) else Path(".")
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".png", dir=folder)
-    os.close(fd)
-    try:
-        Image.fromarray(image).save(tmp, format="PNG")
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    buf = io.BytesIO()
+    Image.fromarray(image).save(buf, format="PNG")
+    atomic_write(path, buf.getvalue(), make_parents=False)

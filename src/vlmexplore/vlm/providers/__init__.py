@@ -27,9 +27,8 @@ Adding a provider
 
 from __future__ import annotations
 
-import importlib
-
 from vlmexplore.core.config import VlmConfig
+from vlmexplore.util.loader import load_attr
 from vlmexplore.vlm.providers.base import Provider, ProviderSetupError
 
 PROVIDERS: dict[str, str] = {
@@ -48,8 +47,7 @@ def make_provider(cfg: VlmConfig) -> Provider:
         raise ProviderSetupError(f"vlm.timeout_s must be positive, got {cfg.timeout_s}")
     if cfg.max_retries < 0:
         raise ProviderSetupError(f"vlm.max_retries must be >= 0, got {cfg.max_retries}")
-    module, _, cls = PROVIDERS[cfg.provider].partition(":")
-    provider: Provider = getattr(importlib.import_module(module), cls)(cfg)
+    provider: Provider = load_attr(PROVIDERS[cfg.provider])(cfg)
     return provider
 
 

@@ -1,0 +1,48 @@
+"""Every way an episode can end: the ``termination`` of result.json, and what each one means.
+
+This table is the one list: the simulator's runner, the ROS node, the methods and the selectors
+end episodes only with these names (docs/evaluation.md, "Terminations", says the same to users).
+"""
+
+from __future__ import annotations
+
+COMPLETE = "complete"
+NO_FRONTIERS = "no_frontiers"
+MAX_DISTANCE = "max_distance"
+MAX_TIME = "max_time"
+MAX_DECISIONS = "max_decisions"
+STUCK = "stuck"
+VLM_ERROR = "vlm_error"
+REJECTED = "rejected"
+INTERRUPTED = "interrupted"
+ERROR = "error"
+
+MEANINGS: dict[str, str] = {
+    COMPLETE: "the paper's loop stopped by its own rule: no frontier and no decision point left",
+    NO_FRONTIERS: "a baseline method stopped by its own rule: it found no goal left to explore",
+    MAX_DISTANCE: "the robot drove limits.max_distance_m",
+    MAX_TIME: "limits.max_sim_time_s of robot time, or limits.max_wall_time_s of wall time, ran out",
+    MAX_DECISIONS: "the method made limits.max_decisions decisions",
+    STUCK: "no progress: coverage grew by less than 0.1% in limits.stall_s of robot time, or the "
+    "method gave up (repeated navigation failures with frontiers left)",
+    VLM_ERROR: "the VLM failed and the run was asked to stop on a VLM error (--vlm-on-error stop)",
+    REJECTED: "ROS only: move_base rejected every goal sent, so the robot never moved",
+    INTERRUPTED: "Ctrl-C (or ROS shutting down); everything done so far is kept",
+    ERROR: "an unexpected error ended the episode; result.json has it under 'error'",
+}
+
+TERMINATIONS: tuple[str, ...] = tuple(MEANINGS)
+
+# The episode ended on its own (or at a limit): the run succeeded even if coverage is low.
+FINISHED = frozenset({COMPLETE, NO_FRONTIERS, MAX_DISTANCE, MAX_TIME, MAX_DECISIONS})
+
+
+def method_termination(termination: str, method: str) -> str:
+    """The termination to record for what a method returned.
+
+    Baselines (every method but the paper's loop, ``frontier``) say ``complete`` when their own stop
+    rule fires; that is recorded as ``no_frontiers`` so that ``complete`` keeps the paper's meaning.
+    """
+    if termination == COMPLETE and method != "frontier":
+        return NO_FRONTIERS
+    return termination

@@ -1,0 +1,10 @@
+"""Small helpers, each with one home: the rest of the package imports them from here.
+
+- ``angles``: ``wrap_angle``
+- ``atomic``: ``atomic_write`` (temp file in the same folder, then rename)
+- ``jsonsafe``: ``jsonable``, values made fit for JSON and YAML (NaN/inf to null, NumPy to Python)
+- ``coerce``: ``coerce_like``, a typed value from text (``--set``, YAML, ROS parameters)
+- ``loader``: ``load_attr`` / ``load_named``, objects named by ``"package.module:attr"``
+
+Nothing here imports another part of the package.
+"""
