@@ -11,29 +11,12 @@ import math
 import numpy as np
 from skimage.graph import MCP_Geometric
 
-from vlmexplore.core.grid import OCCUPIED, UNKNOWN
+from vlmexplore.core.grid import OCCUPIED
 from vlmexplore.nav.costmap import Costmap
+from vlmexplore.nav.gridops import known_window
 
 ESCAPE_RADIUS_M = 0.5  # around a start inside the inflated zone, non-occupied cells are passable ...
 ESCAPE_COST = 20.0  # ... at this cost per cell
-
-
-def _window(cm: Costmap, cells: list[tuple[int, int]], margin_cells: int) -> tuple[int, int, int, int]:
-    known = cm.grid.data != UNKNOWN
-    rows = np.flatnonzero(known.any(axis=1))
-    cols = np.flatnonzero(known.any(axis=0))
-    rs = [r for r, _ in cells]
-    cs = [c for _, c in cells]
-    if rows.size:
-        rs += [int(rows[0]), int(rows[-1])]
-        cs += [int(cols[0]), int(cols[-1])]
-    h, w = cm.grid.data.shape
-    return (
-        max(0, min(rs) - margin_cells),
-        min(h, max(rs) + margin_cells + 1),
-        max(0, min(cs) - margin_cells),
-        min(w, max(cs) + margin_cells + 1),
-    )
 
 
 class Planner:
@@ -41,6 +24,7 @@ class Planner:
 
     def __init__(self, costmap: Costmap, margin_m: float = 1.5) -> None:
         self.cm = costmap
+        self.margin_m = margin_m
         self.margin = int(math.ceil(margin_m / costmap.grid.resolution))
 
     def _start_cell(self, x: float, y: float) -> tuple[int, int] | None:
@@ -68,7 +52,7 @@ class Planner:
         pad = max(self.margin, span // 2)
         h, w = self.cm.grid.data.shape
         local = (max(0, min(rs) - pad), min(h, max(rs) + pad + 1), max(0, min(cs) - pad), min(w, max(cs) + pad + 1))
-        full = _window(self.cm, [start, *ends], self.margin)
+        full = known_window(self.cm.grid, self.margin_m, [start, *ends]) or local
         mcp, costs, off = self._search_in(local, start, ends, uniform)
         if local != full and not all(np.isfinite(costs[r - off[0], c - off[1]]) for r, c in ends):
             mcp, costs, off = self._search_in(full, start, ends, uniform)
