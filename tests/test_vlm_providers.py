@@ -175,10 +175,13 @@ def test_too_slow_times_out_then_retries(proto: str, tmp_path: Path, monkeypatch
         sel = _selector(proto, srv, tmp_path, monkeypatch, timeout_s=0.4)
         ch = sel.choose(make_ctx())
         sel.close()
-    assert (ch.index, ch.fallback) == (2, False)
+    assert (ch.index, ch.fallback, ch.calls) == (2, False, 2)
     fault = next(e for e in ch.events if e["event"] == "fault")
     assert fault["error"] == "timeout"
-    assert 0.3 < ch.latency_s < 1.4
+    assert [e["event"] for e in ch.events].count("retry") == 1
+    timed_out, retry = srv.posts()
+    assert timed_out.body == retry.body  # the same question asked again after the timeout
+    assert ch.latency_s >= 0.3  # the robot's wait includes the request that timed out
 
 
 @pytest.mark.parametrize("proto", PROTOCOLS)
