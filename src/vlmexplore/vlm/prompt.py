@@ -1,6 +1,6 @@
 """The prompt of one decision, in the paper's order.
 
-Parts (the paper's code, anchors section 1): the text prompt, the annotated map, "Current
+Parts (in the order the paper's code sends them): the text prompt, the annotated map, "Current
 occupancy map.", then for each frontier i its image and "Image for Frontier i.". The text is the
 paper's prompt (``prompts/paper.txt``, verbatim from Section III-C) unless the user gives a file
 (``vlm.prompt_file``), which replaces it whole. Images go as PNG, their longest side bounded by
