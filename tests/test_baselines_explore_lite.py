@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from vlmexplore.core.config import make_config
+from vlmexplore.core.config import ExploreLiteConfig, make_config
 from vlmexplore.core.grid import OccupancyGrid
-from vlmexplore.methods.explore_lite import DEFAULTS, ExploreLite, on_blacklist, search_frontiers
+from vlmexplore.methods.explore_lite import ExploreLite, on_blacklist, search_frontiers
 
 RES = 0.05
 
@@ -108,7 +108,7 @@ def test_inscribed_clearance_hides_frontier_next_to_wall() -> None:
 
 
 def test_blacklist_box_is_axis_aligned_five_cells() -> None:
-    tol = DEFAULTS["blacklist_tolerance_cells"] * RES
+    tol = ExploreLiteConfig().blacklist_tolerance_cells * RES
     bl = [(1.0, 1.0)]
     assert on_blacklist((1.0 + 0.24, 1.0 - 0.24), bl, tol)  # inside the box, 0.34 m away
     assert not on_blacklist((1.0 + 0.26, 1.0), bl, tol)  # just outside in x
@@ -118,10 +118,10 @@ def test_blacklist_box_is_axis_aligned_five_cells() -> None:
 def test_parameters_from_config() -> None:
     cfg = make_config("default", overrides=["method.potential_scale=2.5"])
     m = ExploreLite(cfg, np.random.default_rng(0))
-    assert m.p["potential_scale"] == 2.5
+    assert m.p.potential_scale == 2.5
     cfg = make_config("default", overrides=["method.explore_lite={gain_scale: 0.5}"])
-    assert ExploreLite(cfg, np.random.default_rng(0)).p["gain_scale"] == 0.5
-    assert m.p["planner_frequency"] == pytest.approx(0.33)
+    assert ExploreLite(cfg, np.random.default_rng(0)).p.gain_scale == 0.5
+    assert m.p.planner_frequency == pytest.approx(0.33)
     from vlmexplore.core.errors import UserError
 
     with pytest.raises(UserError):

@@ -8,10 +8,10 @@ import math
 import numpy as np
 import pytest
 
+from vlmexplore.core.config import TourConfig
 from vlmexplore.core.grid import OccupancyGrid
 from vlmexplore.core.ports import Pose
 from vlmexplore.methods.tour import (
-    DEFAULTS,
     Cluster,
     frontier_clusters,
     sample_viewpoints,
@@ -90,12 +90,12 @@ def test_frontier_clusters_and_viewpoint_sees_them() -> None:
     _, dist = reachable_field(g, pose, 0.18)
     blocked = blocked_mask(g, 0.18)
     cl: Cluster = clusters[0]
-    sample_viewpoints(g, cl, dist, blocked, dict(DEFAULTS), math.radians(90))
+    sample_viewpoints(g, cl, dist, blocked, TourConfig(), math.radians(90))
     assert cl.viewpoint is not None and cl.view_rc is not None
     r, c = cl.view_rc
     assert g.data[r, c] == 0 and not blocked[r, c]
     ring = math.hypot(cl.viewpoint[0] - cl.mean_xy[0], cl.viewpoint[1] - cl.mean_xy[1])
-    assert DEFAULTS["ring_min_m"] - 0.1 <= ring <= DEFAULTS["ring_max_m"] + 0.1
+    assert TourConfig().ring_min_m - 0.1 <= ring <= TourConfig().ring_max_m + 0.1
     # it faces the cluster
     bearing = math.atan2(cl.mean_xy[1] - cl.viewpoint[1], cl.mean_xy[0] - cl.viewpoint[0])
     assert abs((cl.yaw - bearing + math.pi) % (2 * math.pi) - math.pi) < math.radians(30)

@@ -4,6 +4,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import get_args
+
+from vlmexplore.core.config import BlacklistMode
+from vlmexplore.util.text import clip
 
 
 @dataclass
@@ -16,9 +20,16 @@ class Blacklist:
     """
 
     radius_m: float = 0.5
-    mode: str = "radius"
+    mode: BlacklistMode = "radius"
     points: list[tuple[float, float]] = field(default_factory=list)
     _keys: set[tuple[float, float]] = field(default_factory=set)
+
+    def __post_init__(self) -> None:
+        modes = get_args(BlacklistMode)
+        if self.mode not in modes:
+            raise ValueError(f"Blacklist mode must be one of {', '.join(map(repr, modes))}, got {clip(self.mode)}")
+        if not (math.isfinite(self.radius_m) and self.radius_m >= 0):
+            raise ValueError(f"Blacklist radius_m must be a finite number >= 0, got {clip(self.radius_m)}")
 
     @staticmethod
     def grid_key(p: tuple[float, float]) -> tuple[float, float]:
@@ -32,6 +43,7 @@ class Blacklist:
     def contains(self, p: tuple[float, float]) -> bool:
         if self.mode == "grid":
             return self.grid_key(p) in self._keys
+        # mode == "radius"
         r2 = self.radius_m * self.radius_m
         return any((p[0] - q[0]) ** 2 + (p[1] - q[1]) ** 2 <= r2 for q in self.points)
 

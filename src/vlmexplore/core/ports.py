@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, Protocol, runtime_checkable
+from typing import Any, Literal, Protocol, get_args, runtime_checkable
 
 import numpy as np
 
@@ -32,14 +32,22 @@ class Pose:
         return math.atan2(y - self.y, x - self.x)
 
 
+NavReason = Literal["reached", "no_path", "no_progress", "timeout", "cancelled", "blocked", "rejected"]
+NAV_REASONS: tuple[str, ...] = get_args(NavReason)
+
+
 @dataclass
 class NavResult:
     """What a navigate() call ended with."""
 
     success: bool
-    reason: str  # "reached", "no_path", "no_progress", "timeout", "cancelled", "blocked", "rejected"
+    reason: NavReason
     distance_m: float = 0.0  # distance driven during this call (true pose in simulation)
     duration_s: float = 0.0  # robot time spent
+
+    def __post_init__(self) -> None:
+        if self.reason not in NAV_REASONS:
+            raise ValueError(f"NavResult.reason must be one of {', '.join(NAV_REASONS)}, got {str(self.reason)[:60]!r}")
 
 
 # Called by Robot.navigate at every control step; returning True cancels the goal.

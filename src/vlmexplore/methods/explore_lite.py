@@ -39,23 +39,9 @@ import numpy as np
 from vlmexplore.core.config import Config
 from vlmexplore.core.grid import OccupancyGrid
 from vlmexplore.core.ports import Frontier, NavResult, Pose, Robot
-from vlmexplore.methods.base import params, spin
+from vlmexplore.methods.base import spin
 from vlmexplore.nav.gridops import inflate, nearest_true, reachable_field, reachable_goal
 from vlmexplore.runner.record import EpisodeRecorder, StopCheck
-
-DEFAULTS: dict[str, Any] = {
-    "planner_frequency": 0.33,  # Hz (explore.launch; code default 1.0)
-    "progress_timeout": 30.0,  # s
-    "potential_scale": 3.0,  # explore.launch (code default 1e-3)
-    "gain_scale": 1.0,
-    "min_frontier_size": 0.75,  # m (explore.launch)
-    "blacklist_tolerance_cells": 5,  # |dx|, |dy| < 5 * resolution
-    "double_resolution_quirk": True,  # cost uses min_distance (m) * resolution, as the code does
-    "centroid_quirk": True,  # centroid = sum of all cells but the initial / size, as the code does
-    "inscribed_clearance": True,  # cells within the robot radius of an obstacle are not FREE (costmap)
-    "initial_scan": True,  # one 360-degree spin at the start, as every method here does (not in the original)
-    "goal_yaw": False,  # the original sends orientation w=1 (yaw 0); False: let the follower keep its heading
-}
 
 _SAME_GOAL_M = 0.01  # explore.cpp operator== on points
 
@@ -180,11 +166,7 @@ class ExploreLite:
 
     def __init__(self, cfg: Config, rng: np.random.Generator, out_dir: Path | None = None) -> None:
         self.cfg = cfg
-        self.p = params(DEFAULTS, cfg.method, "explore_lite")
-        if self.p["planner_frequency"] <= 0:
-            from vlmexplore.core.config import ConfigError
-
-            raise ConfigError("method.explore_lite.planner_frequency must be > 0")
+        self.p = cfg.explore_lite
         self.rng = rng
         self.blacklist: list[tuple[float, float]] = []
         self.prev_goal: tuple[float, float] | None = None
@@ -201,12 +183,12 @@ class ExploreLite:
         fr = search_frontiers(
             grid,
             (pose.x, pose.y),
-            potential_scale=self.p["potential_scale"],
-            gain_scale=self.p["gain_scale"],
-            min_frontier_size=self.p["min_frontier_size"],
-            clearance_m=self.cfg.sim.robot_radius_m if self.p["inscribed_clearance"] else 0.0,
-            double_resolution_quirk=self.p["double_resolution_quirk"],
-            centroid_quirk=self.p["centroid_quirk"],
+            potential_scale=self.p.potential_scale,
+            gain_scale=self.p.gain_scale,
+            min_frontier_size=self.p.min_frontier_size,
+            clearance_m=self.cfg.sim.robot_radius_m if self.p.inscribed_clearance else 0.0,
+            double_resolution_quirk=self.p.double_resolution_quirk,
+            centroid_quirk=self.p.centroid_quirk,
             frame_origin=self.frame_origin,
         )
         return grid, pose, fr
@@ -217,7 +199,7 @@ class ExploreLite:
             grid, _pose, frontiers = self._search(robot)
             if not frontiers:
                 return _Plan("done")
-            tol = self.p["blacklist_tolerance_cells"] * grid.resolution
+            tol = self.p.blacklist_tolerance_cells * grid.resolution
             idx = next((i for i, f in enumerate(frontiers) if not on_blacklist(f.centroid, self.blacklist, tol)), -1)
             if idx < 0:
                 return _Plan("done", frontiers=frontiers)
@@ -229,7 +211,7 @@ class ExploreLite:
             if not same or self.prev_distance > f.min_distance:
                 self.last_progress = now
                 self.prev_distance = f.min_distance
-            if now - self.last_progress > self.p["progress_timeout"]:
+            if now - self.last_progress > self.p.progress_timeout:
                 self._add_blacklist(rec, target, "progress_timeout")
                 continue
             if same:
@@ -247,11 +229,11 @@ class ExploreLite:
         start = robot.pose()
         self.frame_origin = (start.x, start.y)
         self.last_progress = robot.now()
-        if self.p["initial_scan"]:
+        if self.p.initial_scan:
             reason = spin(robot, rec, self.cfg.loop.scan_turns, math.radians(self.cfg.loop.scan_step_deg), stop)
             if reason is not None:
                 return reason
-        period = 1.0 / self.p["planner_frequency"]
+        period = 1.0 / self.p.planner_frequency
         plan = self.make_plan(robot, rec)
         reason_first = "initial"
         while True:
@@ -302,7 +284,7 @@ class ExploreLite:
                     return True
             return False
 
-        yaw = 0.0 if self.p["goal_yaw"] else None
+        yaw = 0.0 if self.p.goal_yaw else None
         result = robot.navigate(goal[0], goal[1], yaw, monitor)
         if state["stop"] is not None:
             return result, plan, why, state["stop"]

@@ -37,30 +37,12 @@ import cv2
 import numpy as np
 from scipy.spatial import cKDTree
 
-from vlmexplore.core.config import Config, ConfigError
+from vlmexplore.core.config import Config
 from vlmexplore.core.grid import OccupancyGrid
 from vlmexplore.core.ports import Frontier, Pose, Robot
-from vlmexplore.methods.base import params, spin
+from vlmexplore.methods.base import spin
 from vlmexplore.nav.gridops import blocked_mask, reachable_field, reachable_goal, unknown_area_at
 from vlmexplore.runner.record import EpisodeRecorder, StopCheck
-
-DEFAULTS: dict[str, Any] = {
-    "info_radius": 1.0,  # m
-    "info_multiplier": 3.0,
-    "hysteresis_radius": 3.0,  # m
-    "hysteresis_gain": 2.0,
-    "bandwidth": 0.3,  # m, filter.py MeanShift bandwidth
-    "min_gain_m2": 0.2,  # filter.py: drop a centre whose IG at info_radius * 0.5 is below this
-    "use_clearing_threshold": True,  # drop centres within the robot radius of an obstacle (costmap > 70)
-    "obstacle_thickness_px": 5,  # getfrontier.py: drawContours(o, ..., 5)
-    "merge_thickness_px": 2,  # getfrontier.py: drawContours(frontier, ..., 2)
-    "snap_points": False,  # departure when true: move each contour centroid onto its contour
-    "discount": True,  # assigner.py discount() of the unknown shared with the assigned point
-    "reassign_period_s": 1.0,  # s between assigner rounds while driving (original: 100 Hz + 0.5 s delay)
-    "switch_tolerance_m": 0.3,  # a winner this close to the current goal is the same goal
-    "blacklist_radius_m": 0.5,  # departure: forget points near reached / failed goals
-    "initial_scan": True,
-}
 
 
 def grid_to_image(grid: OccupancyGrid) -> np.ndarray:
@@ -233,9 +215,7 @@ class Nbv:
 
     def __init__(self, cfg: Config, rng: np.random.Generator, out_dir: Path | None = None) -> None:
         self.cfg = cfg
-        self.p = params(DEFAULTS, cfg.method, "nbv")
-        if self.p["bandwidth"] <= 0 or self.p["info_radius"] <= 0 or self.p["reassign_period_s"] <= 0:
-            raise ConfigError("method.nbv: bandwidth, info_radius and reassign_period_s must be > 0")
+        self.p = cfg.nbv
         self.points = np.zeros((0, 2))
         self.blacklist: list[tuple[float, float]] = []
         self.assigned: tuple[float, float] | None = None
@@ -243,22 +223,22 @@ class Nbv:
 
     def _round(self, grid: OccupancyGrid, pose: Pose, busy: bool) -> _Round:
         p = self.p
-        new = opencv_frontier_points(grid, p["obstacle_thickness_px"], p["merge_thickness_px"], p["snap_points"])
+        new = opencv_frontier_points(grid, p.obstacle_thickness_px, p.merge_thickness_px, p.snap_points)
         pts = np.vstack([self.points, new]) if len(self.points) else new
-        blocked = blocked_mask(grid, self.cfg.sim.robot_radius_m) if p["use_clearing_threshold"] else None
-        centres = filter_points(grid, pts, bandwidth=p["bandwidth"], info_radius=p["info_radius"], min_gain_m2=p["min_gain_m2"], blocked=blocked)
+        blocked = blocked_mask(grid, self.cfg.sim.robot_radius_m) if p.use_clearing_threshold else None
+        centres = filter_points(grid, pts, bandwidth=p.bandwidth, info_radius=p.info_radius, min_gain_m2=p.min_gain_m2, blocked=blocked)
         if self.blacklist and len(centres):
             bl = np.asarray(self.blacklist)
             d = np.min(np.hypot(centres[:, None, 0] - bl[None, :, 0], centres[:, None, 1] - bl[None, :, 1]), axis=1)
-            centres = centres[d >= p["blacklist_radius_m"]]
+            centres = centres[d >= p.blacklist_radius_m]
         self.points = centres
-        raw = unknown_area_at(grid, centres, p["info_radius"])
+        raw = unknown_area_at(grid, centres, p.info_radius)
         gains = raw
-        if p["discount"] and self.assigned is not None and len(centres):
-            gains = discount(grid, self.assigned, centres, raw, p["info_radius"])
+        if p.discount and self.assigned is not None and len(centres):
+            gains = discount(grid, self.assigned, centres, raw, p.info_radius)
         rev = revenues(
             (pose.x, pose.y), centres, gains,
-            info_multiplier=p["info_multiplier"], hysteresis_radius=p["hysteresis_radius"], hysteresis_gain=p["hysteresis_gain"],
+            info_multiplier=p.info_multiplier, hysteresis_radius=p.hysteresis_radius, hysteresis_gain=p.hysteresis_gain,
             assigned=self.assigned if busy else None, raw_gains=raw,
         )
         best = int(np.argmax(rev)) if len(rev) else -1
@@ -275,7 +255,7 @@ class Nbv:
         rec.event({"event": "blacklist", "method": self.name, "point": list(point), "reason": why})
 
     def run(self, robot: Robot, rec: EpisodeRecorder, stop: StopCheck) -> str:
-        if self.p["initial_scan"]:
+        if self.p.initial_scan:
             r = spin(robot, rec, self.cfg.loop.scan_turns, math.radians(self.cfg.loop.scan_step_deg), stop)
             if r is not None:
                 return r
@@ -301,7 +281,7 @@ class Nbv:
     ) -> tuple[str, str | None]:
         """Send ``target`` (and any target a later round switches to) until the robot is idle again.
         Returns (the reason for the next decision, a stop reason or None)."""
-        period = self.p["reassign_period_s"]
+        period = self.p.reassign_period_s
         while True:
             _, dist = reachable_field(grid, pose, self.cfg.sim.robot_radius_m, self.cfg.nav.allow_unknown,
                                   lengths=False)
@@ -327,7 +307,7 @@ class Nbv:
                     rr = self._round(g, ps, busy=True)
                     if rr.best >= 0:
                         w = (float(rr.centres[rr.best, 0]), float(rr.centres[rr.best, 1]))
-                        if math.hypot(w[0] - current[0], w[1] - current[1]) >= self.p["switch_tolerance_m"]:
+                        if math.hypot(w[0] - current[0], w[1] - current[1]) >= self.p.switch_tolerance_m:
                             state["switch"] = (w, rr, g, ps)
                             return True
                 return False

@@ -32,10 +32,10 @@ import cv2
 import numpy as np
 from skimage.graph import MCP_Geometric
 
-from vlmexplore.core.config import Config, ConfigError
+from vlmexplore.core.config import Config, TourConfig
 from vlmexplore.core.grid import OccupancyGrid
 from vlmexplore.core.ports import Frontier, Pose, Robot
-from vlmexplore.methods.base import params, spin
+from vlmexplore.methods.base import spin
 from vlmexplore.nav.gridops import (
     blocked_mask,
     frontier_cells_free_side,
@@ -46,24 +46,6 @@ from vlmexplore.nav.gridops import (
 from vlmexplore.nav.tsp import solve_open_tour, tour_cost
 from vlmexplore.runner.record import EpisodeRecorder, StopCheck
 from vlmexplore.util.angles import wrap_angle
-
-DEFAULTS: dict[str, Any] = {
-    "cluster_size_m": 2.0,  # FUEL cluster_size_xy: split clusters wider than this
-    "cluster_min_m": 0.4,  # drop clusters with fewer than this / resolution cells
-    "ring_min_m": 1.0,
-    "ring_max_m": 2.0,
-    "rings": 3,
-    "ring_step_deg": 15.0,
-    "min_visible_cells": 10,  # FUEL: 15 voxels; capped at half the cluster for small clusters
-    "view_range_m": 4.0,  # counted visibility range (below the depth camera's range)
-    "fallback_viewpoint": True,  # a cluster with no ring viewpoint gets its nearest reachable cell
-    "replan_period_s": 1.0,  # how often the target cluster is checked while driving
-    "replan_fraction": 0.5,  # re-plan once this fraction of the target cluster is no longer frontier
-    "path_cell_m": 0.15,  # cell size of the grid the pairwise path costs are computed on
-    "solver": "elkai",  # "elkai" or "greedy" (nearest neighbour + 2-opt)
-    "elkai_runs": 5,
-    "initial_scan": True,
-}
 
 
 @dataclass
@@ -175,7 +157,7 @@ def sample_viewpoints(
     cluster: Cluster,
     dist: np.ndarray,
     blocked: np.ndarray,
-    p: dict[str, Any],
+    p: TourConfig,
     hfov_rad: float,
 ) -> None:
     """Fill ``cluster``'s best viewpoint (ring samples, FUEL ``sampleViewpoints``)."""
@@ -183,9 +165,9 @@ def sample_viewpoints(
     opaque = grid.occupied
     cells = cluster.cells
     mean_rc = cells.mean(axis=0)
-    need = max(1, min(int(p["min_visible_cells"]), int(math.ceil(0.5 * len(cells)))))
-    radii = np.linspace(p["ring_min_m"], p["ring_max_m"], max(1, int(p["rings"])))
-    angles = np.deg2rad(np.arange(0.0, 360.0, p["ring_step_deg"]))
+    need = max(1, min(int(p.min_visible_cells), int(math.ceil(0.5 * len(cells)))))
+    radii = np.linspace(p.ring_min_m, p.ring_max_m, max(1, int(p.rings)))
+    angles = np.deg2rad(np.arange(0.0, 360.0, p.ring_step_deg))
     rad_g, ang_g = np.meshgrid(radii, angles, indexing="ij")
     vr = np.rint(mean_rc[0] + rad_g.ravel() / res * np.sin(ang_g.ravel())).astype(int)
     vc = np.rint(mean_rc[1] + rad_g.ravel() / res * np.cos(ang_g.ravel())).astype(int)
@@ -196,7 +178,7 @@ def sample_viewpoints(
     best: tuple[int, float, tuple[int, int], float, np.ndarray] | None = None
     if len(srcs):
         sub = cells if len(cells) <= 64 else cells[np.linspace(0, len(cells) - 1, 64).astype(int)]
-        vis = _visibility(opaque, srcs, sub, p["view_range_m"] / res)
+        vis = _visibility(opaque, srcs, sub, p.view_range_m / res)
         scale = len(cells) / len(sub)
         for k in np.flatnonzero(vis.any(axis=1)):
             r, c = int(srcs[k, 0]), int(srcs[k, 1])
@@ -210,15 +192,15 @@ def sample_viewpoints(
             # the robot is, so an unchanged cluster keeps its viewpoint and its cached path costs
             if n >= need and (best is None or n > best[0]):
                 best = (n, 0.0, (r, c), yaw, seen[in_fov])
-    if best is None and p["fallback_viewpoint"]:
+    if best is None and p.fallback_viewpoint:
         cand = np.isfinite(dist) & grid.free & ~blocked
         idx = np.argwhere(cand)
         if len(idx):
             d2 = (idx[:, 0] - mean_rc[0]) ** 2 + (idx[:, 1] - mean_rc[1]) ** 2
             kk = int(np.argmin(d2))
             r, c = int(idx[kk, 0]), int(idx[kk, 1])
-            if math.sqrt(float(d2[kk])) * res <= p["ring_max_m"]:
-                vis1 = visible_mask(opaque, (r, c), cells, p["view_range_m"] / res)
+            if math.sqrt(float(d2[kk])) * res <= p.ring_max_m:
+                vis1 = visible_mask(opaque, (r, c), cells, p.view_range_m / res)
                 if vis1.any():
                     dd = cells[vis1] - np.array([r, c])
                     yaw = math.atan2(float(dd[:, 0].mean()), float(dd[:, 1].mean()))
@@ -254,11 +236,7 @@ class Tour:
 
     def __init__(self, cfg: Config, rng: np.random.Generator, out_dir: Path | None = None) -> None:
         self.cfg = cfg
-        self.p = params(DEFAULTS, cfg.method, "tour")
-        if self.p["solver"] not in ("elkai", "greedy"):
-            raise ConfigError("method.tour.solver must be 'elkai' or 'greedy'")
-        if self.p["ring_step_deg"] <= 0 or self.p["cluster_size_m"] <= 0:
-            raise ConfigError("method.tour: ring_step_deg and cluster_size_m must be > 0")
+        self.p = cfg.tour
         self.ignored: np.ndarray | None = None
         self._cache: dict[tuple[tuple[int, int], tuple[int, int]], float] = {}
         self.replans = 0
@@ -273,7 +251,7 @@ class Tour:
         radius = self.cfg.sim.robot_radius_m
         ok, dist = reachable_field(grid, pose, radius, self.cfg.nav.allow_unknown)
         blocked = blocked_mask(grid, radius)
-        clusters = frontier_clusters(grid, self._ignored_for(grid), p["cluster_size_m"], p["cluster_min_m"])
+        clusters = frontier_clusters(grid, self._ignored_for(grid), p.cluster_size_m, p.cluster_min_m)
         hfov = math.radians(self.cfg.sim.camera_hfov_deg)
         good: list[Cluster] = []
         for cl in clusters:
@@ -296,7 +274,7 @@ class Tour:
                 for j in range(1, n):
                     if i != j:
                         cost[i, j] = view_cost(lengths[i - 1, j - 1], yaws[i], yaws[j], v, yd)
-        order = solve_open_tour(cost, p["solver"], int(p["elkai_runs"]))
+        order = solve_open_tour(cost, p.solver, int(p.elkai_runs))
         self.replans += 1
         return TourPlan(good, [k - 1 for k in order[1:]], tour_cost(order, np.where(np.isfinite(cost), cost, 0.0)))
 
@@ -315,7 +293,7 @@ class Tour:
         ok = ok_full[r0:r1, c0:c1]
         key_rcs = rcs_full  # cache keys stay in full-grid cells
         rcs = [(r - r0, c - c0) for r, c in rcs_full]
-        f = max(1, int(round(self.p["path_cell_m"] / res)))
+        f = max(1, int(round(self.p.path_cell_m / res)))
         if f > 1:
             h, w = ok.shape
             hh, ww = -(-h // f), -(-w // f)
@@ -351,7 +329,7 @@ class Tour:
         return out
 
     def run(self, robot: Robot, rec: EpisodeRecorder, stop: StopCheck) -> str:
-        if self.p["initial_scan"]:
+        if self.p.initial_scan:
             r = spin(robot, rec, self.cfg.loop.scan_turns, math.radians(self.cfg.loop.scan_step_deg), stop)
             if r is not None:
                 return r
@@ -371,7 +349,7 @@ class Tour:
             assert target.viewpoint is not None
             self._record(rec, pose, tp, why)
             tcells = {(int(a), int(b)) for a, b in target.cells}
-            state: dict[str, Any] = {"next": robot.now() + self.p["replan_period_s"], "replan": False, "stop": None}
+            state: dict[str, Any] = {"next": robot.now() + self.p.replan_period_s, "replan": False, "stop": None}
 
             def monitor(state: dict[str, Any] = state, target: Cluster = target, shape: tuple[int, ...] = grid.data.shape) -> bool:
                 s = stop()
@@ -379,13 +357,13 @@ class Tour:
                     state["stop"] = s
                     return True
                 if robot.now() >= state["next"]:
-                    state["next"] = robot.now() + self.p["replan_period_s"]
+                    state["next"] = robot.now() + self.p.replan_period_s
                     g = robot.occupancy()
                     fc = frontier_cells_free_side(g, 4)
                     still = fc[target.cells[:, 0], target.cells[:, 1]].mean() if g.data.shape == shape else 0.0
                     vr, vc = target.view_rc if target.view_rc else (0, 0)
                     vp_blocked = g.data.shape == shape and g.data[vr, vc] == 100
-                    if still <= 1.0 - self.p["replan_fraction"] or vp_blocked:
+                    if still <= 1.0 - self.p.replan_fraction or vp_blocked:
                         state["replan"] = True
                         return True
                 return False

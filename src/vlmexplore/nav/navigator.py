@@ -18,7 +18,7 @@ import numpy as np
 
 from vlmexplore.core.config import NavConfig
 from vlmexplore.core.grid import OCCUPIED
-from vlmexplore.core.ports import MobileBase, NavMonitor, NavResult
+from vlmexplore.core.ports import MobileBase, NavMonitor, NavReason, NavResult
 from vlmexplore.nav.costmap import Costmap
 from vlmexplore.nav.planner import Planner
 from vlmexplore.util.angles import wrap_angle
@@ -127,7 +127,7 @@ class Navigator:
         base, cfg = self.base, self.cfg
         t0, d0 = base.now(), base.odometer()
 
-        def result(ok: bool, reason: str) -> NavResult:
+        def result(ok: bool, reason: NavReason) -> NavResult:
             return NavResult(ok, reason, float(base.odometer() - d0), float(base.now() - t0))
 
         planner = planner_for(base, cfg, self.radius)

@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from vlmexplore.core.grid import FREE, OCCUPIED, UNKNOWN, OccupancyGrid
+from vlmexplore.core.ports import NavReason
 from vlmexplore.util.angles import wrap_angle
 from vlmexplore.util.coerce import coerce_like
 
@@ -25,7 +26,7 @@ STATE_NAMES = {
     REJECTED: "REJECTED", PREEMPTING: "PREEMPTING", RECALLING: "RECALLING", RECALLED: "RECALLED", LOST: "LOST",
 }
 # move_base terminal state -> NavResult.reason
-STATE_REASONS = {
+STATE_REASONS: dict[int, NavReason] = {
     SUCCEEDED: "reached",
     ABORTED: "no_path",  # move_base aborts when its planners give up
     REJECTED: "rejected",
@@ -35,7 +36,7 @@ STATE_REASONS = {
 }
 
 
-def nav_reason(state: int) -> str:
+def nav_reason(state: int) -> NavReason:
     """NavResult.reason for a terminal move_base (actionlib) state."""
     return STATE_REASONS.get(int(state), "no_path")
 
@@ -145,7 +146,7 @@ class ProgressWatch:
     def __post_init__(self) -> None:
         self._wt, self._wx, self._wy = self.t0, self.x0, self.y0
 
-    def check(self, t: float, x: float, y: float) -> str | None:
+    def check(self, t: float, x: float, y: float) -> NavReason | None:
         """None while fine; else ``timeout`` or ``no_progress``."""
         if t - self.t0 > self.timeout_s:
             return "timeout"

@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from vlmexplore.core.grid import OccupancyGrid
-from vlmexplore.core.ports import NavMonitor, NavResult, Pose
+from vlmexplore.core.ports import NavMonitor, NavReason, NavResult, Pose
 from vlmexplore.ros import RosSetupError
 from vlmexplore.ros.convert import (
     REJECTED,
@@ -448,7 +448,7 @@ class RosRobot:
         if yaw is None:  # no yaw asked for: arrive facing the way we drove, no spin at the end
             yaw = math.atan2(y - start.y, x - start.x)
 
-        def result(ok: bool, reason: str) -> NavResult:
+        def result(ok: bool, reason: NavReason) -> NavResult:
             self._need_fresh_after = self._ros_now()
             return NavResult(ok, reason, self.odometer() - d0, self.now() - t0)
 
@@ -464,7 +464,7 @@ class RosRobot:
         self.goals_sent += 1
         watch = ProgressWatch(t0, start.x, start.y, p.progress_window_s, p.progress_min_m, p.goal_timeout_s)
         period = 1.0 / max(p.nav_poll_hz, 1.0)
-        why: str | None = None
+        why: NavReason | None = None
         while True:
             state = self.client.get_state()
             if state in TERMINAL_STATES:

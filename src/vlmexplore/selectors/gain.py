@@ -6,7 +6,7 @@ current map, divided by the path length to it (``ctx.path_distances()``, floored
 utility of Gonzalez-Banos & Latombe / Burgard et al. without the exponential; with it the VLM's
 choice can be compared against a selector that also looks beyond proximity.
 
-Parameters (``--set method.gain.radius_m=...``): ``radius_m`` (default 2.0: what a 360-degree scan
+Parameters, the config's ``gain`` section (``--set gain.radius_m=...``): ``radius_m`` (default 2.0: what a 360-degree scan
 at the goal would see of the unknown close behind the frontier), ``min_distance_m`` (0.5).
 Unreachable frontiers (infinite path) score -inf; when none is reachable it falls back to the
 Euclidean nearest (index 0), like ``nearest``.
@@ -16,16 +16,12 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
 from vlmexplore.core.config import Config, ConfigError
 from vlmexplore.core.ports import Choice, DecisionContext, DecisionRecord
-from vlmexplore.methods.base import params
 from vlmexplore.nav.gridops import unknown_area_at
-
-DEFAULTS: dict[str, Any] = {"radius_m": 2.0, "min_distance_m": 0.5}
 
 
 def gain_scores(ctx: DecisionContext, radius_m: float, min_distance_m: float) -> list[float]:
@@ -44,7 +40,7 @@ class GainSelector:
 
     def __init__(self, radius_m: float = 2.0, min_distance_m: float = 0.5) -> None:
         if radius_m <= 0 or min_distance_m <= 0:
-            raise ConfigError("method.gain.radius_m and method.gain.min_distance_m must be > 0")
+            raise ConfigError("gain.radius_m and gain.min_distance_m must be > 0")
         self.radius_m = radius_m
         self.min_distance_m = min_distance_m
 
@@ -65,5 +61,4 @@ class GainSelector:
 
 
 def make_selector(cfg: Config, rng: np.random.Generator, out_dir: Path | None = None) -> GainSelector:
-    p = params(DEFAULTS, cfg.method, "gain")
-    return GainSelector(float(p["radius_m"]), float(p["min_distance_m"]))
+    return GainSelector(cfg.gain.radius_m, cfg.gain.min_distance_m)

@@ -5,6 +5,9 @@
 - ``jsonsafe``: ``jsonable``, values made fit for JSON and YAML (NaN/inf to null, NumPy to Python)
 - ``coerce``: ``coerce_like``, a typed value from text (``--set``, YAML, ROS parameters)
 - ``loader``: ``load_attr`` / ``load_named``, objects named by ``"package.module:attr"``
+- ``files``: ``read_text_capped`` / ``check_regular_file`` (size cap, file type checked before opening)
+  and ``safe_yaml_load`` (no alias bombs), with one-line errors
+- ``text``: ``clip``, a value shown in a message, never whole
 
-Nothing here imports another part of the package.
+Nothing here imports another part of the package, except ``core.errors`` for ``UserError``.
 """
