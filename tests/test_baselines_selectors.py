@@ -4,18 +4,17 @@ from __future__ import annotations
 
 import numpy as np
 
+from fakes.worlds import frontier
 from vlmexplore.core.config import make_config
 from vlmexplore.core.grid import OccupancyGrid
-from vlmexplore.core.ports import DecisionContext, Frontier, Pose
+from vlmexplore.core.ports import DecisionContext, Pose
 from vlmexplore.runner.registry import selector_factory
 
 RES = 0.05
 
 
 def ctx(dists: list[float], goals: list[tuple[float, float]], data: np.ndarray, seed: int = 0) -> DecisionContext:
-    frontiers = [
-        Frontier(index=i, goal=g, centroid=g, points=np.asarray([g]), size=30, distance_m=1.0) for i, g in enumerate(goals)
-    ]
+    frontiers = [frontier(i, g, size=30) for i, g in enumerate(goals)]
     return DecisionContext(
         step=0, pose=Pose(2.5, 2.5, 0.0), grid=OccupancyGrid(data, RES), frontiers=frontiers,
         trajectory=np.zeros((0, 2)), scan_points=[], decision_points=[], blacklist=[], history=[],

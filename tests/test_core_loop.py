@@ -21,7 +21,7 @@ import pytest
 from fakes.robot import ScriptedRobot, fill, pocket, walled_grid
 from vlmexplore.core.config import Config
 from vlmexplore.core.grid import FREE, OCCUPIED, OccupancyGrid
-from vlmexplore.core.ports import Choice, DecisionContext, DecisionRecord, Pose
+from vlmexplore.core.ports import Choice, DecisionContext, DecisionRecord, NavReason, Pose
 from vlmexplore.methods.frontier_loop import FrontierLoop
 from vlmexplore.runner.record import EpisodeRecorder
 
@@ -327,7 +327,7 @@ def test_a_reached_frontier_is_blacklisted_and_never_offered_again(tmp_path: Pat
 
 
 @pytest.mark.parametrize("reason", ["no_path", "no_progress", "timeout", "blocked", "rejected"])
-def test_a_failed_frontier_is_blacklisted_and_never_offered_again(tmp_path: Path, reason: str) -> None:
+def test_a_failed_frontier_is_blacklisted_and_never_offered_again(tmp_path: Path, reason: NavReason) -> None:
     robot = world(A, B, reveal=False)
     robot.fail_at(A, reason)
     r = run_loop(tmp_path, robot, selector=ScriptedSelector([A]))

@@ -11,17 +11,8 @@ import numpy as np
 import pytest
 
 from external import external_world
+from fakes.worlds import room
 from vlmexplore.eval.oracle import greedy_set_cover, plan_oracle
-from vlmexplore.worlds.world import World
-
-RES = 0.05
-
-
-def room(w_m: float, h_m: float) -> World:
-    h, w = int(h_m / RES) + 2, int(w_m / RES) + 2
-    cells = np.ones((h, w), np.uint8)
-    cells[1:-1, 1:-1] = 0
-    return World("room", cells, RES)
 
 
 def test_open_room_needs_one_viewpoint() -> None:

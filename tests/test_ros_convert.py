@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
+from fakes.worlds import frontier
 from vlmexplore.commands.main import main
 from vlmexplore.core.grid import OccupancyGrid
-from vlmexplore.core.ports import Frontier
 from vlmexplore.ros import convert
 from vlmexplore.ros.markers import DELETEALL, build_specs, summary
 
@@ -127,13 +127,9 @@ def test_parameters_flag_then_rosparam_then_default():
         convert.parse_ros_args(["oops"])
 
 
-def _frontier(i, goal):
-    pts = np.array([[goal[0] - 0.1, goal[1]], [goal[0] + 0.1, goal[1]]])
-    return Frontier(index=i, goal=goal, centroid=goal, points=pts, size=25, distance_m=1.0)
-
-
 def test_marker_specs_number_each_frontier_and_show_goal_points_blacklist():
-    fs = [_frontier(0, (1.0, 2.0)), _frontier(1, (-0.5, 3.25))]
+    goals = [(1.0, 2.0), (-0.5, 3.25)]
+    fs = [frontier(i, g, points=[(g[0] - 0.1, g[1]), (g[0] + 0.1, g[1])], size=25) for i, g in enumerate(goals)]
     specs = build_specs(fs, (1.0, 2.0), [(0.0, 0.0)], [(5.0, 5.0), (6.0, 6.0)], "decision 3: chose 0 of 2 (x)",
                         (0.2, 0.3))
     assert specs[0].action == DELETEALL  # earlier labels disappear

@@ -7,19 +7,11 @@ import math
 import numpy as np
 import pytest
 
+from fakes.worlds import RES, room
 from vlmexplore.core.config import SimConfig
 from vlmexplore.sim.depth import DepthScanner, pinhole_beam_angles
 from vlmexplore.sim.geometry import Geometry
 from vlmexplore.worlds.world import WALL, World
-
-RES = 0.05
-
-
-def room(width_m: float, height_m: float, wall: int = 1) -> World:
-    w, h = int(round(width_m / RES)), int(round(height_m / RES))
-    cells = np.full((h, w), WALL, dtype=np.uint8)
-    cells[wall : h - wall, wall : w - wall] = 0
-    return World("room", cells, RES, (0.0, 0.0, 0.0))
 
 
 def expected_range(x: float, y: float, a: float, xmin: float, xmax: float, ymin: float, ymax: float) -> float:

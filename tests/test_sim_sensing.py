@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from fakes.worlds import RES, room
 from vlmexplore.core.config import Config, SimConfig
 from vlmexplore.core.ports import Pose
 from vlmexplore.sim.coverage import CoverageTracker, reveal_along
@@ -17,15 +18,6 @@ from vlmexplore.sim.raycast import PaddedGrid
 from vlmexplore.sim.render import Renderer
 from vlmexplore.sim.robot import SimRobot
 from vlmexplore.worlds.world import WALL, World
-
-RES = 0.05
-
-
-def room(width_m: float, height_m: float) -> World:
-    w, h = int(round(width_m / RES)), int(round(height_m / RES))
-    cells = np.full((h, w), WALL, dtype=np.uint8)
-    cells[1 : h - 1, 1 : w - 1] = 0
-    return World("room", cells, RES, (0.0, 0.0, 0.0))
 
 
 # ---------------------------------------------------------------------------------------- mapper

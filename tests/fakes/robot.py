@@ -14,11 +14,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from vlmexplore.core.grid import FREE, OCCUPIED, UNKNOWN, OccupancyGrid
 from vlmexplore.core.ports import NavMonitor, NavResult, Pose
+
+if TYPE_CHECKING:
+    from vlmexplore.core.ports import NavReason
 
 Point = tuple[float, float]
 Box = tuple[float, float, float, float]  # x0, y0, x1, y1 in metres
@@ -71,7 +75,7 @@ class Failure:
     """Navigation to a point within ``radius_m`` of ``at`` fails with ``reason``, ``times`` times."""
 
     at: Point
-    reason: str = "no_path"
+    reason: NavReason = "no_path"
     radius_m: float = 0.3
     times: int = 1_000_000
 
@@ -82,7 +86,7 @@ class ScriptedRobot:
     start: Pose = field(default_factory=lambda: Pose(1.0, 1.0, 0.0))
     speed_mps: float = 0.5
     yaw_rate_rps: float = 1.0
-    fail_all: str | None = None  # every navigation fails with this reason
+    fail_all: NavReason | None = None  # every navigation fails with this reason
     reveals: list[Reveal] = field(default_factory=list)
     failures: list[Failure] = field(default_factory=list)
     calls: list[tuple[str, tuple[float, ...]]] = field(default_factory=list)
@@ -96,7 +100,7 @@ class ScriptedRobot:
     def reveal_on_reach(self, at: Point, box: Box, value: int = FREE, radius_m: float = 0.3) -> None:
         self.reveals.append(Reveal(at, box, value, radius_m))
 
-    def fail_at(self, at: Point, reason: str = "no_path", radius_m: float = 0.3, times: int = 1_000_000) -> None:
+    def fail_at(self, at: Point, reason: NavReason = "no_path", radius_m: float = 0.3, times: int = 1_000_000) -> None:
         self.failures.append(Failure(at, reason, radius_m, times))
 
     def navigations(self) -> list[Point]:
@@ -126,7 +130,7 @@ class ScriptedRobot:
         self.calls.append(("navigate", (x, y)))
         if monitor is not None and monitor():
             return NavResult(False, "cancelled")
-        reason = self.fail_all
+        reason: NavReason | None = self.fail_all
         for f in self.failures:
             if reason is None and f.times > 0 and math.hypot(x - f.at[0], y - f.at[1]) <= f.radius_m:
                 f.times -= 1
