@@ -19,7 +19,8 @@ Adding a provider
 
        "myvendor": "vlmexplore.vlm.providers.myvendor:MyVendorProvider",
 
-   ``--selector vlm --vlm-provider myvendor`` then works in ``explore``, ``bench`` and ``ros``.
+   ``--selector vlm --vlm-provider myvendor`` then works in ``explore`` and ``ros`` (in ``bench``:
+   ``--set vlm.provider=myvendor``).
 3. Test it against the fake HTTP server in ``tests/fakes/servers.py`` (``tests/test_vlm_providers.py``
    shows replies, faults and timeouts), with the SDK pointed at it through ``vlm.base_url``, and
    add the SDK to the ``vlm`` extra in pyproject.toml.
