@@ -11,6 +11,7 @@ from collections.abc import Sequence
 
 from vlmexplore import __version__
 from vlmexplore.core.errors import UserError
+from vlmexplore.util.cli import CliParser
 
 # Modules that add sub-commands: each defines register(subparsers) and sets ``func`` on its parser.
 COMMAND_MODULES = (
@@ -18,12 +19,13 @@ COMMAND_MODULES = (
     "vlmexplore.commands.explore",  # explore
     "vlmexplore.commands.oracle",  # oracle
     "vlmexplore.commands.evaluate",  # bench, report
+    "vlmexplore.commands.decisions",  # decisions make / score
     "vlmexplore.commands.ros",  # ros, ros-sim
 )
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = CliParser(  # one-line usage errors, near-match suggestions, defaults in --help
         prog="vlmexplore",
         description="Autonomous exploration of unknown buildings with a VLM picking the next frontier.",
     )

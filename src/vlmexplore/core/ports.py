@@ -204,6 +204,8 @@ class DecisionContext:
     simulate: Callable[..., Continuation] | None = None
     # Every frontier the detector kept (the candidates among them), drawn on the VLM's map.
     all_frontiers: list[Frontier] = field(default_factory=list)
+    # A prepared prompt map (the offline decision benchmark replays recorded ones): drawn maps use it as is.
+    map_image: np.ndarray | None = None
 
 
 @dataclass

@@ -484,10 +484,8 @@ class FrontierMethod:
                 log.warning("selector close failed: %s", exc)
 
 
-def make_method(cfg: Config, rng: np.random.Generator, out_dir: Path | None = None, selector: str = "nearest",
-                selector_obj: Selector | None = None) -> FrontierMethod:
-    if selector_obj is None:
-        from vlmexplore.runner.registry import selector_factory  # the runner normally passes the selector in
-
-        selector_obj = selector_factory(selector)(cfg, rng, out_dir)
-    return FrontierMethod(FrontierLoop(cfg, selector_obj, rng))
+def make_method(cfg: Config, rng: np.random.Generator, out_dir: Path | None = None, *,
+                selector: Selector) -> FrontierMethod:
+    """The paper's loop with ``selector``, which the runner builds from ``--selector``
+    (:func:`vlmexplore.runner.episode.build_selector`): methods never look selectors up."""
+    return FrontierMethod(FrontierLoop(cfg, selector, rng))
