@@ -53,6 +53,12 @@ SETTINGS: dict[str, Any] = {
     "loop.sweep_candidates": 1,  # the final sweep drives to its nearest frontier
     "limits.max_iterations": 500,
     "limits.max_decisions": 500,
+    # the planner behind the final sweep's path lengths
+    "sim.robot_radius_m": 0.18,
+    "nav.inflation_m": 0.05,
+    "nav.allow_unknown": True,
+    "nav.goal_snap_m": 0.5,
+    "nav.cost_near_wall": 2.0,
 }
 
 # A layout on the 6 x 6 m map (every point on a cell centre). From S the robot sees A and B
