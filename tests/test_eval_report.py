@@ -52,7 +52,7 @@ def test_report_files(bench_dir: Path) -> None:
     assert f"{np.mean(cov):.2f} ± {np.std(cov, ddof=1):.2f}" in table
     assert "alpha Dist. (m)" in table and "failed: 1" in table
     figs = bench_dir / "figures"
-    for name in ("fig4_scatter.png", "fig5_coverage.png", "paths_alpha.png", "revisits_beta.png"):
+    for name in ("fig5_scatter.png", "fig6_coverage.png", "paths_alpha.png", "revisits_beta.png"):
         with Image.open(figs / name) as im:
             assert im.width > 300 and im.height > 200
     gifs = sorted(figs.glob("anim_*.gif"))
@@ -65,14 +65,14 @@ def test_report_files(bench_dir: Path) -> None:
 
 
 def test_paths_figure_colours(bench_dir: Path) -> None:
-    """Figures 6/8: light grey explored, dark grey unexplored, white, blue path, red scale bar."""
+    """Figures 7/9: light grey explored, dark grey unexplored, white, blue path, red scale bar."""
     with Image.open(bench_dir / "figures" / "paths_alpha.png") as im:
         px = np.asarray(im.convert("RGB")).reshape(-1, 3).astype(int)
     def share(rgb: tuple[int, int, int], tol: int = 12) -> float:
         return float(np.mean(np.abs(px - np.array(rgb)).max(axis=1) <= tol))
     assert share((212, 212, 212)) > 0.05  # explored
     assert share((97, 97, 97)) > 0.01  # unexplored (the 1.5 m radius leaves some)
-    assert share((31, 119, 180), 40) > 0.001  # path
+    assert share((0, 0, 255), 40) > 0.001  # path
     assert share((255, 0, 0), 40) > 0.0002  # scale bar
 
 

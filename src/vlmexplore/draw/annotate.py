@@ -1,25 +1,34 @@
 """The annotated occupancy map: the paper's Figure 3, drawn with OpenCV.
 
-What it shows (colours in RGB):
+What it shows (colours in RGB, from :mod:`vlmexplore.draw.colours`):
 
 - the map in grey: unknown 127, occupied 0, free 255;
-- every frontier contour point in yellow;
-- each candidate frontier's number at its goal point, magenta with a black outline, large enough
-  to read at the size sent (digits at least ~14 px tall whatever the map's size);
-- the trajectory so far as a blue polyline, the 360-degree scan points as green dots;
+- every frontier contour (``all_frontiers``: each contour the detector kept, i.e. with more than
+  20 points, as Figure 3 and the paper's code draw them) and each candidate's contour, in yellow;
+- each candidate frontier's number at its goal point, magenta with a black outline; only the
+  candidates are numbered;
+- the driven trajectory as a blue polyline, thinned for drawing and never crossing a wall
+  (:func:`vlmexplore.draw.path.thin_path`), the 360-degree scan points as green dots;
 - the robot as a red dot with an orange 0.5 m heading arrow;
 - optionally the decision points (cyan rings), the blacklisted points (dark red crosses) and the
   current goal (a magenta ring);
 - a footer with a scale bar, ticks every 0.5 m, labelled in metres.
 
-Orientation. The grid's row 0 is the lowest y (nav_msgs). The paper's code flips the image
-horizontally, which mirrors the map (its pictures are a mirror image of the building). We follow
-DESIGN.md instead: the image is flipped vertically so that +x points right and +y points up on the
-page, a true top-down view in the world frame (yaw 0 points right, CCW is CCW on the page).
+Orientation (``orientation``). The grid's row 0 is the lowest y (nav_msgs).
 
-Size. The cropped map is scaled so that its longest side fills ``max_px`` (up or down); every
-mark is then drawn at that final resolution, so the text stays legible whatever the map's size.
-With ``max_px=None`` the map is scaled up by an integer factor to at least 600 px and never down.
+- ``"north_up"`` (ours): the image is flipped vertically so that +x points right and +y points up
+  on the page, a true top-down view in the world frame.
+- ``"code"`` (the paper's code): its ``cv2.flip(img, 1)`` flips an array whose row 0 is the lowest
+  y around its vertical axis. Shown with row 0 at the top, that is the north-up picture turned by
+  180 degrees (+x left, +y down), not a mirror image: turning left is still counter-clockwise on
+  the page. Text and the footer stay upright.
+
+Scale (``scale``).
+
+- ``"fit"`` (ours): the cropped map is scaled so that its longest side fills ``max_px`` (up or
+  down, at most 4096 px); every mark is drawn at that final resolution, digits 20 px tall whatever the map's size.
+  With ``max_px=None`` the map is scaled up by an integer factor to at least 600 px, never down.
+- ``"native"`` (the paper's code): one pixel per map cell, thin marks and OpenCV's 0.4 font.
 """
 
 from __future__ import annotations
@@ -27,62 +36,119 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Protocol
 
 import cv2
 import numpy as np
 
+from vlmexplore.core.config import VlmConfig
 from vlmexplore.core.grid import OccupancyGrid
-from vlmexplore.core.ports import Frontier, Pose
+from vlmexplore.core.ports import DecisionContext, Frontier, Pose
+from vlmexplore.draw import colours as C
+from vlmexplore.draw.path import thin_path
 
-# RGB colours.
-YELLOW = (255, 220, 0)
-MAGENTA = (255, 0, 255)
-BLACK = (0, 0, 0)
-BLUE = (0, 0, 255)
-GREEN = (0, 180, 0)
-RED = (230, 0, 0)
-ORANGE = (255, 140, 0)
-CYAN = (0, 170, 200)
-DARK_RED = (140, 0, 0)
-WHITE = (255, 255, 255)
+# Colour names kept for callers of earlier versions (the scheme lives in draw/colours.py).
+YELLOW = C.FRONTIER
+MAGENTA = C.CANDIDATE
+BLACK = C.TEXT
+BLUE = C.TRAJECTORY
+GREEN = C.SCAN_POINT
+RED = C.ROBOT
+ORANGE = C.HEADING
+CYAN = C.DECISION_POINT
+DARK_RED = C.BLACKLIST
+WHITE = C.PANEL
 
-GREY_UNKNOWN = 127
-GREY_OCCUPIED = 0
-GREY_FREE = 255
+GREY_UNKNOWN = C.GREY_UNKNOWN
+GREY_OCCUPIED = C.GREY_OCCUPIED
+GREY_FREE = C.GREY_FREE
 
+ORIENTATIONS = ("north_up", "code")
+SCALES = ("fit", "native")
 MARGIN_CELLS = 10  # the paper's 10 px crop margin, at the map's own resolution
-FOOTER_PX = 44
 MIN_UNCAPPED_PX = 600
+MAX_PX = 4096  # the longest side is never drawn larger, whatever max_px asks
 FONT = cv2.FONT_HERSHEY_SIMPLEX
-LABEL_HEIGHT_PX = 20  # digit height of the frontier numbers (>= 14 px asked)
+LABEL_HEIGHT_PX = 20  # digit height of the frontier numbers at scale "fit" (>= 14 px asked)
 HEADING_ARROW_M = 0.5
 SCALE_TICK_M = 0.5
+PATH_TOLERANCE_CELLS = 0.5  # Douglas-Peucker tolerance of the drawn trajectory (cells)
+FOOTER_PX = 44  # footer height at scale "fit"
+
+
+class HasPoints(Protocol):
+    """Anything with the (N, 2) world points of a frontier contour (Frontier, RawFrontier)."""
+
+    @property
+    def points(self) -> np.ndarray: ...
+
+
+@dataclass(frozen=True)
+class _Style:
+    """Sizes of the marks for one scale mode (pixels)."""
+
+    path_px: int
+    label_px: int | None  # digit height; None: the code's fixed font
+    font_scale: float
+    font_thick: int
+    outline_extra: int  # extra thickness of the black outline
+    ring_px: int  # line width of rings, crosses
+    arrow_px: int
+    footer_px: int
+    footer_font: float
+
+
+FIT = _Style(path_px=2, label_px=LABEL_HEIGHT_PX, font_scale=0.0, font_thick=0, outline_extra=4, ring_px=2,
+             arrow_px=3, footer_px=FOOTER_PX, footer_font=0.42)
+NATIVE = _Style(path_px=1, label_px=None, font_scale=0.4, font_thick=1, outline_extra=2, ring_px=1,
+                arrow_px=1, footer_px=30, footer_font=0.35)
 
 
 @dataclass(frozen=True)
 class PixelFrame:
-    """World (x, y) -> pixel (u, v) of an annotated map (v grows downward, +y is up)."""
+    """World (x, y) -> pixel (u, v) of an annotated map (v grows downward).
+
+    ``rotated`` is the ``"code"`` orientation: the north-up picture turned by 180 degrees."""
 
     origin_x: float
     origin_y: float
     resolution: float
     grid_height: int
     col0: int  # first column of the crop
-    row0: int  # first row of the crop in the flipped image
+    row0: int  # first row of the crop in the north-up image
     scale: float  # pixels per cell
     width: int  # map area, without the footer
     height: int
+    rotated: bool = False
 
     def to_px(self, x: float, y: float) -> tuple[int, int]:
         col = (x - self.origin_x) / self.resolution
         row_flipped = self.grid_height - (y - self.origin_y) / self.resolution
-        return int(round((col - self.col0) * self.scale)), int(round((row_flipped - self.row0) * self.scale))
+        u = int(math.floor((col - self.col0) * self.scale))
+        v = int(math.floor((row_flipped - self.row0) * self.scale))
+        return (self.width - 1 - u, self.height - 1 - v) if self.rotated else (u, v)
 
     def many_to_px(self, xy: np.ndarray) -> np.ndarray:
         xy = np.asarray(xy, dtype=float).reshape(-1, 2)
         u = ((xy[:, 0] - self.origin_x) / self.resolution - self.col0) * self.scale
         v = (self.grid_height - (xy[:, 1] - self.origin_y) / self.resolution - self.row0) * self.scale
-        return np.round(np.stack([u, v], axis=1)).astype(np.int32)
+        uv = np.floor(np.stack([u, v], axis=1)).astype(np.int32)  # pixel u covers [u, u + 1)
+        if self.rotated:
+            uv = np.stack([self.width - 1 - uv[:, 0], self.height - 1 - uv[:, 1]], axis=1).astype(np.int32)
+        return uv
+
+    def cell_at(self, u: int, v: int) -> tuple[int, int]:
+        """(row, col) of the grid cell whose grey the map area shows at pixel (u, v)."""
+        if self.rotated:
+            u, v = self.width - 1 - u, self.height - 1 - v
+        col = int(math.floor(u / self.scale)) + self.col0
+        row_flipped = int(math.floor(v / self.scale)) + self.row0
+        return self.grid_height - 1 - row_flipped, col
+
+    def direction(self, yaw: float) -> tuple[float, float]:
+        """The unit pixel vector of world heading ``yaw``."""
+        du, dv = math.cos(yaw), -math.sin(yaw)
+        return (-du, -dv) if self.rotated else (du, dv)
 
     @property
     def px_per_m(self) -> float:
@@ -130,11 +196,18 @@ def _font_scale_for_height(height_px: int, thickness: int) -> float:
     return float(height_px) / max(1, h0)
 
 
-def _label_size(text: str, height_px: int) -> tuple[int, int, float, int]:
-    thick = max(2, round(height_px / 7))
-    scale = _font_scale_for_height(height_px, thick)
+def _font(style: _Style) -> tuple[float, int]:
+    if style.label_px is None:
+        return style.font_scale, style.font_thick
+    thick = max(2, round(style.label_px / 7))
+    return _font_scale_for_height(style.label_px, thick), thick
+
+
+def _label_size(text: str, style: _Style) -> tuple[int, int]:
+    scale, thick = _font(style)
     (tw, th), _ = cv2.getTextSize(text, FONT, scale, thick)
-    return tw + 4, th + 4, scale, thick  # with the outline
+    pad = style.outline_extra
+    return tw + pad, th + pad  # with the outline
 
 
 def _place_label(center: tuple[int, int], size: tuple[int, int], bounds: tuple[int, int],
@@ -160,12 +233,13 @@ def _place_label(center: tuple[int, int], size: tuple[int, int], bounds: tuple[i
     return best
 
 
-def _put_outlined(img: np.ndarray, text: str, center: tuple[int, int], height_px: int,
-                  colour: tuple[int, int, int], outline: tuple[int, int, int] = BLACK) -> None:
-    _, _, scale, thick = _label_size(text, height_px)
+def put_outlined(img: np.ndarray, text: str, center: tuple[int, int], colour: tuple[int, int, int],
+                 style: _Style = FIT, outline: tuple[int, int, int] = C.LABEL_OUTLINE) -> None:
+    """``text`` centred on ``center`` in ``colour`` with a black outline (the frontier numbers)."""
+    scale, thick = _font(style)
     (tw, th), _ = cv2.getTextSize(text, FONT, scale, thick)
     org = (int(center[0] - tw / 2), int(center[1] + th / 2))
-    cv2.putText(img, text, org, FONT, scale, outline, thick + 4, cv2.LINE_AA)
+    cv2.putText(img, text, org, FONT, scale, outline, thick + style.outline_extra, cv2.LINE_AA)
     cv2.putText(img, text, org, FONT, scale, colour, thick, cv2.LINE_AA)
 
 
@@ -182,29 +256,39 @@ def _fmt_m(v: float) -> str:
     return f"{v:g}"
 
 
-def _draw_footer(footer: np.ndarray, px_per_m: float) -> None:
-    width = footer.shape[1]
+def _draw_footer(footer: np.ndarray, px_per_m: float, label_scale: float = 0.42) -> None:
+    """A red scale bar with ticks every 0.5 m (every 1, 2, 4 ... m where 0.5 m is under 3 px)."""
+    if not (math.isfinite(px_per_m) and px_per_m > 0):
+        return
+    width, height = footer.shape[1], footer.shape[0]
+    tick_m = SCALE_TICK_M
+    while tick_m * px_per_m < 3:
+        tick_m *= 2
     usable_m = (width - 40) / px_per_m
-    bar_m = min(_nice_bar_length(width / px_per_m), max(SCALE_TICK_M, math.floor(usable_m / SCALE_TICK_M) * SCALE_TICK_M))
-    x0, y0 = 16, 14
-    x1 = x0 + int(round(bar_m * px_per_m))
-    cv2.line(footer, (x0, y0), (x1, y0), RED, 2)
-    n_ticks = int(round(bar_m / SCALE_TICK_M))
-    tick_px = SCALE_TICK_M * px_per_m
-    label_scale = 0.42
+    bar_m = min(_nice_bar_length(width / px_per_m), max(tick_m, math.floor(usable_m / tick_m) * tick_m))
+    bar_m = max(tick_m, round(bar_m / tick_m) * tick_m)
+    x0, y0 = 16, max(8, height // 3)
+    n_ticks = int(round(bar_m / tick_m))
+    tick_px = tick_m * px_per_m
     (lw, _), _ = cv2.getTextSize(_fmt_m(bar_m) + " m", FONT, label_scale, 1)
     every = 1
     while every * tick_px < lw * 0.8 + 6 and every < n_ticks:
         every *= 2
+    if n_ticks > every and n_ticks % every:  # end the bar on a labelled tick
+        n_ticks -= n_ticks % every
+        bar_m = n_ticks * tick_m
+    cv2.line(footer, (x0, y0), (x0 + int(round(bar_m * px_per_m)), y0), C.SCALE_BAR, 2)
+    big = max(3, height // 7)
     for k in range(n_ticks + 1):
         x = x0 + int(round(k * tick_px))
         major = k % every == 0 or k == n_ticks
-        cv2.line(footer, (x, y0 - (6 if major else 3)), (x, y0 + (6 if major else 3)), RED, 1 if not major else 2)
+        t = big if major else big // 2
+        cv2.line(footer, (x, y0 - t), (x, y0 + t), C.SCALE_BAR, 2 if major else 1)
         if major:
-            text = _fmt_m(k * SCALE_TICK_M) + (" m" if k == n_ticks else "")
+            text = _fmt_m(k * tick_m) + (" m" if k == n_ticks else "")
             (tw, th), _ = cv2.getTextSize(text, FONT, label_scale, 1)
             tx = min(max(0, x - tw // 2), width - tw - 1)
-            cv2.putText(footer, text, (tx, y0 + 10 + th), FONT, label_scale, BLACK, 1, cv2.LINE_AA)
+            cv2.putText(footer, text, (tx, y0 + big + 4 + th), FONT, label_scale, C.TEXT, 1, cv2.LINE_AA)
 
 
 def annotate_map_frame(
@@ -218,9 +302,17 @@ def annotate_map_frame(
     goal: tuple[float, float] | None = None,
     max_px: int | None = 768,
     crop: bool = True,
-    frontier_points: np.ndarray | None = None,
+    all_frontiers: Sequence[HasPoints] = (),
+    orientation: str = "north_up",
+    scale: str = "fit",
+    path_tolerance_cells: float = PATH_TOLERANCE_CELLS,
 ) -> tuple[np.ndarray, PixelFrame]:
     """:func:`annotate_map`, also returning the world-to-pixel frame (for tests and overlays)."""
+    if orientation not in ORIENTATIONS:
+        raise ValueError(f"orientation must be one of {', '.join(ORIENTATIONS)}, got {orientation!r}")
+    if scale not in SCALES:
+        raise ValueError(f"scale must be one of {', '.join(SCALES)}, got {scale!r}")
+    style = NATIVE if scale == "native" else FIT
     traj = np.asarray(trajectory, dtype=float).reshape(-1, 2)
     extra = [traj, np.array([[pose.x, pose.y]])]
     if frontiers:
@@ -238,69 +330,84 @@ def annotate_map_frame(
     sub = base[r0 + pad_top:r1 + pad_top, c0 + pad_left:c1 + pad_left]
     h, w = sub.shape
     longest = max(h, w)
-    if max_px is None:
-        scale = float(max(1, math.ceil(MIN_UNCAPPED_PX / longest)))
+    if scale == "native":
+        px = 1.0
+    elif max_px is None:
+        px = float(max(1, math.ceil(MIN_UNCAPPED_PX / longest)))
     else:
-        limit = max(64, int(max_px))
-        scale = min(limit / w, (limit - FOOTER_PX) / h)
-    out_w, out_h = max(1, int(round(w * scale))), max(1, int(round(h * scale)))
-    interp = cv2.INTER_NEAREST if scale >= 1 else cv2.INTER_AREA
+        limit = min(max(64, int(max_px)), MAX_PX)
+        px = min(limit / w, (limit - style.footer_px) / h)
+    out_w, out_h = max(1, int(round(w * px))), max(1, int(round(h * px)))
+    interp = cv2.INTER_NEAREST if px >= 1 else cv2.INTER_AREA
     grey = cv2.resize(sub, (out_w, out_h), interpolation=interp)
+    if orientation == "code":
+        grey = grey[::-1, ::-1]
     img = np.ascontiguousarray(np.repeat(grey[:, :, None], 3, axis=2))
     frame = PixelFrame(grid.origin[0], grid.origin[1], grid.resolution, grid.height, c0, r0,
-                       float(scale), out_w, out_h)
+                       float(px), out_w, out_h, rotated=orientation == "code")
     ppm = frame.px_per_m
-    dot = max(2, int(round(0.04 * ppm)))  # ~one 0.05 m cell, never below 2 px
+    native = scale == "native"
+    dot = 1 if native else max(2, int(round(0.04 * ppm)))  # ~one 0.05 m cell, never below 2 px
 
-    # Frontier contour points (yellow): every frontier cell given, plus each candidate's contour.
-    pts_list = []
-    if frontier_points is not None and np.size(frontier_points):
-        pts_list.append(np.asarray(frontier_points, dtype=float).reshape(-1, 2))
+    # Frontier contour points (yellow): every contour detected, plus each candidate's.
+    pts_list = [np.asarray(f.points, dtype=float).reshape(-1, 2) for f in all_frontiers if np.size(f.points)]
     pts_list.extend(np.asarray(f.points, dtype=float).reshape(-1, 2) for f in frontiers if np.size(f.points))
     if pts_list:
-        half = max(1, int(math.ceil(scale / 2)))
-        for u, v in frame.many_to_px(np.concatenate(pts_list, axis=0)):
-            cv2.rectangle(img, (int(u) - half, int(v) - half), (int(u) + half - 1, int(v) + half - 1), YELLOW, -1)
+        half = max(1, int(math.ceil(px / 2)))
+        uv = frame.many_to_px(np.concatenate(pts_list, axis=0))
+        if half == 1 and px <= 1.0:
+            ok = (uv[:, 0] >= 0) & (uv[:, 0] < out_w) & (uv[:, 1] >= 0) & (uv[:, 1] < out_h)
+            img[uv[ok, 1], uv[ok, 0]] = C.FRONTIER
+        else:
+            for u, v in uv:
+                cv2.rectangle(img, (int(u) - half, int(v) - half), (int(u) + half - 1, int(v) + half - 1),
+                              C.FRONTIER, -1)
 
-    # Trajectory (blue polyline).
+    # The driven trajectory (blue polyline), thinned, never over a wall.
     if len(traj) >= 2:
-        cv2.polylines(img, [frame.many_to_px(traj).reshape(-1, 1, 2)], False, BLUE, 2, cv2.LINE_AA)
+        pieces = thin_path(traj, grid, path_tolerance_cells)
+        if pieces:
+            cv2.polylines(img, [frame.many_to_px(p).reshape(-1, 1, 2) for p in pieces], False, C.TRAJECTORY,
+                          style.path_px, cv2.LINE_AA)
 
     # Scan points (green), decision points (cyan rings), blacklist (dark red crosses).
     for x, y in scan_points:
-        cv2.circle(img, frame.to_px(x, y), dot + 2, GREEN, -1, cv2.LINE_AA)
+        cv2.circle(img, frame.to_px(x, y), dot + (1 if native else 2), C.SCAN_POINT, -1, cv2.LINE_AA)
     for x, y in decision_points:
-        cv2.circle(img, frame.to_px(x, y), dot + 6, CYAN, 2, cv2.LINE_AA)
+        cv2.circle(img, frame.to_px(x, y), dot + (3 if native else 6), C.DECISION_POINT, style.ring_px, cv2.LINE_AA)
     for x, y in blacklist:
         u, v = frame.to_px(x, y)
-        k = dot + 3
-        cv2.line(img, (u - k, v - k), (u + k, v + k), DARK_RED, 2, cv2.LINE_AA)
-        cv2.line(img, (u - k, v + k), (u + k, v - k), DARK_RED, 2, cv2.LINE_AA)
+        k = dot + (2 if native else 3)
+        cv2.line(img, (u - k, v - k), (u + k, v + k), C.BLACKLIST, style.ring_px, cv2.LINE_AA)
+        cv2.line(img, (u - k, v + k), (u + k, v - k), C.BLACKLIST, style.ring_px, cv2.LINE_AA)
     if goal is not None:
-        cv2.circle(img, frame.to_px(goal[0], goal[1]), dot + 9, MAGENTA, 2, cv2.LINE_AA)
+        cv2.circle(img, frame.to_px(goal[0], goal[1]), dot + (5 if native else 9), C.GOAL, style.ring_px,
+                   cv2.LINE_AA)
 
-    # Robot: red dot, orange 0.5 m heading arrow (longer on big maps, so that it shows past the dot).
+    # Robot: red dot, orange 0.5 m heading arrow (longer on small pictures, so that it shows past the dot).
     ru, rv = frame.to_px(pose.x, pose.y)
-    arrow_px = max(3.0 * (dot + 4) + 8, HEADING_ARROW_M * ppm)
-    tip = (int(round(ru + arrow_px * math.cos(pose.yaw))), int(round(rv - arrow_px * math.sin(pose.yaw))))
-    cv2.arrowedLine(img, (ru, rv), tip, ORANGE, 3, cv2.LINE_AA, tipLength=0.3)
-    cv2.circle(img, (ru, rv), dot + 4, RED, -1, cv2.LINE_AA)
+    robot_r = dot + (2 if native else 4)
+    arrow_len = max(3.0 * robot_r + (2 if native else 8), HEADING_ARROW_M * ppm)
+    du, dv = frame.direction(pose.yaw)
+    tip = (int(round(ru + arrow_len * du)), int(round(rv + arrow_len * dv)))
+    cv2.arrowedLine(img, (ru, rv), tip, C.HEADING, style.arrow_px, cv2.LINE_AA, tipLength=0.3)
+    cv2.circle(img, (ru, rv), robot_r, C.ROBOT, -1, cv2.LINE_AA)
 
-    # Frontier numbers last, so that nothing covers them.
+    # Frontier numbers last, so that nothing covers them; only the candidates are numbered.
     # A label pushed off its goal (another label, the image edge) gets a thin leader line.
     placed: list[tuple[int, int, int, int]] = []
     for f in frontiers:
         gu, gv = frame.to_px(f.goal[0], f.goal[1])
         text = str(f.index)
-        tw, th, _, _ = _label_size(text, LABEL_HEIGHT_PX)
+        tw, th = _label_size(text, style)
         cu, cv_ = _place_label((gu, gv), (tw, th), (out_w, out_h), placed)
         if math.hypot(cu - gu, cv_ - gv) > max(tw, th) / 2:  # pushed off its goal: dot + leader line
-            cv2.line(img, (gu, gv), (cu, cv_), BLACK, 1, cv2.LINE_AA)
-            cv2.circle(img, (gu, gv), 3, MAGENTA, -1, cv2.LINE_AA)
-        _put_outlined(img, text, (cu, cv_), LABEL_HEIGHT_PX, MAGENTA)
+            cv2.line(img, (gu, gv), (cu, cv_), C.LABEL_OUTLINE, 1, cv2.LINE_AA)
+            cv2.circle(img, (gu, gv), 1 if native else 3, C.CANDIDATE, -1, cv2.LINE_AA)
+        put_outlined(img, text, (cu, cv_), C.CANDIDATE, style)
 
-    footer = np.full((FOOTER_PX, out_w, 3), 255, dtype=np.uint8)
-    _draw_footer(footer, ppm)
+    footer = np.full((style.footer_px, out_w, 3), 255, dtype=np.uint8)
+    _draw_footer(footer, ppm, style.footer_font)
     return np.ascontiguousarray(np.concatenate([img, footer], axis=0)), frame
 
 
@@ -315,16 +422,18 @@ def annotate_map(
     goal: tuple[float, float] | None = None,
     max_px: int | None = 768,
     crop: bool = True,
-    frontier_points: np.ndarray | None = None,
+    all_frontiers: Sequence[HasPoints] = (),
+    orientation: str = "north_up",
+    scale: str = "fit",
 ) -> np.ndarray:
-    """The annotated map as an RGB uint8 image (H, W, 3), +y up (see the module docstring).
+    """The annotated map as an RGB uint8 image (H, W, 3) (see the module docstring).
 
-    ``trajectory`` is (N, 2) world xy; ``frontiers`` are the numbered candidates (their contour
-    points are drawn in yellow); ``frontier_points`` optionally adds the world xy of every other
-    frontier cell (yellow, unnumbered), as the paper draws all contours.
+    ``trajectory`` is the (N, 2) world xy of the driven path; ``frontiers`` are the numbered
+    candidates; ``all_frontiers`` every detected frontier contour (yellow, unnumbered unless a
+    candidate).
     """
-    img, _ = annotate_map_frame(grid, pose, trajectory, scan_points, frontiers, decision_points,
-                                blacklist, goal, max_px, crop, frontier_points)
+    img, _ = annotate_map_frame(grid, pose, trajectory, scan_points, frontiers, decision_points, blacklist, goal,
+                                max_px, crop, all_frontiers, orientation, scale)
     return img
 
 
@@ -340,3 +449,54 @@ def save_png(path: str, rgb: np.ndarray) -> None:
     """Write an RGB image as a PNG file."""
     with open(path, "wb") as fh:
         fh.write(encode_png(rgb))
+
+
+def prompt_map(ctx: DecisionContext, vcfg: VlmConfig) -> np.ndarray:
+    """The map the VLM is shown at a decision: every frontier, the numbered candidates, the driven
+    path; orientation, scale and memory marks as ``vlm.map_orientation``, ``vlm.map_scale`` and
+    ``vlm.map_show_memory`` say. A context that carries a prepared map (``ctx.map_image``) gets it back."""
+    prepared = getattr(ctx, "map_image", None)
+    if prepared is not None:
+        return np.asarray(prepared)
+    memory = vcfg.map_show_memory
+    return annotate_map(ctx.grid, ctx.pose, ctx.trajectory, ctx.scan_points, ctx.frontiers,
+                        ctx.decision_points if memory else (), ctx.blacklist if memory else (),
+                        max_px=vcfg.map_image_px, all_frontiers=ctx.all_frontiers,
+                        orientation=vcfg.map_orientation, scale=vcfg.map_scale)
+
+
+def final_map(
+    grid: OccupancyGrid,
+    pose: Pose,
+    trajectory: np.ndarray | Sequence[tuple[float, float]] = (),
+    scan_points: Sequence[tuple[float, float]] = (),
+    frontiers: Sequence[Frontier] = (),
+    decision_points: Sequence[tuple[float, float]] = (),
+    blacklist: Sequence[tuple[float, float]] = (),
+    max_px: int | None = 1024,
+    min_contour_points: int = 20,
+) -> np.ndarray:
+    """An episode's ``map.png``: the annotated map north up, with every frontier still on the map,
+    the decision points and blacklist, and a legend of what is drawn."""
+    from vlmexplore.core.frontiers import detect_frontiers
+    from vlmexplore.draw.legend import with_legend
+
+    everything = detect_frontiers(grid, min_contour_points)
+    img = annotate_map(grid, pose, trajectory, scan_points, frontiers, decision_points, blacklist, None, max_px,
+                       all_frontiers=everything)
+    keys = []
+    if len(np.asarray(trajectory, dtype=float).reshape(-1, 2)) >= 2:
+        keys.append("trajectory")
+    if len(scan_points):
+        keys.append("scan_points")
+    keys.append("robot")
+    if everything or frontiers:
+        keys.append("frontiers")
+    if frontiers:
+        keys.append("candidates")
+    if len(decision_points):
+        keys.append("decision_points")
+    if len(blacklist):
+        keys.append("blacklist")
+    keys += ["unknown", "free", "occupied"]
+    return with_legend(img, keys)

@@ -1,14 +1,18 @@
 """The paper's figures from episode folders (matplotlib, Agg backend, PNG files).
 
-- :func:`scatter_figure`: exploration % against distance (Figure 4), a marker per method and a
+Figure numbers are the paper's (its Figure 4 is the blacklisting example; the frontier strips of
+its Figure 4(e) are drawn by :mod:`vlmexplore.draw.strip`).
+
+- :func:`scatter_figure`: exploration % against distance (Figure 5), a marker per method and a
   colour per world; the mean over seeds with its standard deviation as error bars, the seeds faint.
-- :func:`coverage_curves_figure`: exploration % against distance (Figure 5), a panel per world,
+- :func:`coverage_curves_figure`: exploration % against distance (Figure 6), a panel per world,
   a line per method (mean over seeds on a common distance grid; a finished run holds its final
   coverage), the single runs faint.
-- :func:`paths_figure`: the final path of each method on one world (Figures 6 and 8): explored
+- :func:`paths_figure`: the final path of each method on one world (Figures 7 and 9): explored
   light grey, unexplored navigable dark grey, walls / out of bounds / untraversable white, path
-  blue, 360° scan points green, a red scale bar in metres, +y up.
-- :func:`revisits_figure`: the revisit histogram of each method on one world (Figures 7 and 9).
+  blue, 360° scan points green, the robot's last position red, a red scale bar in metres, +y up,
+  and a legend. The colours are those of ``map.png`` (:mod:`vlmexplore.draw.colours`).
+- :func:`revisits_figure`: the revisit histogram of each method on one world (Figures 8 and 10).
 """
 
 from __future__ import annotations
@@ -26,15 +30,19 @@ import numpy as np  # noqa: E402
 from matplotlib.axes import Axes  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
+from vlmexplore.draw import colours as C  # noqa: E402
+from vlmexplore.draw.legend import mpl_handles  # noqa: E402
 from vlmexplore.eval.metrics import Episode, coverage_curve, episode_revisits  # noqa: E402
 
 MARKERS = ["o", "s", "^", "D", "v", "P", "X", "*", "<", ">", "h", "p"]
-EXPLORED = (0.83, 0.83, 0.83)
-UNEXPLORED = (0.38, 0.38, 0.38)
-BLANK = (1.0, 1.0, 1.0)
-PATH_COLOUR = "tab:blue"
-SCAN_COLOUR = "tab:green"
-SCALE_COLOUR = "red"
+EXPLORED = C.mpl(C.EXPLORED)
+UNEXPLORED = C.mpl(C.UNEXPLORED)
+BLANK = C.mpl(C.BLANK)
+PATH_COLOUR = C.mpl(C.TRAJECTORY)
+SCAN_COLOUR = C.mpl(C.SCAN_POINT)
+END_COLOUR = C.mpl(C.ROBOT)
+SCALE_COLOUR = C.mpl(C.SCALE_BAR)
+PATH_LEGEND = ("trajectory", "scan_points", "end", "explored", "unexplored", "blank")
 DPI = 110
 
 
@@ -65,7 +73,7 @@ def _finite(values: Sequence[float]) -> np.ndarray:
 
 
 def scatter_figure(rows: list[dict[str, Any]], path: Path) -> Path:
-    """Figure 4 from results rows (ok episodes only)."""
+    """Figure 5 from results rows (ok episodes only)."""
     ok = [r for r in rows if r.get("status") == "ok"]
     worlds = sorted({str(r["world"]) for r in ok})
     methods = method_order([str(r["method"]) for r in ok])
@@ -112,7 +120,7 @@ def mean_curve(curves: list[tuple[np.ndarray, np.ndarray]], step_m: float = 0.5)
 
 
 def coverage_curves_figure(episodes: list[Episode], path: Path) -> Path:
-    """Figure 5: a panel per world, a line per method (mean over seeds)."""
+    """Figure 6: a panel per world, a line per method (mean over seeds)."""
     ok = [e for e in episodes if e.ok]
     worlds = sorted({e.world for e in ok})
     methods = method_order([e.method for e in ok])
@@ -182,7 +190,7 @@ def map_image(ep: Episode) -> tuple[np.ndarray, tuple[float, float, float, float
 
 
 def draw_episode(ax: Axes, ep: Episode, title: str = "", scans: bool = True, scale_bar: bool = True) -> None:
-    """The final map, the path (blue), the scan points (green) and a scale bar on ``ax``."""
+    """The final map, the path (blue), the scan points (green), the last position (red) and a scale bar."""
     im = map_image(ep)
     if im is not None:
         img, extent = im
@@ -200,6 +208,8 @@ def draw_episode(ax: Axes, ep: Episode, title: str = "", scans: bool = True, sca
     pts = np.asarray(ep.result.get("scan_points") or [], dtype=float).reshape(-1, 2)
     if scans and len(pts):
         ax.scatter(pts[:, 0], pts[:, 1], s=12, color=SCAN_COLOUR, zorder=3, edgecolors="none")
+    if len(xy):
+        ax.scatter(xy[-1:, 0], xy[-1:, 1], s=28, color=END_COLOUR, zorder=4, edgecolors="none")
     height = extent[3] - extent[2]
     ax.set_xlim(extent[0], extent[1])
     ax.set_ylim(extent[2] - (0.09 * height if scale_bar else 0.0), extent[3])  # room for the bar below
@@ -248,7 +258,7 @@ def _caption(ep: Episode) -> str:
 
 
 def paths_figure(world: str, episodes: list[Episode], path: Path) -> Path | None:
-    """Figures 6 / 8: one panel per method on ``world``."""
+    """Figures 7 / 9: one panel per method on ``world``, with a legend."""
     methods = method_order([e.method for e in episodes if e.world == world])
     shown = [(m, pick_episode([e for e in episodes if e.world == world and e.method == m])) for m in methods]
     shown_eps = [(m, e) for m, e in shown if e is not None]
@@ -257,16 +267,15 @@ def paths_figure(world: str, episodes: list[Episode], path: Path) -> Path | None
     fig, axes = _grid(len(shown_eps))
     for k, (_m, e) in enumerate(shown_eps):
         draw_episode(axes[k], e, f"({chr(ord('a') + k)}) {_caption(e)}")
-    fig.suptitle(
-        f"{world}: final paths (light grey explored, dark grey unexplored, white walls / out of bounds, "
-        "blue path, green 360° scans)", fontsize=9,
-    )
+    fig.suptitle(f"{world}: final paths", fontsize=10)
     fig.tight_layout()
+    fig.legend(handles=mpl_handles(PATH_LEGEND), loc="upper center", bbox_to_anchor=(0.5, 0.0),
+               ncol=len(PATH_LEGEND), fontsize=8, frameon=False)
     return _save(fig, path)
 
 
 def revisits_figure(world: str, episodes: list[Episode], path: Path) -> Path | None:
-    """Figures 7 / 9: one revisit histogram per method on ``world`` (the episode of paths_figure)."""
+    """Figures 8 / 10: one revisit histogram per method on ``world`` (the episode of paths_figure)."""
     methods = method_order([e.method for e in episodes if e.world == world])
     shown = [(m, pick_episode([e for e in episodes if e.world == world and e.method == m])) for m in methods]
     shown_eps = [(m, e) for m, e in shown if e is not None]

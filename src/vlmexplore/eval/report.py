@@ -6,8 +6,9 @@ a bench, whose names start with '.', are skipped) and writes into ``root`` (or `
 - ``results.csv``: one row per episode (the columns of :func:`metrics.episode_metrics`);
 - ``table.md``: the paper's Table I (mean ± std over seeds of distance and exploration %, per
   world and method), then a table of the other metrics;
-- ``figures/``: ``fig4_scatter.png``, ``fig5_coverage.png``, ``paths_<world>.png``,
-  ``revisits_<world>.png``, and ``anim_<world>__<method>__seed<N>.gif``;
+- ``figures/``: ``fig5_scatter.png``, ``fig6_coverage.png``, ``paths_<world>.png``,
+  ``revisits_<world>.png``, ``anim_<world>__<method>__seed<N>.gif``, and ``strips/``: the frontier
+  image strips (``decision_NNNN_strip.jpg``) of the episodes shown, copied from their ``vlm/images/``;
 - ``report.html``: all of it on one page that opens from disk (relative links, or every image
   inlined as base64 with ``embed=True``).
 """
@@ -20,6 +21,7 @@ import html
 import logging
 import math
 import re
+import shutil
 import statistics
 import time
 from pathlib import Path
@@ -31,6 +33,7 @@ from vlmexplore.eval.plots import (
     coverage_curves_figure,
     method_order,
     paths_figure,
+    pick_episode,
     revisits_figure,
     scatter_figure,
 )
@@ -221,12 +224,48 @@ def _md_table_to_html(md: str) -> str:
 
 def _img(path: Path, base: Path, embed: bool, alt: str) -> str:
     if embed:
-        mime = "image/gif" if path.suffix == ".gif" else "image/png"
+        mime = {".gif": "image/gif", ".jpg": "image/jpeg", ".jpeg": "image/jpeg"}.get(path.suffix, "image/png")
         data = base64.b64encode(path.read_bytes()).decode("ascii")
         src = f"data:{mime};base64,{data}"
     else:
         src = path.relative_to(base).as_posix()
     return f'<figure><img src="{html.escape(src)}" alt="{html.escape(alt)}"><figcaption>{html.escape(alt)}</figcaption></figure>'
+
+
+MAX_STRIPS = 6  # frontier strips shown per episode
+
+
+def copy_strips(world: str, episodes: list[Episode], figs: Path, limit: int = MAX_STRIPS) -> list[tuple[Path, str]]:
+    """The paper's Figure 4(e) for ``world``: the frontier image strips of each method's shown
+    episode (its first ``limit`` decisions with images), copied under ``figs/strips/``, with captions."""
+    out: list[tuple[Path, str]] = []
+    for m in method_order([e.method for e in episodes if e.world == world]):
+        ep = pick_episode([e for e in episodes if e.world == world and e.method == m])
+        if ep is None:
+            continue
+        found = sorted((ep.path / "vlm" / "images").glob("decision_*_strip.jpg"))
+        if not found:
+            continue
+        by_number = {d.get("decision"): d for d in ep.decisions}
+        folder = figs / "strips" / f"{slug(world)}__{slug(ep.method)}__seed{ep.seed}"
+        for src in found[:limit]:
+            try:
+                n = int(src.name.split("_")[1])
+                folder.mkdir(parents=True, exist_ok=True)
+                dst = folder / src.name
+                shutil.copyfile(src, dst)
+            except (ValueError, OSError) as exc:
+                log.warning("skipping frontier strip %s: %s", src, exc)
+                continue
+            d = by_number.get(n, {})
+            choice, reason = d.get("choice"), str(d.get("reason") or "")
+            what = f"frontier {choice} chosen" if isinstance(choice, int) and choice >= 0 else "no frontier chosen"
+            out.append((dst, f"{world}, {ep.method} seed {ep.seed}, decision {n}: {what}"
+                        + (f" ({reason})" if reason else "")))
+        if len(found) > limit and out:
+            last, caption = out[-1]
+            out[-1] = (last, f"{caption} (the first {limit} of {len(found)}; all are in the episode's vlm/images/)")
+    return out
 
 
 CSS = """
@@ -239,7 +278,7 @@ figure{margin:12px 0}img{max-width:100%;border:1px solid #eee}figcaption{font-si
 
 
 def build_report(root: str | Path, out: str | Path | None = None, animate: bool = True, embed: bool = False,
-                 max_animations: int | None = None) -> dict[str, Any]:
+                 max_animations: int | None = None, max_strips: int = MAX_STRIPS) -> dict[str, Any]:
     """Write results.csv, table.md, figures and report.html for every episode under ``root``."""
     t0 = time.perf_counter()
     base = Path(root)
@@ -266,8 +305,8 @@ def build_report(root: str | Path, out: str | Path | None = None, animate: bool 
     made: dict[str, Any] = {"results": dest / "results.csv", "table": dest / "table.md", "world_figures": {}}
     ok_rows = [r for r in rows if r["status"] == "ok"]
     if ok_rows:
-        made["scatter"] = scatter_figure(rows, figs / "fig4_scatter.png")
-        made["coverage"] = coverage_curves_figure(episodes, figs / "fig5_coverage.png")
+        made["scatter"] = scatter_figure(rows, figs / "fig5_scatter.png")
+        made["coverage"] = coverage_curves_figure(episodes, figs / "fig6_coverage.png")
     worlds = sorted({e.world for e in episodes})
     anims: list[Path] = []
     for w in worlds:
@@ -276,9 +315,9 @@ def build_report(root: str | Path, out: str | Path | None = None, animate: bool 
             "revisits": revisits_figure(w, episodes, figs / f"revisits_{slug(w)}.png"),
         }
         made["world_figures"][w] = entry
+        made.setdefault("strips", {})[w] = copy_strips(w, episodes, figs, max_strips)
         if animate and (max_animations is None or len(anims) < max_animations):
             from vlmexplore.eval.animate import animate_episode
-            from vlmexplore.eval.plots import pick_episode
 
             methods = method_order([e.method for e in episodes if e.world == w and e.ok])
             if methods:
@@ -296,9 +335,9 @@ def build_report(root: str | Path, out: str | Path | None = None, animate: bool 
             f"<a href='table.md'>table.md</a></p>"]
     body.append(_md_table_to_html(md))
     if "scatter" in made:
-        body.append("<h2>Final exploration vs. distance (Figure 4)</h2>")
+        body.append("<h2>Final exploration vs. distance (Figure 5)</h2>")
         body.append(_img(made["scatter"], dest, embed, "Final exploration % vs. total distance; marker per method, colour per world"))
-        body.append("<h2>Exploration vs. distance over the run (Figure 5)</h2>")
+        body.append("<h2>Exploration vs. distance over the run (Figure 6)</h2>")
         body.append(_img(made["coverage"], dest, embed, "Exploration % vs. distance traveled, mean over seeds per method"))
     for w in worlds:
         entry = made["world_figures"][w]
@@ -306,12 +345,16 @@ def build_report(root: str | Path, out: str | Path | None = None, animate: bool 
             continue
         body.append(f"<h2>{html.escape(w)}</h2>")
         if entry["paths"] is not None:
-            body.append(_img(entry["paths"], dest, embed, f"{w}: final paths per method (Figures 6 and 8)"))
+            body.append(_img(entry["paths"], dest, embed, f"{w}: final paths per method (Figures 7 and 9)"))
         if entry["revisits"] is not None:
-            body.append(_img(entry["revisits"], dest, embed, f"{w}: path revisit histograms (Figures 7 and 9)"))
+            body.append(_img(entry["revisits"], dest, embed, f"{w}: path revisit histograms (Figures 8 and 10)"))
         for gif in anims:
             if gif.name.startswith(f"anim_{slug(w)}__"):
                 body.append(_img(gif, dest, embed, f"{w}: animation of {gif.stem[5:]}"))
+        if made["strips"].get(w):
+            body.append("<h3>Frontier images at each decision, the chosen one bordered in red (Figure 4(e))</h3>")
+            for strip, caption in made["strips"][w]:
+                body.append(_img(strip, dest, embed, caption))
     doc = ("<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><title>vlmexplore report</title>"
            f"<style>{CSS}</style></head><body>\n" + "\n".join(body) + "\n</body></html>\n")
     tmp = html_path.with_name(".report.html.tmp")
