@@ -126,5 +126,5 @@ def test_bad_input(tmp_path: Path, case: str, capsys: pytest.CaptureFixture[str]
 
 
 def test_missing_file(tmp_path: Path) -> None:
-    with pytest.raises(WorldError, match="no such"):
+    with pytest.raises(WorldError, match="not found"):
         load_houseexpo(tmp_path / "none.json")

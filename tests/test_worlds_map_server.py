@@ -243,7 +243,7 @@ def bad_yaml(tmp_path: Path, case: str) -> tuple[Path, str]:
     if case == "malformed yaml":
         path = tmp_path / "bad.yaml"
         path.write_text("image: m.png\nresolution: [0.05\norigin: {\n")
-        return path, "malformed YAML"
+        return path, "not valid YAML"
     if case == "not a mapping":
         path = tmp_path / "list.yaml"
         path.write_text("- 1\n- 2\n")

@@ -19,18 +19,28 @@ from typing import Any
 import cv2
 import numpy as np
 
+from vlmexplore.util.files import read_text_capped
+from vlmexplore.util.text import clip
 from vlmexplore.worlds.world import FREE, OUT_OF_BOUNDS, WALL, World, WorldError
 
 DEFAULT_RESOLUTION = 0.05
+MAX_JSON_BYTES = 16 << 20  # HouseExpo plans are 2-50 kB
+MAX_COORD_M = 1e6  # |x|, |y| of every vertex and room corner, in metres
 SHIFT = 4  # fixed-point bits for cv2 polygon vertices (1/16 of a cell)
 
 
+def _coordinate(v: Any) -> bool:
+    """A number of metres within MAX_COORD_M of 0 (an integer too large for a float is not)."""
+    if isinstance(v, bool) or not isinstance(v, int | float):
+        return False
+    try:
+        return math.isfinite(float(v)) and abs(float(v)) <= MAX_COORD_M
+    except OverflowError:
+        return False
+
+
 def _finite_pair(value: Any) -> bool:
-    return (
-        isinstance(value, list | tuple)
-        and len(value) == 2
-        and all(isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) for v in value)
-    )
+    return isinstance(value, list | tuple) and len(value) == 2 and all(_coordinate(v) for v in value)
 
 
 def parse_houseexpo(
@@ -44,7 +54,10 @@ def parse_houseexpo(
         raise WorldError(f"{where}: 'verts' must be a list of at least three [x, y] points in metres")
     for i, v in enumerate(verts):
         if not _finite_pair(v):
-            raise WorldError(f"{where}: 'verts' point {i} must be [x, y] with two finite numbers, not {v!r}")
+            raise WorldError(
+                f"{where}: 'verts' point {i} must be [x, y], two numbers within {MAX_COORD_M:g} m of 0, "
+                f"not {clip(v, 60)}"
+            )
     pts = np.asarray(verts, dtype=np.float64)
     rooms: list[tuple[str, tuple[float, float, float, float]]] = []
     cats = doc.get("room_category", {})
@@ -54,17 +67,14 @@ def parse_houseexpo(
         raise WorldError(f"{where}: 'room_category' must map a category to a list of [x1, y1, x2, y2] boxes")
     for name, boxes in cats.items():
         if not isinstance(boxes, list):
-            raise WorldError(f"{where}: room_category '{name}' must be a list of [x1, y1, x2, y2] boxes")
+            raise WorldError(
+                f"{where}: room_category {clip(name, 40)} must be a list of [x1, y1, x2, y2] boxes"
+            )
         for box in boxes:
-            if (
-                not isinstance(box, list | tuple)
-                or len(box) != 4
-                or not all(
-                    isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) for v in box
-                )
-            ):
+            if not isinstance(box, list | tuple) or len(box) != 4 or not all(_coordinate(v) for v in box):
                 raise WorldError(
-                    f"{where}: room_category '{name}' has a box that is not [x1, y1, x2, y2]: {box!r}"
+                    f"{where}: room_category {clip(name, 40)} has a box that is not [x1, y1, x2, y2] "
+                    f"within {MAX_COORD_M:g} m of 0: {clip(box, 60)}"
                 )
             x1, y1, x2, y2 = (float(v) for v in box)
             rooms.append((str(name), (min(x1, x2), min(y1, y2), max(x1, x2), max(y1, y2))))
@@ -134,18 +144,17 @@ def rasterise_houseexpo(
 def load_houseexpo(path: str | Path, resolution: float | None = None, name: str | None = None) -> World:
     """Load a HouseExpo JSON file as a World (see the module docstring)."""
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise WorldError(f"{path}: no such HouseExpo JSON file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise WorldError(f"{path}: cannot read the HouseExpo JSON ({exc.__class__.__name__})") from None
+    text = read_text_capped(path, MAX_JSON_BYTES, "HouseExpo JSON", error=WorldError)
     try:
         doc = json.loads(text)
     except json.JSONDecodeError as exc:
         raise WorldError(
             f"{path}: malformed JSON at line {exc.lineno} column {exc.colno} ({exc.msg})"
         ) from None
+    except RecursionError:
+        raise WorldError(f"{path}: the JSON is nested too deeply for a HouseExpo plan") from None
+    except ValueError:  # an integer beyond Python's 4300-digit conversion limit
+        raise WorldError(f"{path}: the JSON holds a number too long to read") from None
     verts, rooms, _ident = parse_houseexpo(doc, str(path))
     world = rasterise_houseexpo(
         verts, rooms, DEFAULT_RESOLUTION if resolution is None else resolution, name=name or path.stem

@@ -24,21 +24,36 @@ occupied_thresh`` is WALL, ``v / 100 < free_thresh`` FREE, the rest (and every v
 
 from __future__ import annotations
 
+import io
 import math
+import re
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 from PIL import Image, UnidentifiedImageError
 
+from vlmexplore.util.files import read_bytes_capped, read_text_capped, safe_yaml_load
+from vlmexplore.util.text import clip
 from vlmexplore.worlds.world import FREE, OUT_OF_BOUNDS, WALL, World, WorldError
 
 MODES = ("trinary", "scale", "raw")
 # ROS 1 map_saver's thresholds; used when a YAML leaves them out (ROS 1 itself requires them).
 DEFAULT_OCCUPIED_THRESH = 0.65
 DEFAULT_FREE_THRESH = 0.196
+
+# Bounds on what a map may ask for, so that a hostile or broken file costs bounded time and memory.
+MAX_YAML_BYTES = 1 << 20  # a map YAML is a few hundred bytes
+MAX_IMAGE_BYTES = 256 << 20
+MAX_MAP_PIXELS = 25_000_000  # 5000 x 5000: 250 m square at 5 cm (the bundled warehouse is 1.7 M)
+RESOLUTION_RANGE_M = (1e-3, 10.0)  # metres per pixel
+MAX_COORD_M = 1e6  # |origin| and the far corner of the map, in metres
+
+# A decimal number as yaml-cpp (ROS map_server's parser) reads one: YAML 1.1 (PyYAML) reads ``5e-2``
+# or ``1e3`` as text, since its floats need a dot and a signed exponent; map_server reads them as numbers.
+_DECIMAL = re.compile(r"[-+]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][-+]?[0-9]+)?")
 
 
 @dataclass(frozen=True)
@@ -55,68 +70,87 @@ class MapYaml:
     mode: str
 
 
+def _as_float(value: Any) -> float | None:
+    """``value`` as a finite float the way map_server reads a number (also from text), else None."""
+    if isinstance(value, bool):
+        return None
+    if isinstance(value, str):
+        text = value.strip()
+        if len(text) > 400 or not _DECIMAL.fullmatch(text):
+            return None
+        value = text
+    elif not isinstance(value, int | float):
+        return None
+    try:
+        out = float(value)
+    except (OverflowError, ValueError):  # an integer beyond a float, or beyond 4300 digits
+        return None
+    return out if math.isfinite(out) else None
+
+
 def _number(doc: dict[str, Any], key: str, where: Path, default: float | None = None) -> float:
     if key not in doc or doc[key] is None:
         if default is None:
             raise WorldError(f"{where}: the map YAML has no '{key}'")
         return default
-    value = doc[key]
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise WorldError(f"{where}: '{key}' must be a number, not {value!r}")
-    value = float(value)
-    if not math.isfinite(value):
-        raise WorldError(f"{where}: '{key}' must be a finite number, not {value!r}")
+    value = _as_float(doc[key])
+    if value is None:
+        raise WorldError(f"{where}: '{key}' must be a finite number, not {clip(doc[key], 40)}")
     return value
 
 
 def read_map_yaml(path: str | Path) -> MapYaml:
-    """Parse and check a map_server YAML file (the image is not read)."""
+    """Parse and check a map_server YAML file (the image is not read).
+
+    The file must be a regular file of at most ``MAX_YAML_BYTES``; numbers are read as map_server
+    reads them (``5e-2`` too); the resolution must lie in ``RESOLUTION_RANGE_M`` and the origin
+    within ``MAX_COORD_M`` of zero. Every problem is a one-line ``WorldError``.
+    """
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise WorldError(f"{path}: no such map YAML file") from None
-    except IsADirectoryError:
-        raise WorldError(f"{path}: is a folder, not a map YAML file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise WorldError(f"{path}: cannot read the map YAML ({exc.__class__.__name__})") from None
-    try:
-        doc = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        at = f" at line {mark.line + 1}" if mark is not None else ""
-        raise WorldError(f"{path}: malformed YAML{at}") from None
+    what = f"map YAML {clip(str(path), 100)}"
+    text = read_text_capped(path, MAX_YAML_BYTES, "map YAML", error=WorldError)
+    doc = safe_yaml_load(text, what, error=WorldError)
     if not isinstance(doc, dict):
         raise WorldError(f"{path}: not a map_server YAML (expected keys image, resolution, origin, ...)")
 
     image = doc.get("image")
     if not isinstance(image, str) or not image.strip():
         raise WorldError(f"{path}: the map YAML has no 'image' (the file name of the map image)")
+    if len(image) > 4096 or "\0" in image:
+        raise WorldError(f"{path}: 'image' is not a usable file name: {clip(image, 60)}")
     image_path = Path(image.strip())
     if not image_path.is_absolute():
         image_path = path.parent / image_path
 
     resolution = _number(doc, "resolution", path)
+    lo, hi = RESOLUTION_RANGE_M
     if resolution <= 0:
         raise WorldError(f"{path}: 'resolution' must be > 0 metres per pixel, not {resolution:g}")
+    if not lo <= resolution <= hi:
+        raise WorldError(
+            f"{path}: 'resolution' must be between {lo:g} and {hi:g} metres per pixel, not {resolution:g}"
+        )
 
     origin = doc.get("origin")
     if origin is None:
         raise WorldError(f"{path}: the map YAML has no 'origin' ([x, y, yaw] of the lower-left pixel)")
-    if (
-        not isinstance(origin, list | tuple)
-        or len(origin) != 3
-        or not all(
-            isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) for v in origin
+    values = [_as_float(v) for v in origin] if isinstance(origin, list | tuple) and len(origin) == 3 else []
+    if len(values) != 3 or any(v is None for v in values):
+        raise WorldError(f"{path}: 'origin' must be three finite numbers [x, y, yaw], not {clip(origin, 60)}")
+    ox, oy, oyaw = (float(v) for v in values)  # type: ignore[arg-type]
+    if max(abs(ox), abs(oy)) > MAX_COORD_M or abs(oyaw) > 1e3:
+        raise WorldError(
+            f"{path}: 'origin' ({ox:.4g}, {oy:.4g}, {oyaw:.4g}) is too far out: x and y must lie within "
+            f"{MAX_COORD_M:g} m of 0 (and yaw within 1000 rad)"
         )
-    ):
-        raise WorldError(f"{path}: 'origin' must be three numbers [x, y, yaw], not {origin!r}")
 
     negate = doc.get("negate", 0)
+    if isinstance(negate, str) and negate.strip() in ("0", "1"):  # yaml-cpp reads a quoted 0 / 1 too
+        negate = int(negate.strip())
     if negate in (0, 1) and not isinstance(negate, float):  # also True / False
         negate_flag = bool(negate)
     else:
-        raise WorldError(f"{path}: 'negate' must be 0 or 1, not {negate!r}")
+        raise WorldError(f"{path}: 'negate' must be 0 or 1, not {clip(negate, 40)}")
 
     occ = _number(doc, "occupied_thresh", path, DEFAULT_OCCUPIED_THRESH)
     free = _number(doc, "free_thresh", path, DEFAULT_FREE_THRESH)
@@ -128,18 +162,62 @@ def read_map_yaml(path: str | Path) -> MapYaml:
 
     mode = doc.get("mode", "trinary")
     if not isinstance(mode, str) or mode.strip().lower() not in MODES:
-        raise WorldError(f"{path}: 'mode' must be trinary, scale or raw, not {mode!r}")
+        raise WorldError(f"{path}: 'mode' must be trinary, scale or raw, not {clip(mode, 40)}")
 
     return MapYaml(
         path=path,
         image=image_path,
         resolution=resolution,
-        origin=(float(origin[0]), float(origin[1]), float(origin[2])),
+        origin=(ox, oy, oyaw),
         negate=negate_flag,
         occupied_thresh=occ,
         free_thresh=free,
         mode=mode.strip().lower(),
     )
+
+
+def _open_image(image: Path, yaml_path: Path) -> Image.Image:
+    """The map image, opened (its header read, no pixels decoded) and checked against the caps."""
+    shown = clip(str(image), 100)
+    data = read_bytes_capped(image, MAX_IMAGE_BYTES, f"{yaml_path}: the map image", error=WorldError)
+    try:
+        with warnings.catch_warnings():
+            # PIL warns above 89 M pixels and refuses above 179 M; our own, lower cap is checked below
+            warnings.simplefilter("ignore", Image.DecompressionBombWarning)
+            im = Image.open(io.BytesIO(data))
+    except Image.DecompressionBombError:
+        raise WorldError(
+            f"{yaml_path}: the map image {shown} has more than {MAX_MAP_PIXELS / 1e6:g} M pixels, "
+            "the limit (crop the map or save it at a coarser resolution)"
+        ) from None
+    except UnidentifiedImageError:
+        raise WorldError(f"{yaml_path}: {shown} is not an image that can be read") from None
+    except (OSError, ValueError, SyntaxError, EOFError) as exc:
+        raise WorldError(f"{yaml_path}: cannot read the image {shown} ({clip(str(exc), 80)})") from None
+    w, h = im.size
+    if w * h > MAX_MAP_PIXELS:
+        im.close()
+        raise WorldError(
+            f"{yaml_path}: the map image {shown} is {w} x {h} pixels ({w * h / 1e6:.1f} M), above the "
+            f"limit of {MAX_MAP_PIXELS / 1e6:g} M pixels (crop the map or save it at a coarser resolution)"
+        )
+    return im
+
+
+def image_size(spec: MapYaml) -> tuple[int, int]:
+    """(width, height) in pixels of the map image, from its header, after the checks of ``_open_image``."""
+    with _open_image(spec.image, spec.path) as im:
+        return int(im.size[0]), int(im.size[1])
+
+
+def _check_extent(spec: MapYaml, width: int, height: int) -> None:
+    far_x = spec.origin[0] + width * spec.resolution
+    far_y = spec.origin[1] + height * spec.resolution
+    if max(abs(far_x), abs(far_y)) > MAX_COORD_M:
+        raise WorldError(
+            f"{spec.path}: the map reaches ({far_x:.4g}, {far_y:.4g}) m; x and y must lie within "
+            f"{MAX_COORD_M:g} m of 0 (check 'resolution' and 'origin')"
+        )
 
 
 def _read_pixels(image: Path, yaml_path: Path) -> tuple[np.ndarray, int, np.ndarray | None, bool]:
@@ -148,18 +226,13 @@ def _read_pixels(image: Path, yaml_path: Path) -> tuple[np.ndarray, int, np.ndar
     Arrays are in image order (row 0 at the top). The channel count is the number of channels
     map_server would sum in trinary mode; the caller drops alpha for scale / raw.
     """
-    if not image.exists():
-        raise WorldError(f"{yaml_path}: the map image {image} does not exist")
-    if image.is_dir():
-        raise WorldError(f"{yaml_path}: the map image {image} is a folder")
+    shown = clip(str(image), 100)
     try:
-        with Image.open(image) as im:
+        with _open_image(image, yaml_path) as im:
             im.load()
             img = im.copy() if getattr(im, "n_frames", 1) == 1 else im.convert(im.mode)
-    except UnidentifiedImageError:
-        raise WorldError(f"{yaml_path}: {image} is not an image that can be read") from None
-    except (OSError, ValueError, SyntaxError) as exc:
-        raise WorldError(f"{yaml_path}: cannot read the image {image} ({exc})") from None
+    except (OSError, ValueError, SyntaxError, EOFError) as exc:
+        raise WorldError(f"{yaml_path}: cannot read the image {shown} ({clip(str(exc), 80)})") from None
 
     mode = img.mode
     if mode == "1":
@@ -177,7 +250,7 @@ def _read_pixels(image: Path, yaml_path: Path) -> tuple[np.ndarray, int, np.ndar
 
     arr = np.asarray(img)
     if arr.size == 0:
-        raise WorldError(f"{yaml_path}: the map image {image} has no pixels")
+        raise WorldError(f"{yaml_path}: the map image {shown} has no pixels")
     if img.mode.startswith("I") or img.mode == "F":
         # 16-bit (or 32-bit) grey: keep the high byte of a 16-bit value, like SDL_image.
         if img.mode == "F":
@@ -188,13 +261,13 @@ def _read_pixels(image: Path, yaml_path: Path) -> tuple[np.ndarray, int, np.ndar
     if arr.ndim == 2:
         return arr.astype(np.int32), 1, None, False
     if arr.ndim != 3:
-        raise WorldError(f"{yaml_path}: the map image {image} has an unsupported layout {arr.shape}")
+        raise WorldError(f"{yaml_path}: the map image {shown} has an unsupported layout {arr.shape}")
     if img.mode == "LA":  # SDL_image expands grey + alpha to RGBA
         grey = arr[..., 0].astype(np.int32)
         alpha = arr[..., 1].astype(np.int32)
         return 3 * grey + alpha, 4, alpha, True
     channels = arr.shape[2]
-    total = arr.astype(np.int32).sum(axis=2)
+    total = arr.sum(axis=2, dtype=np.int32)
     return total, channels, arr[..., -1].astype(np.int32), img.mode == "RGBA"
 
 
@@ -224,6 +297,7 @@ def map_server_values(path: str | Path) -> tuple[np.ndarray, MapYaml]:
     """
     spec = read_map_yaml(path)
     total, n, last, has_alpha = _read_pixels(spec.image, spec.path)
+    _check_extent(spec, int(total.shape[1]), int(total.shape[0]))
     if spec.mode != "trinary" and has_alpha:
         # scale / raw: alpha is not averaged in
         total = total - last  # type: ignore[operator]
