@@ -23,6 +23,7 @@ from __future__ import annotations
 import json
 import logging
 import math
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -30,7 +31,8 @@ import numpy as np
 
 from vlmexplore.core.config import Config
 from vlmexplore.core.ports import Choice, DecisionContext, DecisionRecord, Selector
-from vlmexplore.draw.annotate import annotate_map
+from vlmexplore.draw.annotate import prompt_map
+from vlmexplore.draw.strip import save_strip
 from vlmexplore.vlm.chat import EmptyReply, TextPart
 from vlmexplore.vlm.parse import parse_reply
 from vlmexplore.vlm.prompt import corrective_text, decision_parts, load_prompt, to_png
@@ -118,6 +120,21 @@ class VlmSelector:
         choice.events.extend(res.events)
 
     def choose(self, ctx: DecisionContext) -> Choice:
+        shots: dict[int, np.ndarray] = {}
+
+        def capture(i: int) -> np.ndarray:
+            shots[i] = ctx.capture(i)
+            return shots[i]
+
+        choice = self._decide(replace(ctx, capture=capture))
+        if shots and self.out_dir is not None and self.vcfg.record:  # paper Figure 4(e), beside the exchanges
+            try:
+                save_strip(self.out_dir / "vlm" / "images", ctx.step, [shots[i] for i in sorted(shots)], choice.index)
+            except OSError as exc:
+                log.warning("could not write the frontier strip of decision %d: %s", ctx.step, exc)
+        return choice
+
+    def _decide(self, ctx: DecisionContext) -> Choice:
         n = len(ctx.frontiers)
         self.decisions += 1
         if n == 0:
@@ -129,9 +146,8 @@ class VlmSelector:
         if self.session.disabled:
             choice.events.append({"event": "provider_disabled", "message": self.session.disabled})
             return self._fallback(ctx, "provider_disabled", choice)
-        map_rgb = annotate_map(ctx.grid, ctx.pose, ctx.trajectory, ctx.scan_points, ctx.frontiers,
-                               ctx.decision_points, ctx.blacklist, max_px=self.vcfg.map_image_px)
-        map_png = to_png(map_rgb, self.vcfg.map_image_px)
+        map_rgb = prompt_map(ctx, self.vcfg)
+        map_png = to_png(map_rgb, self.vcfg.map_image_px if self.vcfg.map_scale == "fit" else None)
         images = [to_png(ctx.capture(i), self.vcfg.frontier_image_px) for i in range(n)]
         parts = decision_parts(self.prompt, map_png, images)
 
