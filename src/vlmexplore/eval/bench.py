@@ -173,20 +173,35 @@ def plan_bench(
 
 @contextmanager
 def bench_lock(root: Path) -> Iterator[None]:
-    """One bench per --out at a time (a killed bench releases it with its process)."""
+    """One bench per --out at a time. The lock file is removed when the bench ends; a killed bench
+    releases the lock with its process, and the next bench takes over the file it left."""
     root.mkdir(parents=True, exist_ok=True)
-    fh = (root / ".bench.lock").open("a+")
-    try:
+    path = root / ".bench.lock"
+    while True:
+        fh = path.open("a+")
         try:
             fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError:
+            fh.close()
             raise BenchError(f"another bench is running on {root}") from None
+        try:
+            same = os.stat(path).st_ino == os.fstat(fh.fileno()).st_ino
+        except FileNotFoundError:
+            same = False
+        if same:
+            break
+        fh.close()  # the bench that held it removed the file after we opened it: lock the new one
+    try:
         fh.seek(0)
         fh.truncate()
         fh.write(str(os.getpid()))
         fh.flush()
         yield
     finally:
+        try:
+            path.unlink()  # while still holding the lock, so no other bench holds this file
+        except FileNotFoundError:
+            pass
         fh.close()
 
 
