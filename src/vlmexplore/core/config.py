@@ -151,7 +151,7 @@ class LoopConfig:
     backtrack_order: BacktrackOrder = "euclidean"  # decision points nearest first by "euclidean" distance (paper) or "path" length
     backtrack_pop_picked: bool = False  # remove a decision point from the list when it is picked (paper code: true)
     backtrack_via_graph: bool = False  # arrive with the yaw of the visited-vertex graph's last edge (paper code: true)
-    sweep_candidates: int = num(1, 1, 100)  # the final sweep offers its k nearest (by path) frontiers; 2+ = a decision for the selector
+    sweep_candidates: int = num(5, 1, 100)  # the final sweep offers its k nearest (by path) frontiers; 2+ = a decision for the selector
 
 
 @dataclass
