@@ -1,4 +1,4 @@
-"""The paper's path-revisit histogram (Section IV, Figures 7 and 9).
+"""The paper's path-revisit histogram (Section IV, Figures 8 and 10).
 
 The paper: resample the 2D trajectory every 10 cm; for each point, look for *earlier* points
 within 5 cm, "excluding the immediate preceding points of the current path segment"; the point's
