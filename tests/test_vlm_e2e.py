@@ -44,7 +44,7 @@ def test_explore_with_a_fake_vlm_then_replay(tmp_path: Path, monkeypatch: pytest
     with FakeVlmServer(act) as srv:  # type: ignore[arg-type]
         rc = main(["explore", "--world", "apartment", "--seed", "1", "--selector", "vlm",
                    "--vlm-provider", "openai", "--vlm-base-url", srv.url("openai"),
-                   "--set", "vlm.backoff_s=0.01", "--set", DECIDE_MORE, "--out", str(live), "--quiet"])
+                   "--set", "vlm.retry_delay_s=0.01", "--set", DECIDE_MORE, "--out", str(live), "--quiet"])
     assert rc == 0
     res = json.loads((live / "result.json").read_text())
     assert res["termination"] == "complete"
@@ -60,7 +60,7 @@ def test_explore_with_a_fake_vlm_then_replay(tmp_path: Path, monkeypatch: pytest
 
     monkeypatch.delenv("OPENAI_API_KEY")
     rc = main(["explore", "--world", "apartment", "--seed", "1", "--selector", "vlm",
-               "--vlm-replay", str(live), "--set", "vlm.backoff_s=0.01", "--set", DECIDE_MORE, "--out", str(again),
+               "--vlm-replay", str(live), "--set", "vlm.retry_delay_s=0.01", "--set", DECIDE_MORE, "--out", str(again),
                "--quiet"])
     assert rc == 0
     assert (live / "trajectory.csv").read_text() == (again / "trajectory.csv").read_text()

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from vlmexplore.vlm.parse import parse_reply
+from vlmexplore.vlm.parse import parse, parse_reply
 
 
 @pytest.mark.parametrize("text, want", [
@@ -55,3 +55,36 @@ def test_rejected_with_reason(text: str | None, needle: str) -> None:
 def test_out_of_range_keeps_the_number() -> None:
     p = parse_reply("5\nbecause", 5)
     assert p.index is None and p.number == 5 and "0..4" in p.reason
+
+
+@pytest.mark.parametrize("text, want", [
+    ("2", 2),
+    ("2\nThe corridor leads on.", 2),
+    (" 3 \nwhy", 3),  # int() allows surrounding blanks
+    ("+1", 1),
+    ("4\r\nwhy", 4),
+])
+def test_strict_is_int_of_the_first_line(text: str, want: int) -> None:
+    p = parse(text, 5, "strict")
+    assert p.index == want and p.reason == ""
+
+
+@pytest.mark.parametrize("text, needle", [
+    ("**2**", "not an integer"),
+    ("Frontier 2", "not an integer"),
+    ("2.", "not an integer"),
+    ("\n2", "not an integer"),  # the first line is empty
+    ("2 - the hallway", "not an integer"),
+    ("", "empty"),
+    ("7", "out of range"),
+    ("-1", "out of range"),
+])
+def test_strict_rejects_what_the_forgiving_parser_reads(text: str, needle: str) -> None:
+    p = parse(text, 5, "strict")
+    assert p.index is None and needle in p.reason
+
+
+def test_the_parsers_by_name() -> None:
+    assert parse("**2**", 5) == parse_reply("**2**", 5)  # forgiving by default
+    assert parse("**2**", 5, "forgiving").index == 2
+    assert parse("1\nwhy", 5, "strict").reasoning == "why"

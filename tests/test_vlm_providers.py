@@ -13,7 +13,7 @@ from fakes.servers import EMPTY, REFUSE, FakeVlmServer, Request, slow, status, t
 from fakes.vlmctx import FAKE_KEY, KEY_VARS, clean_env, frontier_image, make_ctx, vlm_config  # noqa: F401
 from vlmexplore.core.errors import UserError
 from vlmexplore.selectors.vlm import make_selector
-from vlmexplore.vlm.prompt import MAP_CAPTION, paper_prompt
+from vlmexplore.vlm.prompt import MAP_CAPTION, builtin_prompt
 
 PROTOCOLS = ["gemini", "openai", "anthropic"]
 
@@ -61,7 +61,7 @@ def test_good_answer_and_the_papers_order(proto: str, tmp_path: Path, monkeypatc
     assert len(msgs) == 1 and msgs[0]["role"] == "user"
     parts = msgs[0]["parts"]
     assert [k for k, _ in parts] == ["text", "image", "text"] + ["image", "text"] * 3
-    assert parts[0][1] == paper_prompt()
+    assert parts[0][1] == builtin_prompt("paper_code")
     assert parts[2][1] == MAP_CAPTION
     for i in range(3):
         assert parts[4 + 2 * i][1] == f"Image for Frontier {i}."
@@ -189,7 +189,7 @@ def test_server_down_for_good_falls_back_and_episode_goes_on(
         proto: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, caplog: pytest.LogCaptureFixture) -> None:
     caplog.set_level(logging.DEBUG)
     with FakeVlmServer(default=status(503)) as srv:
-        sel = _selector(proto, srv, tmp_path, monkeypatch, max_retries=2)
+        sel = _selector(proto, srv, tmp_path, monkeypatch, max_attempts=3)
         ch = sel.choose(make_ctx(path_d=[4.0, 3.0, 1.0]))
         sel.close()
     assert (ch.index, ch.reason, ch.fallback, ch.calls) == (2, "fallback:server_error", True, 3)
@@ -304,7 +304,7 @@ def test_an_error_that_echoes_the_key_is_scrubbed(proto: str, code: int, tmp_pat
     caplog.set_level(logging.DEBUG)
     echo = status(code, message=f"API key {FAKE_KEY} not valid. Please pass a valid API key.")
     with FakeVlmServer(default=echo) as srv:
-        sel = _selector(proto, srv, tmp_path, monkeypatch, max_retries=1)
+        sel = _selector(proto, srv, tmp_path, monkeypatch, max_attempts=2)
         ch = sel.choose(make_ctx())
         sel.close()
     assert ch.fallback

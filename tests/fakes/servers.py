@@ -1,10 +1,15 @@
 """Fake VLM provider servers on 127.0.0.1 speaking each vendor's HTTP protocol.
 
-One :class:`FakeVlmServer` answers Gemini (``...:generateContent``), OpenAI-compatible
-(``.../chat/completions``, ``GET .../models``) and Anthropic (``.../messages``) requests, each in
-its own reply format, so the real SDKs can be pointed at it. Replies are scripted per request: a
-list of :class:`Act` consumed in order (then ``default``), or a callable ``f(request) -> Act``.
-Every request is recorded (method, path, headers, JSON body) for the tests to inspect.
+One :class:`FakeVlmServer` answers Gemini (``...:generateContent``, ``GET .../models/{m}``),
+OpenAI-compatible (``.../chat/completions``, ``GET .../models``) and Anthropic (``.../messages``,
+``GET /v1/models/{m}``) requests, each in its own reply format, so the real SDKs can be pointed at
+it. Replies to POSTs are scripted per request: a list of :class:`Act` consumed in order (then
+``default``), or a callable ``f(request) -> Act``; model lookups (GETs) answer from ``served``
+(None: any model name is served; the list holds ``model_id``), or ``models_act`` when set (e.g.
+``status(401)``). Every request is recorded (method, path, headers, JSON body).
+
+Hostile acts: ``trickle`` sends its whole response (status line, headers, body) one byte every
+``delay_s``; ``echo_headers`` answers ``0`` and then the request's headers, keys included.
 """
 
 from __future__ import annotations
@@ -23,7 +28,7 @@ from typing import Any
 class Act:
     """What the server does with one request."""
 
-    kind: str = "text"  # text | empty | refuse | status | slow | garbage_json
+    kind: str = "text"  # text | empty | refuse | status | slow | trickle | echo_headers
     text: str = "0\nIt is the nearest."
     status: int = 200
     retry_after: str | None = None
@@ -43,8 +48,14 @@ def slow(seconds: float, t: str = "0") -> Act:
     return Act("slow", text=t, delay_s=seconds)
 
 
+def trickle(every_s: float = 0.2, t: str = "0") -> Act:
+    """The response, status line first, one byte every ``every_s`` seconds."""
+    return Act("trickle", text=t, delay_s=every_s)
+
+
 EMPTY = Act("empty")
 REFUSE = Act("refuse")
+ECHO_HEADERS = Act("echo_headers")
 
 
 @dataclass
@@ -126,6 +137,8 @@ class FakeVlmServer:
     default: Act = field(default_factory=Act)
     requests: list[Request] = field(default_factory=list)
     model_id: str = "fake-vl-model"
+    served: tuple[str, ...] | None = None  # model names served (None: any; the list shows model_id)
+    models_act: Act | None = None  # how model lookups (GET) are answered instead, e.g. status(401)
 
     def __post_init__(self) -> None:
         self._lock = threading.Lock()
@@ -152,11 +165,45 @@ class FakeVlmServer:
                     pass
 
             def do_GET(self) -> None:  # noqa: N802
-                if self.path.rstrip("/").endswith("/models"):
+                headers = {k.lower(): v for k, v in self.headers.items()}
+                req = Request("GET", self.path, headers, {})
+                with server._lock:
+                    server.requests.append(req)
+                proto = ("gemini" if "x-goog-api-key" in headers else
+                         "anthropic" if "anthropic-version" in headers else "openai")
+                path = self.path.split("?", 1)[0].rstrip("/")
+                act = server.models_act
+                if act is not None and act.kind == "status":
+                    self._reply(act.status, _error_body(proto, act.status, act.message))
+                elif path.endswith("/models"):
+                    names = list(server.served) if server.served is not None else [server.model_id]
                     self._reply(200, {"object": "list", "data": [
-                        {"id": server.model_id, "object": "model", "created": 0, "owned_by": "fake"}]})
+                        {"id": m, "object": "model", "created": 0, "owned_by": "fake"} for m in names]})
+                elif "/models/" in path:
+                    name = path.rsplit("/models/", 1)[1]
+                    if server.served is not None and name not in server.served:
+                        self._reply(404, _error_body(proto, 404, f"model {name} not found"))
+                    elif proto == "gemini":
+                        self._reply(200, {"name": f"models/{name}", "displayName": name,
+                                          "supportedGenerationMethods": ["generateContent"]})
+                    else:
+                        self._reply(200, {"id": name, "type": "model", "display_name": name,
+                                          "created_at": "2026-01-01T00:00:00Z"})
                 else:
-                    self._reply(404, {"error": {"code": 404, "message": "not found"}})
+                    self._reply(404, _error_body(proto, 404, "not found"))
+
+            def _trickle(self, payload: Any, every_s: float) -> None:
+                data = json.dumps(payload).encode()
+                raw = (f"HTTP/1.1 200 OK\r\nContent-Type: application/json\r\nContent-Length: {len(data)}\r\n\r\n"
+                       .encode() + data)
+                self.close_connection = True
+                try:
+                    for i in range(len(raw)):
+                        self.wfile.write(raw[i:i + 1])
+                        self.wfile.flush()
+                        time.sleep(every_s)
+                except (BrokenPipeError, ConnectionResetError):  # the client gave up, as it must
+                    pass
 
             def do_POST(self) -> None:  # noqa: N802
                 n = int(self.headers.get("Content-Length") or 0)
@@ -174,6 +221,11 @@ class FakeVlmServer:
                     return
                 if act.kind == "slow":
                     time.sleep(act.delay_s)
+                if act.kind == "trickle":
+                    self._trickle(_ok_body(req, act, server.model_id), act.delay_s)
+                    return
+                if act.kind == "echo_headers":
+                    act = Act("text", text="0\n" + json.dumps(req.headers))
                 if act.kind == "status":
                     headers = {"Retry-After": act.retry_after} if act.retry_after is not None else {}
                     self._reply(act.status, _error_body(req.protocol, act.status, act.message), headers)

@@ -32,9 +32,9 @@ def vlm_config(provider: str, base_url: str = "", preset_paper: bool = False, **
     cfg.vlm.provider = provider
     cfg.vlm.base_url = base_url
     cfg.vlm.timeout_s = 2.0
-    cfg.vlm.max_retries = 2
-    cfg.vlm.backoff_s = 0.01
-    cfg.vlm.backoff_max_s = 1.0
+    cfg.vlm.max_attempts = 3
+    cfg.vlm.retry_delay_s = 0.01
+    cfg.vlm.retry_delay_max_s = 1.0
     for k, v in vlm.items():
         setattr(cfg.vlm, k, v)
     return cfg

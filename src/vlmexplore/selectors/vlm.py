@@ -2,9 +2,10 @@
 
 At a decision point: render the annotated map, capture one image facing each frontier
 (``ctx.capture(i)`` turns the robot), send text + map + frontier images in the paper's order in
-the episode's one chat, read the number off the reply.
+the episode's one chat, read the number off the reply (``vlm.parser``: ``strict`` is the paper's
+code's ``int(first line)``, ``forgiving`` reads a number dressed in markup).
 
-An unreadable or out-of-range reply (or an empty one):
+An unreadable or out-of-range reply (or an empty one, unless ``vlm.empty_reply = retry``):
 
 - ``vlm.invalid_reply_rule = "fallback"`` (ours): one corrective turn in the same chat if
   ``vlm.corrective_turn``, then the fallback selector (``nearest``) for this decision;
@@ -12,17 +13,28 @@ An unreadable or out-of-range reply (or an empty one):
   ``Choice(index=-1, reason="blacklist_all")``: **the explorer must blacklist every candidate
   of this decision** and go on (the paper's code does exactly that).
 
-A provider that fails (timeouts, 5xx, 429 after the retries; a refusal; a refused key) gives the
-fallback's choice for this decision, ``fallback=True``. Every fault, retry, corrective turn and
-fallback is in ``Choice.events``. ``Choice.latency_s`` is what the robot must wait (the calls and
-the backoff delays), ``tokens_in``/``tokens_out``/``calls`` what it cost.
+A question the provider never answers (timeouts, 5xx, 429 after the retries; a refusal; a refused
+key; the decision's time limit ``vlm.decision_timeout_s``):
+
+- ``vlm.on_error = "fallback"`` (``default``): the fallback's choice for this decision, ``fallback=True``;
+- ``vlm.on_error = "stop"`` (``paper``: the exception left after its retries ended the run): raises
+  :class:`~vlmexplore.vlm.chat.VlmError`, an ``EpisodeStop`` whose termination is ``vlm_error``.
+
+Every fault, retry, new chat, corrective turn and fallback is in ``Choice.events``.
+``Choice.latency_s`` is what the robot must wait (the calls and the retry delays),
+``tokens_in``/``tokens_out``/``calls`` what it cost. :meth:`VlmSelector.summary` counts the
+decisions the model made and those that fell back.
+
+:func:`make_selector` checks the provider before the episode starts
+(:func:`vlmexplore.vlm.preflight.check`): an unreachable server, an unknown model or a refused key
+is one line naming the flag to fix, before the robot moves.
 """
 
 from __future__ import annotations
 
 import json
 import logging
-import math
+from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -33,31 +45,16 @@ from vlmexplore.core.config import Config
 from vlmexplore.core.ports import Choice, DecisionContext, DecisionRecord, Selector
 from vlmexplore.draw.annotate import prompt_map
 from vlmexplore.draw.strip import save_strip
-from vlmexplore.vlm.chat import EmptyReply, TextPart
-from vlmexplore.vlm.parse import parse_reply
+from vlmexplore.util.redact import redact
+from vlmexplore.vlm.chat import EmptyReply, TextPart, VlmError
+from vlmexplore.vlm.parse import PARSERS, parse
+from vlmexplore.vlm.preflight import check
 from vlmexplore.vlm.prompt import corrective_text, decision_parts, load_prompt, to_png
 from vlmexplore.vlm.providers import Provider, make_provider
 from vlmexplore.vlm.providers.base import ProviderSetupError
 from vlmexplore.vlm.session import ChatSession
 
 log = logging.getLogger(__name__)
-
-
-class _PathNearest:
-    """Fallback used when no geometric selector can be loaded: the shortest path, else index 0."""
-
-    name = "nearest"
-
-    def choose(self, ctx: DecisionContext) -> Choice:
-        d = ctx.path_distances()
-        finite = [(v, i) for i, v in enumerate(d) if math.isfinite(v)]
-        return Choice(index=min(finite)[1] if finite else 0, reason="nearest")
-
-    def outcome(self, record: DecisionRecord) -> None:
-        pass
-
-    def close(self) -> None:
-        pass
 
 
 def _make_fallback(cfg: Config, rng: np.random.Generator) -> Selector:
@@ -71,40 +68,65 @@ def _make_fallback(cfg: Config, rng: np.random.Generator) -> Selector:
         return sel
     except UnknownName:
         raise ProviderSetupError(f"unknown vlm.fallback selector {name!r}") from None
-    except ImportError:
-        if name != "nearest":
-            raise ProviderSetupError(f"vlm.fallback selector {name!r} is not available") from None
-        return _PathNearest()
+
+
+CHOICES = {
+    "invalid_reply_rule": ("fallback", "blacklist_all"),
+    "parser": tuple(PARSERS),
+    "on_error": ("fallback", "stop"),
+    "retry_errors": ("transient", "all"),
+    "empty_reply": ("invalid", "retry"),
+}
+
+
+def _check_choices(vcfg: Any) -> None:
+    for key, allowed in CHOICES.items():
+        value = getattr(vcfg, key)
+        if value not in allowed:
+            raise ProviderSetupError(f"vlm.{key} must be one of {', '.join(allowed)}; got {value!r}")
+    if not vcfg.decision_timeout_s > 0:
+        raise ProviderSetupError(f"vlm.decision_timeout_s must be positive, got {vcfg.decision_timeout_s}")
 
 
 class VlmSelector:
     name = "vlm"
 
     def __init__(self, cfg: Config, rng: np.random.Generator, out_dir: Path | None = None,
-                 provider: Provider | None = None) -> None:
+                 provider: Provider | None = None, sleep: Callable[[float], None] | None = None) -> None:
         self.cfg = cfg
         self.vcfg = cfg.vlm
-        if self.vcfg.invalid_reply_rule not in ("fallback", "blacklist_all"):
-            raise ProviderSetupError(
-                f"vlm.invalid_reply_rule must be 'fallback' or 'blacklist_all', got {self.vcfg.invalid_reply_rule!r}")
-        self.prompt = load_prompt(self.vcfg.prompt_file)
+        _check_choices(self.vcfg)
+        self.prompt = load_prompt(self.vcfg.prompt)
         self.fallback = _make_fallback(cfg, rng)
         self.provider = provider if provider is not None else make_provider(self.vcfg)
         self.out_dir = out_dir
         record_dir = out_dir / "vlm" if (out_dir is not None and self.vcfg.record) else None
-        self.session = ChatSession(self.provider, self.vcfg, record_dir)
-        self.decisions = 0
+        self.session = ChatSession(self.provider, self.vcfg, record_dir, sleep=sleep)
+        self.replay_of = str(getattr(self.provider, "source", "")) if self.provider.simulated else ""
+        if self.replay_of:
+            log.info("VLM answers are a replay of %s (no network)", self.replay_of)
+        self.decisions = 0  # times asked
+        self.answered = 0  # choices the model made (vlm, vlm:corrected)
+        self.unreadable = 0  # unreadable replies answered by blacklisting every candidate (paper rule)
         self.fallbacks = 0
         self.skipped_forced = 0
         self._asked: dict[int, str] = {}  # step -> how the choice was made (for outcome notes)
 
     # -- the decision -------------------------------------------------------------------------
 
-    def _fallback(self, ctx: DecisionContext, cause: str, base: Choice) -> Choice:
+    def _fallback(self, ctx: DecisionContext, cause: str, base: Choice, error: str = "") -> Choice:
+        """The fallback selector's choice; with ``vlm.on_error = stop`` a provider failure (any cause
+        but an unreadable reply) ends the episode instead."""
+        if self.vcfg.on_error == "stop" and cause != "invalid_reply":
+            raise VlmError(f"VLM decision at step {ctx.step} failed ({cause}"
+                           f"{': ' + error if error else ''}); vlm.on_error is 'stop'")
         fb = self.fallback.choose(ctx)
         self.fallbacks += 1
         base.events.append({"event": "fallback", "cause": cause, "selector": self.fallback.name, "index": fb.index})
-        log.warning("VLM decision at step %d fell back to %s (%s)", ctx.step, self.fallback.name, cause)
+        if self.provider.simulated:
+            log.info("replayed: VLM decision at step %d fell back to %s (%s)", ctx.step, self.fallback.name, cause)
+        else:
+            log.warning("VLM decision at step %d fell back to %s (%s)", ctx.step, self.fallback.name, cause)
         base.index = fb.index
         base.reason = f"fallback:{cause}"
         base.reasoning = fb.reasoning
@@ -151,23 +173,26 @@ class VlmSelector:
         images = [to_png(ctx.capture(i), self.vcfg.frontier_image_px) for i in range(n)]
         parts = decision_parts(self.prompt, map_png, images)
 
-        res = self.session.ask(parts, ctx.step, "decision")
+        budget = self.vcfg.decision_timeout_s
+        res = self.session.ask(parts, ctx.step, "decision", budget_s=budget)
         self._account(choice, res)
         if res.reply is None:
-            return self._fallback(ctx, res.error.kind if res.error else "provider", choice)
-        parsed = parse_reply(res.reply.text, n)
+            return self._failed(ctx, res, choice)
+        parsed = parse(res.reply.text, n, self.vcfg.parser)
         if parsed.index is None:
             choice.events.append({"event": "invalid_reply", "reason": parsed.reason, "reply": res.reply.text[:200]})
             if self.vcfg.corrective_turn:
                 choice.events.append({"event": "corrective_turn", "reason": parsed.reason})
-                res2 = self.session.ask([TextPart(corrective_text(parsed.reason, n))], ctx.step, "corrective")
+                res2 = self.session.ask([TextPart(corrective_text(parsed.reason, n))], ctx.step, "corrective",
+                                        budget_s=budget - choice.latency_s)
                 self._account(choice, res2)
                 if res2.reply is None:
-                    return self._fallback(ctx, res2.error.kind if res2.error else "provider", choice)
-                parsed = parse_reply(res2.reply.text, n)
+                    return self._failed(ctx, res2, choice)
+                parsed = parse(res2.reply.text, n, self.vcfg.parser)
                 if parsed.index is not None:
                     choice.index, choice.reason, choice.reasoning = parsed.index, "vlm:corrected", parsed.reasoning
                     self._asked[ctx.step] = "your choice"
+                    self.answered += 1
                     return choice
                 choice.events.append({"event": "invalid_reply", "reason": parsed.reason,
                                       "reply": res2.reply.text[:200]})
@@ -175,11 +200,18 @@ class VlmSelector:
                 choice.index, choice.reason = -1, "blacklist_all"
                 choice.events.append({"event": "blacklist_all", "reason": parsed.reason})
                 self._asked[ctx.step] = "blacklist_all"
+                self.unreadable += 1
                 return choice
             return self._fallback(ctx, "invalid_reply", choice)
         choice.index, choice.reasoning = parsed.index, parsed.reasoning
         self._asked[ctx.step] = "your choice"
+        self.answered += 1
         return choice
+
+    def _failed(self, ctx: DecisionContext, res: Any, choice: Choice) -> Choice:
+        err = res.error
+        detail = redact(str(err), self.provider.secrets())[:200] if err is not None else ""
+        return self._fallback(ctx, err.kind if err is not None else "provider", choice, detail)
 
     # -- after the decision ------------------------------------------------------------------
 
@@ -197,9 +229,10 @@ class VlmSelector:
     def summary(self) -> dict[str, Any]:
         t = self.session.totals
         return {"provider": self.provider.name, "model": self.provider.model, "decisions": self.decisions,
+                "answered": self.answered, "unreadable": self.unreadable, "fallbacks": self.fallbacks,
                 "calls": t["calls"], "wait_s": round(t["latency_s"], 3), "tokens_in": t["tokens_in"],
-                "tokens_out": t["tokens_out"], "fallbacks": self.fallbacks, "failed_requests": t["failures"],
-                "skipped_forced": self.skipped_forced}
+                "tokens_out": t["tokens_out"], "failed_requests": t["failures"], "new_chats": t["new_chats"],
+                "skipped_forced": self.skipped_forced, "replay_of": self.replay_of}
 
     def close(self) -> None:
         if self.session.log.folder is not None:
@@ -212,8 +245,16 @@ class VlmSelector:
 
 
 def make_selector(cfg: Config, rng: np.random.Generator, out_dir: Path | None = None) -> VlmSelector:
-    """Build the selector; a missing SDK, key, prompt file or replay record fails here, in one line."""
-    return VlmSelector(cfg, rng, out_dir)
+    """Build the selector and check its provider (:func:`vlmexplore.vlm.preflight.check`): a missing
+    SDK or key, a bad base URL, an unreachable server, an unknown model, a refused key, a prompt file
+    or replay record that cannot be read all fail here, in one line, before the episode starts."""
+    sel = VlmSelector(cfg, rng, out_dir)
+    try:
+        check(cfg.vlm, sel.provider)
+    except BaseException:
+        sel.close()
+        raise
+    return sel
 
 
 __all__ = ["EmptyReply", "VlmSelector", "make_selector"]

@@ -6,6 +6,8 @@ import hashlib
 from dataclasses import dataclass, field
 from typing import Literal
 
+from vlmexplore.core.errors import EpisodeStop
+
 Role = Literal["user", "model"]
 
 
@@ -59,6 +61,7 @@ class ProviderError(Exception):
 
     kind = "provider_error"
     retryable = False
+    status: int | None = None  # the HTTP status, when there was one
 
     def __init__(self, message: str, latency_s: float = 0.0) -> None:
         super().__init__(message)
@@ -101,6 +104,16 @@ class Refused(ClientError):
     kind = "refused"
 
 
+class ModelNotFound(ClientError):
+    """The server does not serve the model asked for (``listed``: the models it does list, if known)."""
+
+    kind = "model_not_found"
+
+    def __init__(self, message: str, latency_s: float = 0.0, listed: list[str] | None = None) -> None:
+        super().__init__(message, latency_s)
+        self.listed = list(listed or [])
+
+
 class AuthError(ClientError):
     """The key was refused (401/403): no later request can succeed either."""
 
@@ -108,15 +121,24 @@ class AuthError(ClientError):
 
 
 class EmptyReply(ProviderError):
-    """The model answered with no text (treated like an unreadable reply)."""
+    """The model answered with no text: an unreadable reply, or an error retried
+    (``vlm.empty_reply``)."""
 
     kind = "empty"
+
+
+class VlmError(EpisodeStop):
+    """A question the provider never answered, with ``vlm.on_error = stop``: the episode ends with
+    termination ``vlm_error`` (the paper's code: the exception left after its retries ended the run)."""
+
+    def __init__(self, message: str) -> None:
+        super().__init__("vlm_error", message)
 
 
 ERROR_TYPES: dict[str, type[ProviderError]] = {
     cls.kind: cls
     for cls in (ProviderError, ProviderTimeout, NetworkError, ServerError, RateLimited, ClientError, Refused,
-                AuthError, EmptyReply)
+                ModelNotFound, AuthError, EmptyReply)
 }
 
 
@@ -137,11 +159,3 @@ def parse_retry_after(value: str | None) -> float | None:
         return max(0.0, when.timestamp() - time.time())
     except (TypeError, ValueError, IndexError, OverflowError):
         return None
-
-
-def scrub(text: str, secrets: list[str] | tuple[str, ...]) -> str:
-    """``text`` with every secret (API key) replaced by ``***``."""
-    for s in secrets:
-        if s and len(s) >= 4:
-            text = text.replace(s, "***")
-    return text

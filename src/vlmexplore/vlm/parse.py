@@ -1,12 +1,17 @@
-"""Reading the chosen frontier off a reply.
+"""Reading the chosen frontier off a reply (``vlm.parser``).
 
-The paper asks for the number alone on the first line and the reasoning after it; its code does
-``int(first_line)``. We are strict about *where* the number is (the first non-blank line) and
-forgiving about how it is dressed: ``2``, ``2.``, ``(2)``, ``**2**``, ``Frontier 2``,
-``frontier #2``, ``Answer: 2``, a code fence around it, leading blanks, and ``2 - the corridor``
-(the number first, then a separator and prose) are all read as 2. Rejected, with a reason:
-an empty reply, no number on the first line, several different numbers on it, prose before the
-number that is not one of a few answer words, and a number out of range.
+The paper asks for the number alone on the first line and the reasoning after it.
+
+- ``strict`` (preset ``paper``): what its code does, ``int(first line)``: Python's ``int`` of the
+  reply's first line (surrounding blanks and a sign allowed), anything else unreadable;
+- ``forgiving`` (preset ``default``): strict about *where* the number is (the first non-blank line)
+  and forgiving about how it is dressed: ``2``, ``2.``, ``(2)``, ``**2**``, ``Frontier 2``,
+  ``frontier #2``, ``Answer: 2``, a code fence around it, leading blanks, and ``2 - the corridor``
+  (the number first, then a separator and prose) are all read as 2. Rejected, with a reason: an
+  empty reply, no number on the first line, several different numbers on it, prose before the
+  number that is not one of a few answer words.
+
+Both reject a number out of range.
 """
 
 from __future__ import annotations
@@ -82,3 +87,25 @@ def parse_reply(text: str | None, n: int) -> Parsed:
     if not 0 <= value < n:
         return Parsed(None, f"frontier {value} is out of range (0..{n - 1})", reasoning, value)
     return Parsed(value, "", reasoning, value)
+
+
+def parse_strict(text: str | None, n: int) -> Parsed:
+    """The paper's code: ``int(first line)``, in range 0..n-1, or why not."""
+    if text is None or not text.strip():
+        return Parsed(None, "empty reply")
+    first, _, rest = text.partition("\n")
+    try:
+        value = int(first)
+    except ValueError:
+        return Parsed(None, f"the first line is not an integer: {first[:60]!r}", rest.strip())
+    if not 0 <= value < n:
+        return Parsed(None, f"frontier {value} is out of range (0..{n - 1})", rest.strip(), value)
+    return Parsed(value, "", rest.strip(), value)
+
+
+PARSERS = {"forgiving": parse_reply, "strict": parse_strict}
+
+
+def parse(text: str | None, n: int, parser: str = "forgiving") -> Parsed:
+    """The reply read by the parser named ``parser`` (``forgiving`` or ``strict``)."""
+    return PARSERS[parser](text, n)

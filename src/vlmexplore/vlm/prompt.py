@@ -1,10 +1,17 @@
 """The prompt of one decision, in the paper's order.
 
 Parts (in the order the paper's code sends them): the text prompt, the annotated map, "Current
-occupancy map.", then for each frontier i its image and "Image for Frontier i.". The text is the
-paper's prompt (``prompts/paper.txt``, verbatim from Section III-C) unless the user gives a file
-(``vlm.prompt_file``), which replaces it whole. Images go as PNG, their longest side bounded by
-``vlm.map_image_px`` / ``vlm.frontier_image_px``.
+occupancy map.", then for each frontier i its image and "Image for Frontier i.". The text is
+``vlm.prompt``: a prompt shipped in ``prompts/`` by name, or a file path, which replaces it whole:
+
+- ``paper_code`` (both presets): the prompt of the authors' code, which produced the paper's
+  results: the printed prompt plus three rules (finish the current area first, "similar to
+  depth-first search"; avoid frontiers near pitch-black areas, which cannot be traversed; the robot
+  cannot climb stairs) and the number alone on the first line;
+- ``paper_text``: the prompt printed in the paper (Section III-C), word for word.
+
+Images go as PNG, their longest side bounded by ``vlm.map_image_px`` / ``vlm.frontier_image_px``
+(0: as captured).
 """
 
 from __future__ import annotations
@@ -17,6 +24,7 @@ import numpy as np
 
 from vlmexplore.core.errors import UserError
 from vlmexplore.draw.annotate import encode_png
+from vlmexplore.util.files import read_text_capped
 from vlmexplore.vlm.chat import ImagePart, Part, TextPart
 
 MAP_CAPTION = "Current occupancy map."
@@ -26,21 +34,27 @@ class PromptError(UserError):
     pass
 
 
-def paper_prompt() -> str:
-    return resources.files("vlmexplore.vlm").joinpath("prompts/paper.txt").read_text(encoding="utf-8").strip()
+PROMPTS = ("paper_code", "paper_text")
+PROMPT_MAX_BYTES = 1_000_000
 
 
-def load_prompt(prompt_file: str = "") -> str:
-    """The prompt text: the user's file if given, else the paper's."""
-    if not prompt_file:
-        return paper_prompt()
-    path = Path(prompt_file).expanduser()
-    try:
-        text = path.read_text(encoding="utf-8").strip()
-    except FileNotFoundError:
-        raise PromptError(f"prompt file not found: {path}") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise PromptError(f"cannot read prompt file {path}: {exc.__class__.__name__}") from None
+def builtin_prompt(name: str) -> str:
+    """The text of a prompt shipped with the package (one of :data:`PROMPTS`)."""
+    if name not in PROMPTS:
+        raise PromptError(f"unknown prompt {name!r}; choose from {', '.join(PROMPTS)} or give a file path")
+    return resources.files("vlmexplore.vlm").joinpath(f"prompts/{name}.txt").read_text(encoding="utf-8").strip()
+
+
+def load_prompt(spec: str = "paper_code") -> str:
+    """The prompt text: a shipped prompt by name, else the file ``spec``."""
+    if spec in PROMPTS:
+        return builtin_prompt(spec)
+    if not spec.strip():
+        raise PromptError(f"vlm.prompt is empty; choose from {', '.join(PROMPTS)} or give a file path")
+    path = Path(spec).expanduser()
+    if not path.exists() and not path.is_symlink() and not path.suffix and "/" not in spec:
+        raise PromptError(f"unknown prompt {spec!r}; choose from {', '.join(PROMPTS)} or give a file path")
+    text = read_text_capped(path, PROMPT_MAX_BYTES, "prompt file", PromptError).strip()
     if not text:
         raise PromptError(f"prompt file {path} is empty")
     return text
@@ -51,7 +65,8 @@ def frontier_caption(i: int) -> str:
 
 
 def to_png(rgb: np.ndarray, max_side: int | None) -> bytes:
-    """PNG bytes of an RGB image, shrunk (never enlarged) so its longest side is at most ``max_side``."""
+    """PNG bytes of an RGB image, shrunk (never enlarged) so its longest side is at most ``max_side``
+    (``0`` or ``None``: as it is)."""
     img: np.ndarray = np.ascontiguousarray(rgb, dtype=np.uint8)
     if img.ndim == 2:
         img = np.repeat(img[:, :, None], 3, axis=2)

@@ -10,7 +10,8 @@ Layout under ``<episode>/vlm/``:
 - ``NNNN_request.json``: the whole chat as sent (text, and image file names with their sha256);
 - ``images/NNNN_<name>.png``: each image once, when first sent.
 
-Nothing written here ever contains the API key: every string goes through :func:`scrub`.
+Nothing written here ever contains the API key: every string goes through
+:func:`vlmexplore.util.redact.redact`.
 """
 
 from __future__ import annotations
@@ -20,7 +21,8 @@ from pathlib import Path
 from typing import Any
 
 from vlmexplore.util.atomic import atomic_write
-from vlmexplore.vlm.chat import ImagePart, ProviderError, RateLimited, Reply, TextPart, Turn, scrub
+from vlmexplore.util.redact import redact
+from vlmexplore.vlm.chat import ImagePart, ProviderError, RateLimited, Reply, TextPart, Turn
 
 
 class ExchangeLog:
@@ -37,7 +39,7 @@ class ExchangeLog:
             self._fh = (folder / "exchanges.jsonl").open("a", encoding="utf-8")
 
     def _s(self, text: str) -> str:
-        return scrub(text, self.secrets)
+        return redact(text, self.secrets)
 
     def _image_file(self, p: ImagePart) -> str:
         sha = p.sha256

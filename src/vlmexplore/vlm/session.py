@@ -1,25 +1,40 @@
-"""One persistent chat per episode, kept by us (so a retry never loses it).
+"""One persistent chat per episode, with the paper's code's failure handling as named options.
 
 - The history is a list of :class:`~vlmexplore.vlm.chat.Turn`; each request sends all of it.
-  Unlike the paper's code (a new chat on every retry), a failed request is retried with the same
-  history; a request that fails for good is taken back out, so the chat stays user/model/user...
 - Cost bound: only the ``keep_images_turns`` most recent user turns that carry images keep them;
   older ones keep their text, and each image becomes the text ``[image omitted]``
   (``0`` keeps every image, as the paper).
-- Faults: each request has a timeout (``vlm.timeout_s``); timeouts, network errors, 5xx and 429 are
-  retried up to ``vlm.max_retries`` times with exponential backoff (``backoff_s`` x 2^k, at most
-  ``backoff_max_s``), waiting at least what Retry-After asks (a Retry-After beyond
-  ``backoff_max_s`` gives up at once). Refusals and other 4xx are not retried; a refused key (401/403)
-  disables the provider for the rest of the episode.
-- An empty reply is a reply (text ``""``): the selector treats it as unreadable.
+- Attempts: a question is sent at most ``vlm.max_attempts`` times. Which faults are retried is
+  ``vlm.retry_errors``: ``transient`` (timeouts, network errors, 5xx, 429) or ``all`` (any error, a
+  refusal and a refused key included: the paper's code, whose ``safe_send`` catches everything).
+  An empty reply is an unreadable answer, or with ``vlm.empty_reply = retry`` an error that is
+  retried (the paper's code).
+- Delays: ``retry_delay_s`` x ``retry_backoff``^k, at most ``retry_delay_max_s``, and at least
+  what a Retry-After asks (one beyond ``retry_delay_max_s`` gives up at once). The paper's code:
+  5 s, factor 1.
+- ``vlm.retry_new_chat``: a retry starts a new chat that holds only the question being retried,
+  so the episode's history is lost from then on (the paper's code). Otherwise (``default``) a
+  retry resends the same history, and a question that fails for good is taken back out, so the
+  chat stays user/model/user...
+- Deadlines: each request must end within ``vlm.timeout_s`` in all (the provider's HTTP client
+  enforces it on every socket operation), and a whole question, retries, delays and a corrective
+  turn included, within the ``budget_s`` the selector gives (``vlm.decision_timeout_s`` per decision).
+  Both count what the robot waits (:attr:`AskResult.latency_s`), so a replay gives up at the same
+  point as the recorded run.
+- A refused key (401/403) that is not retried disables the provider for the rest of the episode.
 - Time: :attr:`AskResult.latency_s` is what the robot waited: every call's latency plus every
-  backoff delay. With a simulated provider (replay) the delays are counted but not slept.
-- Every attempt is recorded (:mod:`vlmexplore.vlm.record`).
+  retry delay. With a simulated provider (replay) the delays are counted, not slept; otherwise
+  they are slept with the injected ``sleep`` (tests pass one that does not wait).
+- Secrets: a reply is scrubbed of the key (and base-URL credentials) before anything keeps it,
+  so a server that echoes the request's headers cannot put the key in a record or a reasoning.
+- Every attempt is recorded (:mod:`vlmexplore.vlm.record`). Faults are logged as warnings, or, in
+  a replay, as info lines that say they are replayed.
 """
 
 from __future__ import annotations
 
 import logging
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -27,17 +42,18 @@ from pathlib import Path
 from typing import Any
 
 from vlmexplore.core.config import VlmConfig
+from vlmexplore.util.redact import redact
 from vlmexplore.vlm.chat import (
     AuthError,
     EmptyReply,
     ImagePart,
     Part,
     ProviderError,
+    ProviderTimeout,
     RateLimited,
     Reply,
     TextPart,
     Turn,
-    scrub,
 )
 from vlmexplore.vlm.providers.base import Provider
 from vlmexplore.vlm.record import ExchangeLog
@@ -46,6 +62,11 @@ log = logging.getLogger(__name__)
 
 OMITTED = "[image omitted]"
 EMPTY_PLACEHOLDER = "(empty reply)"
+
+
+def wall_sleep(seconds: float) -> None:
+    """The wait between retries with a real provider (tests replace it)."""
+    time.sleep(seconds)
 
 
 @dataclass
@@ -61,15 +82,16 @@ class AskResult:
 
 class ChatSession:
     def __init__(self, provider: Provider, cfg: VlmConfig, record_dir: Path | None = None,
-                 sleep: Callable[[float], None] = time.sleep) -> None:
+                 sleep: Callable[[float], None] | None = None) -> None:
         self.provider = provider
         self.cfg = cfg
         self.history: list[Turn] = []
         self.pending_notes: list[str] = []
         self.disabled: str = ""  # why the provider is off for the rest of the episode
-        self._sleep = sleep
+        self._sleep = sleep if sleep is not None else wall_sleep
         self.log = ExchangeLog(record_dir, provider.secrets(), provider.name, provider.model)
-        self.totals = {"calls": 0, "latency_s": 0.0, "tokens_in": 0, "tokens_out": 0, "failures": 0}
+        self.totals = {"calls": 0, "latency_s": 0.0, "tokens_in": 0, "tokens_out": 0, "failures": 0,
+                       "new_chats": 0}
 
     # -- the chat ---------------------------------------------------------------------------------
 
@@ -97,15 +119,29 @@ class ChatSession:
 
     def _delay(self, attempt: int, err: ProviderError) -> float | None:
         """Seconds to wait before retry ``attempt`` (1-based), or None to give up."""
-        base = min(self.cfg.backoff_max_s, self.cfg.backoff_s * (2 ** (attempt - 1)))
+        c = self.cfg
+        base = min(c.retry_delay_max_s, c.retry_delay_s * (c.retry_backoff ** (attempt - 1)))
         if isinstance(err, RateLimited) and err.retry_after is not None:
-            if err.retry_after > self.cfg.backoff_max_s:
+            if err.retry_after > c.retry_delay_max_s:
                 return None
             return max(base, err.retry_after)
         return base
 
-    def ask(self, parts: list[Part], step: int, kind: str = "decision") -> AskResult:
-        """Add a user turn, send the chat, append and return the reply (or why there is none)."""
+    def _retryable(self, err: ProviderError) -> bool:
+        if isinstance(err, EmptyReply):
+            return self.cfg.empty_reply == "retry"
+        return self.cfg.retry_errors == "all" or err.retryable
+
+    def _warn(self, msg: str, *args: Any) -> None:
+        if self.provider.simulated:
+            log.info("replayed: " + msg, *args)
+        else:
+            log.warning(msg, *args)
+
+    def ask(self, parts: list[Part], step: int, kind: str = "decision", budget_s: float = math.inf) -> AskResult:
+        """Add a user turn, send the chat, append and return the reply (or why there is none).
+
+        ``budget_s``: seconds of waiting this question may take in all (requests and delays)."""
         res = AskResult(reply=None)
         if self.disabled:
             res.error = AuthError(self.disabled)
@@ -113,26 +149,38 @@ class ChatSession:
             return res
         notes, self.pending_notes = self.pending_notes, []
         head: list[Part] = [TextPart("\n".join(notes))] if notes else []
-        self.history.append(Turn("user", head + list(parts)))
-        attempts = 1 + max(0, self.cfg.max_retries)
+        turn = Turn("user", head + list(parts))
+        self.history.append(turn)
+        attempts = max(1, self.cfg.max_attempts)
+        secrets = self._secrets()
         for attempt in range(1, attempts + 1):
+            left = budget_s - res.latency_s
+            if left <= 0:
+                res.error = ProviderTimeout(f"the decision's time limit (vlm.decision_timeout_s) ran out after "
+                                            f"{res.calls} request(s)")
+                res.events.append({"event": "give_up", "kind": kind, "reason": "decision_timeout"})
+                break
+            timeout = min(self.cfg.timeout_s, left)
             sent = self.view()
             reply: Reply | None = None
             err: ProviderError | None = None
             try:
-                reply = self.provider.send(sent, self.cfg.timeout_s)
+                reply = self.provider.send(sent, timeout)
             except EmptyReply as exc:
-                reply = Reply("", 0, 0, exc.latency_s, self.provider.model, "empty")
                 err = exc
+                if self.cfg.empty_reply != "retry":
+                    reply = Reply("", 0, 0, exc.latency_s, self.provider.model, "empty")
             except ProviderError as exc:
                 err = exc
+            if reply is not None:
+                reply.text = redact(reply.text, secrets)  # a reply that echoes the key keeps none of it
             res.calls += 1
             # Rounded as recorded, so that a replay adds up to the very same simulated wait.
             lat = round(reply.latency_s if reply is not None else (err.latency_s if err else 0.0), 6)
             res.latency_s += lat
-            recorded_reply = None if isinstance(err, EmptyReply) else reply
             if reply is not None:
-                self.log.write(step=step, kind=kind, attempt=attempt, sent=sent, timeout_s=self.cfg.timeout_s,
+                recorded_reply = None if isinstance(err, EmptyReply) else reply
+                self.log.write(step=step, kind=kind, attempt=attempt, sent=sent, timeout_s=timeout,
                                reply=recorded_reply, error=err)
                 res.tokens_in += reply.tokens_in
                 res.tokens_out += reply.tokens_out
@@ -140,29 +188,34 @@ class ChatSession:
                 self.history.append(Turn("model", [TextPart(text)]))
                 if err is not None:
                     res.events.append({"event": "empty_reply", "kind": kind, "attempt": attempt,
-                                       "message": scrub(str(err), self._secrets())})
+                                       "message": redact(str(err), secrets)})
                 res.reply = reply
+                res.error = None
                 break
             assert err is not None
-            msg = scrub(str(err), self._secrets())
+            msg = redact(str(err), secrets)
             ev: dict[str, Any] = {"event": "fault", "kind": kind, "error": err.kind, "attempt": attempt,
                                   "message": msg, "latency_s": round(lat, 3)}
             if isinstance(err, RateLimited):
                 ev["retry_after_s"] = err.retry_after
             res.events.append(ev)
-            log.warning("VLM %s request failed (%s, attempt %d/%d): %s", kind, err.kind, attempt, attempts, msg)
+            self._warn("VLM %s request failed (%s, attempt %d/%d): %s", kind, err.kind, attempt, attempts, msg)
             res.error = err
             delay: float | None = None
-            if isinstance(err, AuthError):
+            retry = self._retryable(err) and attempt < attempts
+            if isinstance(err, AuthError) and not retry:
                 self.disabled = f"the provider refused the key ({msg})"
-            elif err.retryable and attempt < attempts:
+            elif retry:
                 delay = self._delay(attempt, err)
                 delay = None if delay is None else round(delay, 6)
                 if delay is None:
                     res.events.append({"event": "give_up", "kind": kind,
-                                       "reason": "Retry-After beyond backoff_max_s",
+                                       "reason": "Retry-After beyond retry_delay_max_s",
                                        "retry_after_s": getattr(err, "retry_after", None)})
-            self.log.write(step=step, kind=kind, attempt=attempt, sent=sent, timeout_s=self.cfg.timeout_s,
+                elif res.latency_s + delay >= budget_s:
+                    res.events.append({"event": "give_up", "kind": kind, "reason": "decision_timeout"})
+                    delay = None
+            self.log.write(step=step, kind=kind, attempt=attempt, sent=sent, timeout_s=timeout,
                            reply=None, error=err, delay_s=delay or 0.0)
             if delay is None:
                 break
@@ -170,8 +223,14 @@ class ChatSession:
             res.latency_s += delay
             if not self.provider.simulated and delay > 0:
                 self._sleep(delay)
+            if self.cfg.retry_new_chat:
+                # The paper's code: a new chat with no history, holding only the question retried.
+                self.history = [turn]
+                self.totals["new_chats"] += 1
+                res.events.append({"event": "new_chat", "kind": kind, "attempt": attempt + 1})
         if res.reply is None:
-            self.history.pop()  # the chat stays user/model alternating; the notes go with the next turn
+            if self.history and self.history[-1] is turn:
+                self.history.pop()  # the chat stays user/model alternating; the notes go with the next turn
             self.pending_notes = notes + self.pending_notes
             self.totals["failures"] += 1
         self.totals["calls"] += res.calls

@@ -30,7 +30,7 @@ from __future__ import annotations
 
 from vlmexplore.core.config import VlmConfig
 from vlmexplore.util.loader import load_attr
-from vlmexplore.vlm.providers.base import Provider, ProviderSetupError
+from vlmexplore.vlm.providers.base import Provider, ProviderSetupError, check_base_url
 
 PROVIDERS: dict[str, str] = {
     "gemini": "vlmexplore.vlm.providers.gemini:GeminiProvider",
@@ -46,8 +46,9 @@ def make_provider(cfg: VlmConfig) -> Provider:
         raise ProviderSetupError(f"unknown VLM provider {cfg.provider!r}; choose from {', '.join(PROVIDERS)}")
     if cfg.timeout_s <= 0:
         raise ProviderSetupError(f"vlm.timeout_s must be positive, got {cfg.timeout_s}")
-    if cfg.max_retries < 0:
-        raise ProviderSetupError(f"vlm.max_retries must be >= 0, got {cfg.max_retries}")
+    if cfg.max_attempts < 1:
+        raise ProviderSetupError(f"vlm.max_attempts must be at least 1, got {cfg.max_attempts}")
+    check_base_url(cfg.base_url)
     provider: Provider = load_attr(PROVIDERS[cfg.provider])(cfg)
     return provider
 

@@ -1,6 +1,7 @@
 """Anthropic Claude through ``anthropic``. Key from ``ANTHROPIC_API_KEY``.
 
 ``vlm.temperature`` is not sent: the Messages API of this SDK (2.x) has no temperature parameter.
+:meth:`AnthropicProvider.check` looks the model up (``GET /v1/models/{model}``).
 """
 
 from __future__ import annotations
@@ -10,9 +11,11 @@ import time
 from typing import Any
 
 from vlmexplore.core.config import VlmConfig
+from vlmexplore.util.redact import url_secrets
 from vlmexplore.vlm.chat import (
     EmptyReply,
     ImagePart,
+    ModelNotFound,
     NetworkError,
     ProviderError,
     ProviderTimeout,
@@ -22,6 +25,7 @@ from vlmexplore.vlm.chat import (
     Turn,
 )
 from vlmexplore.vlm.providers.base import elapsed_error_message, error_for_status, key_from_env, require_sdk
+from vlmexplore.vlm.providers.deadline import deadline
 
 DEFAULT_MODEL = "claude-sonnet-4-5"
 KEY_VARS = ("ANTHROPIC_API_KEY",)
@@ -35,15 +39,33 @@ class AnthropicProvider:
         require_sdk("anthropic", "anthropic")
         import anthropic
 
+        from vlmexplore.vlm.providers.http import deadline_client
+
         self._anthropic = anthropic
         self._cfg = cfg
         self._key = key_from_env(KEY_VARS, "anthropic")
+        self._http_client = deadline_client(cfg.base_url, cfg.timeout_s)
         self._client = anthropic.Anthropic(api_key=self._key, base_url=cfg.base_url or None, max_retries=0,
-                                           timeout=cfg.timeout_s)
+                                           timeout=cfg.timeout_s,
+                                           http_client=self._http_client)
         self.model = cfg.model or DEFAULT_MODEL
+        self.key_vars = KEY_VARS
+        self.has_key = True
 
     def secrets(self) -> list[str]:
-        return [self._key]
+        return [self._key] + url_secrets(self._cfg.base_url)
+
+    def check(self, timeout_s: float) -> list[str]:
+        t0 = time.monotonic()
+        try:
+            with deadline(timeout_s):
+                info = self._client.with_options(timeout=timeout_s).models.retrieve(self.model)
+        except Exception as exc:  # noqa: BLE001 - mapped to typed errors below
+            err = self._map(exc, time.monotonic() - t0)
+            if err.status == 404:
+                raise ModelNotFound(f"model {self.model!r} not found: {err}") from None
+            raise err from None
+        return [str(getattr(info, "id", self.model))]
 
     @staticmethod
     def _messages(history: list[Turn]) -> list[dict[str, Any]]:
@@ -66,9 +88,10 @@ class AnthropicProvider:
     def send(self, history: list[Turn], timeout_s: float) -> Reply:
         t0 = time.monotonic()
         try:
-            r = self._client.with_options(timeout=timeout_s).messages.create(
-                model=self.model, max_tokens=self._cfg.max_output_tokens,
-                messages=self._messages(history))  # type: ignore[arg-type]
+            with deadline(timeout_s):
+                r = self._client.with_options(timeout=timeout_s).messages.create(
+                    model=self.model, max_tokens=self._cfg.max_output_tokens,
+                    messages=self._messages(history))  # type: ignore[arg-type]
         except Exception as exc:  # noqa: BLE001 - mapped to typed errors below
             raise self._map(exc, time.monotonic() - t0) from None
         latency = time.monotonic() - t0
@@ -94,7 +117,8 @@ class AnthropicProvider:
         return ProviderError(msg, latency)
 
     def close(self) -> None:
-        try:
-            self._client.close()
-        except Exception:  # noqa: BLE001
-            pass
+        for c in (self._client, self._http_client):  # the SDK may leave a client it was given open
+            try:
+                c.close()
+            except Exception:  # noqa: BLE001 - closing is best effort
+                pass

@@ -4,9 +4,12 @@ from __future__ import annotations
 
 import importlib
 import os
+import urllib.parse
 from typing import Protocol, runtime_checkable
 
 from vlmexplore.core.errors import UserError
+from vlmexplore.util.redact import redact
+from vlmexplore.util.text import shorten
 from vlmexplore.vlm.chat import (
     AuthError,
     ClientError,
@@ -35,10 +38,37 @@ class Provider(Protocol):
         ...
 
     def secrets(self) -> list[str]:
-        """Strings that must never be written anywhere (the API key)."""
+        """Strings that must never be written anywhere (the API key, credentials in the base URL)."""
+        ...
+
+    def check(self, timeout_s: float) -> list[str]:
+        """One cheap request (a model list or lookup) that proves the server answers, takes the key
+        and serves the model; returns the models it lists (may be empty). Raises a
+        :class:`~vlmexplore.vlm.chat.ProviderError` (:class:`~vlmexplore.vlm.chat.ModelNotFound` for
+        an unknown model)."""
         ...
 
     def close(self) -> None: ...
+
+
+def check_base_url(url: str) -> None:
+    """``vlm.base_url`` must be empty or an http(s) URL with a host (one line otherwise)."""
+    if not url:
+        return
+    shown = shorten(redact(url), 80)
+    try:
+        parts = urllib.parse.urlsplit(url)
+        ok = parts.scheme in ("http", "https") and bool(parts.hostname)
+        _ = parts.port  # a port that is not a number raises here
+    except ValueError:
+        ok = False
+    if not ok:
+        raise ProviderSetupError(f"--vlm-base-url must be an http:// or https:// URL with a host, got {shown!r}")
+
+
+def shown_url(url: str) -> str:
+    """The base URL as it may be shown: credentials masked, cut to one short line."""
+    return shorten(redact(url), 80)
 
 
 def require_sdk(module: str, extra_hint: str) -> None:
@@ -62,20 +92,22 @@ def key_from_env(names: tuple[str, ...], provider: str, required: bool = True) -
 
 def elapsed_error_message(exc: BaseException, secrets: list[str]) -> str:
     """A one-line, key-free description of an SDK exception."""
-    from vlmexplore.vlm.chat import scrub
-
     msg = str(exc).replace("\n", " ").strip() or exc.__class__.__name__
-    return scrub(f"{exc.__class__.__name__}: {msg}"[:300], secrets)
+    return redact(f"{exc.__class__.__name__}: {msg}", secrets)[:300]
 
 
 def error_for_status(code: int, msg: str, retry_after: str | None, latency: float) -> ProviderError:
     """The typed error for an HTTP status, the same rule for every vendor: 429 rate limited
     (honouring Retry-After), 401/403 auth, 408 and 5xx (Anthropic's 529 too) retryable server
     errors, anything else a client error."""
+    err: ProviderError
     if code == 429:
-        return RateLimited(msg, parse_retry_after(retry_after), latency)
-    if code in (401, 403):
-        return AuthError(msg, latency)
-    if code >= 500 or code == 408:
-        return ServerError(msg, latency)
-    return ClientError(msg, latency)
+        err = RateLimited(msg, parse_retry_after(retry_after), latency)
+    elif code in (401, 403):
+        err = AuthError(msg, latency)
+    elif code >= 500 or code == 408:
+        err = ServerError(msg, latency)
+    else:
+        err = ClientError(msg, latency)
+    err.status = code
+    return err

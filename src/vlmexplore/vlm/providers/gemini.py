@@ -1,7 +1,9 @@
 """Google Gemini through google-genai (the paper's model: gemini-2.5-pro).
 
 Key from ``GEMINI_API_KEY`` or ``GOOGLE_API_KEY``. ``vlm.base_url`` points the SDK elsewhere (a
-proxy, or a test server). The SDK's own retries are off; the session retries.
+proxy, or a test server). The SDK's own retries are off; the session retries. ``vlm.temperature``
+None sends none (the paper's code). :meth:`GeminiProvider.check` looks the model up
+(``models.get``).
 """
 
 from __future__ import annotations
@@ -10,9 +12,11 @@ import time
 from typing import Any
 
 from vlmexplore.core.config import VlmConfig
+from vlmexplore.util.redact import url_secrets
 from vlmexplore.vlm.chat import (
     EmptyReply,
     ImagePart,
+    ModelNotFound,
     NetworkError,
     ProviderError,
     ProviderTimeout,
@@ -22,6 +26,7 @@ from vlmexplore.vlm.chat import (
     Turn,
 )
 from vlmexplore.vlm.providers.base import elapsed_error_message, error_for_status, key_from_env, require_sdk
+from vlmexplore.vlm.providers.deadline import deadline
 
 DEFAULT_MODEL = "gemini-2.5-pro"
 KEY_VARS = ("GEMINI_API_KEY", "GOOGLE_API_KEY")
@@ -39,6 +44,8 @@ class GeminiProvider:
         from google import genai
         from google.genai import types
 
+        from vlmexplore.vlm.providers.http import deadline_client
+
         self._types = types
         self.model = cfg.model or DEFAULT_MODEL
         self._cfg = cfg
@@ -46,11 +53,31 @@ class GeminiProvider:
                                 "retry_options": types.HttpRetryOptions(attempts=1)}
         if cfg.base_url:
             opts["base_url"] = cfg.base_url
+        self._http_client = deadline_client(cfg.base_url, cfg.timeout_s)
+        opts["httpx_client"] = self._http_client
         self._timeout_s = cfg.timeout_s
         self._client = genai.Client(api_key=self._key, http_options=types.HttpOptions(**opts))
+        self.key_vars = KEY_VARS
+        self.has_key = True
 
     def secrets(self) -> list[str]:
-        return [self._key]
+        return [self._key] + url_secrets(self._cfg.base_url)
+
+    def _http(self, timeout_s: float) -> Any:
+        t = self._types
+        return t.HttpOptions(timeout=int(max(1.0, timeout_s * 1000)), retry_options=t.HttpRetryOptions(attempts=1))
+
+    def check(self, timeout_s: float) -> list[str]:
+        t0 = time.monotonic()
+        try:
+            with deadline(timeout_s):
+                info = self._client.models.get(model=self.model, config={"http_options": self._http(timeout_s)})
+        except Exception as exc:  # noqa: BLE001 - mapped to typed errors below
+            err = self._map(exc, time.monotonic() - t0)
+            if err.status == 404:
+                raise ModelNotFound(f"model {self.model!r} not found: {err}") from None
+            raise err from None
+        return [str(getattr(info, "name", "") or self.model)]
 
     def _contents(self, history: list[Turn]) -> list[Any]:
         t = self._types
@@ -68,15 +95,15 @@ class GeminiProvider:
     def send(self, history: list[Turn], timeout_s: float) -> Reply:
         t = self._types
         config = t.GenerateContentConfig(
-            temperature=self._cfg.temperature,
+            temperature=self._cfg.temperature,  # None: not sent
             max_output_tokens=self._cfg.max_output_tokens,
-            http_options=t.HttpOptions(timeout=int(max(1.0, timeout_s * 1000)),
-                                       retry_options=t.HttpRetryOptions(attempts=1)),
+            http_options=self._http(timeout_s),
         )
         t0 = time.monotonic()
         try:
-            r = self._client.models.generate_content(model=self.model, contents=self._contents(history),
-                                                     config=config)
+            with deadline(timeout_s):
+                r = self._client.models.generate_content(model=self.model, contents=self._contents(history),
+                                                         config=config)
         except Exception as exc:  # noqa: BLE001 - mapped to typed errors below
             raise self._map(exc, time.monotonic() - t0) from None
         latency = time.monotonic() - t0
@@ -122,7 +149,8 @@ class GeminiProvider:
         return ProviderError(msg, latency)
 
     def close(self) -> None:
-        try:
-            self._client.close()
-        except Exception:  # noqa: BLE001 - closing is best effort
-            pass
+        for c in (self._client, self._http_client):  # the SDK leaves a client it was given open
+            try:
+                c.close()
+            except Exception:  # noqa: BLE001 - closing is best effort
+                pass

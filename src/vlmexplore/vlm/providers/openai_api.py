@@ -2,7 +2,8 @@
 
 Key from ``OPENAI_API_KEY``. With ``vlm.base_url`` (e.g. ``http://localhost:8000/v1``) the key
 may be absent: local servers ignore it, so a placeholder is sent. With a base URL and no model
-name, the server's first listed model (``GET /models``) is used.
+name, the server's first listed model (``GET /models``) is used. :meth:`OpenAIProvider.check` lists
+the models and checks the one asked for is among them. ``vlm.temperature`` None sends none.
 """
 
 from __future__ import annotations
@@ -12,10 +13,11 @@ import time
 from typing import Any
 
 from vlmexplore.core.config import VlmConfig
+from vlmexplore.util.redact import url_secrets
 from vlmexplore.vlm.chat import (
-    ClientError,
     EmptyReply,
     ImagePart,
+    ModelNotFound,
     NetworkError,
     ProviderError,
     ProviderTimeout,
@@ -25,6 +27,7 @@ from vlmexplore.vlm.chat import (
     Turn,
 )
 from vlmexplore.vlm.providers.base import elapsed_error_message, error_for_status, key_from_env, require_sdk
+from vlmexplore.vlm.providers.deadline import deadline
 
 DEFAULT_MODEL = "gpt-4o"  # the model the paper compared against
 KEY_VARS = ("OPENAI_API_KEY",)
@@ -39,15 +42,39 @@ class OpenAIProvider:
         require_sdk("openai", "openai")
         import openai
 
+        from vlmexplore.vlm.providers.http import deadline_client
+
         self._openai = openai
         self._cfg = cfg
         self._key = key_from_env(KEY_VARS, "openai", required=not cfg.base_url)
+        self._http_client = deadline_client(cfg.base_url, cfg.timeout_s)
         self._client = openai.OpenAI(api_key=self._key or PLACEHOLDER_KEY, base_url=cfg.base_url or None,
-                                     max_retries=0, timeout=cfg.timeout_s)
+                                     max_retries=0, timeout=cfg.timeout_s,
+                                     http_client=self._http_client)
         self.model = cfg.model or ("" if cfg.base_url else DEFAULT_MODEL)
+        self.key_vars = KEY_VARS
+        self.has_key = bool(self._key)
 
     def secrets(self) -> list[str]:
-        return [self._key] if self._key else []
+        return ([self._key] if self._key else []) + url_secrets(self._cfg.base_url)
+
+    def check(self, timeout_s: float) -> list[str]:
+        t0 = time.monotonic()
+        try:
+            with deadline(timeout_s):
+                ids = [m.id for m in self._client.with_options(timeout=timeout_s).models.list().data]
+        except Exception as exc:  # noqa: BLE001 - mapped to typed errors below
+            err = self._map(exc, time.monotonic() - t0)
+            if err.status in (404, 405) and self._cfg.base_url and self.model:
+                return []  # a server without a model list (some proxies): nothing more to check here
+            raise err from None
+        if not self.model:
+            if not ids:
+                raise ModelNotFound("the server lists no model: pass --vlm-model")
+            self.model = ids[0]
+        elif self.model not in ids and f"{self.model}:latest" not in ids:
+            raise ModelNotFound(f"model {self.model!r} is not listed", listed=ids)
+        return ids
 
     @staticmethod
     def _messages(history: list[Turn]) -> list[dict[str, Any]]:
@@ -66,29 +93,20 @@ class OpenAIProvider:
             out.append({"role": "user", "content": content})
         return out
 
-    def _resolve_model(self, timeout_s: float) -> None:
-        if self.model:
-            return
-        try:
-            models = self._client.with_options(timeout=timeout_s).models.list()
-            first = next(iter(models.data), None)
-        except Exception as exc:  # noqa: BLE001
-            raise self._map(exc, 0.0) from None
-        if first is None:
-            raise ClientError("the server lists no model: pass --vlm-model")
-        self.model = first.id
-
     def send(self, history: list[Turn], timeout_s: float) -> Reply:
-        self._resolve_model(timeout_s)
-        kwargs: dict[str, Any] = {"model": self.model, "messages": self._messages(history),
-                                  "temperature": self._cfg.temperature}
+        if not self.model:
+            self.check(timeout_s)
+        kwargs: dict[str, Any] = {"model": self.model, "messages": self._messages(history)}
+        if self._cfg.temperature is not None:
+            kwargs["temperature"] = self._cfg.temperature
         if self._cfg.base_url:
             kwargs["max_tokens"] = self._cfg.max_output_tokens  # what vLLM / Ollama read
         else:
             kwargs["max_completion_tokens"] = self._cfg.max_output_tokens
         t0 = time.monotonic()
         try:
-            r = self._client.with_options(timeout=timeout_s).chat.completions.create(**kwargs)
+            with deadline(timeout_s):
+                r = self._client.with_options(timeout=timeout_s).chat.completions.create(**kwargs)
         except Exception as exc:  # noqa: BLE001 - mapped to typed errors below
             raise self._map(exc, time.monotonic() - t0) from None
         latency = time.monotonic() - t0
@@ -120,7 +138,8 @@ class OpenAIProvider:
         return ProviderError(msg, latency)
 
     def close(self) -> None:
-        try:
-            self._client.close()
-        except Exception:  # noqa: BLE001
-            pass
+        for c in (self._client, self._http_client):  # the SDK may leave a client it was given open
+            try:
+                c.close()
+            except Exception:  # noqa: BLE001 - closing is best effort
+                pass

@@ -41,10 +41,16 @@ class ReplayProvider:
             raise ProviderSetupError(f"cannot read VLM record {cfg.replay_file}: {exc.__class__.__name__}") from None
         self._i = 0
         self.model = str(self._ex[0].get("model", "")) if self._ex else (cfg.model or "")
+        self.source = cfg.replay_file
+        self.key_vars: tuple[str, ...] = ()
+        self.has_key = False
         self._warned = False
 
     def secrets(self) -> list[str]:
         return []
+
+    def check(self, timeout_s: float) -> list[str]:
+        return [self.model] if self.model else []  # the record was read when the provider was built
 
     @property
     def remaining(self) -> int:
