@@ -34,7 +34,7 @@ def test_method_ends_a_real_world(method: str, extra: list[str], min_coverage: f
     )
     assert proc.returncode == 0, proc.stderr[-2000:]
     result = json.loads((out / "result.json").read_text())
-    assert result["termination"] == "complete"
+    assert result["termination"] == "no_frontiers"  # the baseline's own stop rule
     assert result["coverage"] >= min_coverage
     assert 0 <= result["distance_m"] < 400
     lines = [json.loads(x) for x in (out / "decisions.jsonl").read_text().splitlines()]

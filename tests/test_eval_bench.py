@@ -50,9 +50,9 @@ def test_expand_matrix(tmp_path: Path) -> None:
     for name in ("a/map.yaml", "b/map.yaml", "b/house.json", "b/c/map.yaml", "notes.md"):
         (tmp_path / name).write_text("x")
     labels = [lab for lab, _ in expand_worlds(str(tmp_path))]
-    assert labels == ["a", "b-c", "b-house", "b"]
+    assert labels == ["a", "c", "house", "b"]  # a map.yaml is named after its folder
     assert [lab for lab, _ in expand_worlds(f"{tmp_path}/a/map.yaml,{tmp_path}/b/map.yaml,office")] == [
-        "a-map", "b-map", "office"]
+        "a", "b", "office"]
     assert expand_methods("nearest,vlm,explore_lite,nbv,tour") == [
         ("nearest", "frontier", "nearest"), ("vlm", "frontier", "vlm"), ("explore_lite", "explore_lite", "nearest"),
         ("nbv", "nbv", "nearest"), ("tour", "tour", "nearest")]

@@ -7,6 +7,7 @@ import os
 import sys
 from pathlib import Path
 
+from vlmexplore.commands.args import add_config_args, add_vlm_args, config_overrides
 from vlmexplore.core.errors import UserError
 from vlmexplore.eval.executors import DEFAULT_RUNNER
 
@@ -26,11 +27,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     b.add_argument("--seeds", default="3", help="N (seeds 0..N-1) or a comma-separated list (default 3)")
     b.add_argument("--workers", type=int, default=None, help=f"parallel episodes (default: cores, {os.cpu_count()})")
     b.add_argument("--out", required=True, help="output folder (reused to resume)")
-    b.add_argument("--preset", default="default", choices=("default", "paper"))
-    b.add_argument("--config", dest="config_file", default=None, help="YAML config file for every episode")
-    b.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
-                   help="config override for every episode (repeatable)")
-    b.add_argument("--max-distance", type=float, default=None, help="stop each episode after M metres")
+    add_config_args(b, seed_help=None)  # every episode; --seeds chooses the seeds
+    add_vlm_args(b)
     b.add_argument("--executor", default="local", choices=("local", "ray"))
     b.add_argument("--ray-address", default=None, help="Ray cluster address (default: $RAY_ADDRESS, else a local Ray)")
     b.add_argument("--retry-failed", action="store_true", help="run failed episodes again")
@@ -68,7 +66,7 @@ def _bench(args: argparse.Namespace) -> int:
         raise UserError("--workers must be at least 1")
     plan = plan_bench(
         args.worlds, args.methods, args.seeds, args.out, preset=args.preset, config_file=args.config_file,
-        overrides=args.overrides, max_distance=args.max_distance, retry_failed=args.retry_failed, runner=args.runner,
+        overrides=config_overrides(args), max_distance=args.max_distance, retry_failed=args.retry_failed, runner=args.runner,
     )
     address = args.ray_address or os.environ.get("RAY_ADDRESS") or None
     stats = run_bench(plan, workers=args.workers, executor=args.executor, ray_address=address,

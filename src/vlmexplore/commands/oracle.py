@@ -37,12 +37,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
 
 
 def run(args: argparse.Namespace) -> int:
-    from vlmexplore.commands.explore import parse_start
     from vlmexplore.core.config import SimConfig
     from vlmexplore.eval.oracle import draw_oracle, plan_oracle
     from vlmexplore.worlds.catalogue import load_world
+    from vlmexplore.worlds.label import world_label
     from vlmexplore.worlds.resample import resample
-    from vlmexplore.worlds.start import validate_start
+    from vlmexplore.worlds.start import parse_start, resolve_start
 
     for name, v in (("--target", args.target), ("--spacing", args.spacing), ("--radius", args.radius),
                     ("--robot-radius", args.robot_radius)):
@@ -51,14 +51,10 @@ def run(args: argparse.Namespace) -> int:
     if args.target > 1:
         raise UserError(f"--target is a fraction in (0, 1], got {args.target}")
     world = resample(load_world(args.world, seed=args.seed), SimConfig().grid_cell_m)  # the simulator's grid
-    if args.start is not None:
-        start = validate_start(world, *parse_start(args.start), robot_radius_m=args.robot_radius)
-    else:
-        assert world.start is not None
-        start = tuple(float(v) for v in world.start)  # type: ignore[assignment]
+    start = resolve_start(world, parse_start(args.start) if args.start is not None else None, args.robot_radius)
     try:
         result = plan_oracle(world, start, robot_radius_m=args.robot_radius, radius_m=args.radius,
-                             target=args.target, spacing_m=args.spacing)
+                             target=args.target, spacing_m=args.spacing, label=world_label(args.world))
     except ValueError as exc:  # the simulator's geometry refuses the start
         raise UserError(str(exc)) from None
     if args.png:
@@ -71,7 +67,7 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(result.to_dict()))
     else:
-        print(f"oracle {world.name}: {result.distance_m:.1f} m to {100 * result.target:.0f}% coverage "
+        print(f"oracle {result.world}: {result.distance_m:.1f} m to {100 * result.target:.0f}% coverage "
               f"({result.n_viewpoints} viewpoints, full tour {result.full_tour_m:.1f} m, coverage "
               f"{100 * result.coverage:.1f}%; MST of viewpoints {result.mst_m:.1f} m, lower bound ~"
               f"{result.lower_bound_m:.1f} m)", file=sys.stdout)

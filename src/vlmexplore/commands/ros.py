@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 
+from vlmexplore.commands.args import add_config_args, add_vlm_args, config_overrides
 from vlmexplore.runner.registry import SELECTORS
 
 
@@ -18,17 +19,10 @@ def _ros_args(p: argparse.ArgumentParser) -> None:
                    help="ROS remappings and private parameters, e.g. map:=/rtabmap/grid_map _speedup:=10")
 
 
-def _config_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--preset", default="default", choices=["default", "paper"])
-    p.add_argument("--config", dest="config_file", default=None, help="YAML file of config sections")
-    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a config value, e.g. --set frontier.max_distance_m=4 (repeatable)")
-    p.add_argument("--seed", type=int, default=0)
-
-
 def cmd_ros(args: argparse.Namespace) -> int:
     from vlmexplore.ros.explorer_node import run_explorer
 
+    args.overrides = config_overrides(args)  # --set, then the --vlm-* flags
     return run_explorer(args)
 
 
@@ -41,12 +35,8 @@ def cmd_ros_sim(args: argparse.Namespace) -> int:
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p = sub.add_parser("ros", help="run the explorer as a ROS 1 node (map, TF, move_base, RViz markers)")
     p.add_argument("--selector", default="nearest", choices=sorted(SELECTORS), help="frontier selector")
-    _config_args(p)
-    p.add_argument("--max-distance", type=float, default=None, help="stop after this many metres")
-    p.add_argument("--vlm-provider", default=None, help="gemini, openai, anthropic or replay")
-    p.add_argument("--vlm-model", default=None)
-    p.add_argument("--vlm-base-url", default=None, help="e.g. http://localhost:8000/v1 for vLLM / Ollama")
-    p.add_argument("--vlm-replay", default=None, help="episode folder (or exchanges file) to replay")
+    add_config_args(p, seed_help="seed of the selector's random draws")
+    add_vlm_args(p)
     p.add_argument("--out", default=None, help="episode folder (default: a new folder under runs/)")
     p.add_argument("--force", action="store_true", help="overwrite an existing episode folder")
     p.add_argument("--node-name", default="vlmexplore_explorer")
@@ -73,7 +63,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
 
     s = sub.add_parser("ros-sim", help="serve the simulated robot over ROS 1 (map, TF, odom, camera, move_base)")
     s.add_argument("--world", dest="world", default=None, help="catalogue name, generated spec or map file")
-    _config_args(s)
+    add_config_args(s, seed_help="chooses the world's start pose, as for explore", max_distance=False)
     s.add_argument("--start", default=None, help="start pose X,Y[,YAW] (default: the world's start for --seed)")
     s.add_argument("--speedup", dest="speedup", type=float, default=None,
                    help="simulated seconds per wall second (1); /clock is published")

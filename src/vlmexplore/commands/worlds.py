@@ -11,7 +11,7 @@ import numpy as np
 
 from vlmexplore.worlds.catalogue import default_world_name, list_worlds, load_world
 from vlmexplore.worlds.render import save_png, world_image
-from vlmexplore.worlds.start import DEFAULT_ROBOT_RADIUS_M, validate_start
+from vlmexplore.worlds.start import DEFAULT_ROBOT_RADIUS_M, parse_start, validate_start
 from vlmexplore.worlds.world import FREE, OUT_OF_BOUNDS, WALL, World, WorldError
 
 
@@ -62,18 +62,6 @@ def _cmd_list(args: argparse.Namespace) -> int:
     return 0
 
 
-def _parse_start(text: str) -> tuple[float, float, float]:
-    try:
-        parts = [float(v) for v in text.split(",")]
-    except ValueError:
-        raise WorldError(f"--start {text!r} is not X,Y or X,Y,YAW") from None
-    if len(parts) == 2:
-        parts.append(0.0)
-    if len(parts) != 3:
-        raise WorldError(f"--start {text!r} is not X,Y or X,Y,YAW")
-    return parts[0], parts[1], parts[2]
-
-
 def world_facts(world: World) -> dict[str, Any]:
     counts = np.bincount(world.cells.ravel(), minlength=3)
     w_m, h_m = world.size_m
@@ -108,7 +96,7 @@ def _cmd_show(args: argparse.Namespace) -> int:
     if args.start is not None:
         if not (math.isfinite(args.robot_radius) and args.robot_radius > 0):
             raise WorldError(f"--robot-radius must be > 0, not {args.robot_radius}")
-        x, y, yaw = _parse_start(args.start)
+        x, y, yaw = parse_start(args.start)
         world.start = validate_start(world, x, y, yaw, args.robot_radius)
     facts = world_facts(world)
     if args.png:

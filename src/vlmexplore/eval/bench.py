@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import fcntl
 import os
-import re
 import sys
 import time
 from collections.abc import Iterator
@@ -32,60 +31,54 @@ from vlmexplore.eval.executors import (
 )
 from vlmexplore.runner.registry import METHODS, SELECTORS
 from vlmexplore.worlds.catalogue import expand_world_set
-
-WORLD_SUFFIXES = (".yaml", ".yml", ".json")
+from vlmexplore.worlds.label import GENERIC_STEMS, WORLD_SUFFIXES, clean_label, is_world_file, world_label
 
 
 class BenchError(UserError):
     pass
 
 
-def _label(text: str) -> str:
-    return re.sub(r"[^A-Za-z0-9_.-]+", "-", text).strip("-_.") or "world"
-
-
 def expand_worlds(spec: str) -> list[tuple[str, str]]:
     """``--worlds``: comma-separated names, files or folders -> [(label, world argument)].
 
-    A folder means every *.yaml / *.yml / *.json under it (recursively), labelled by its path
-    relative to the folder (``nav2-depot``); a file is labelled by its name (with its parent's
-    name when two files share one); a name is passed through as it is."""
+    A folder means every *.yaml / *.yml / *.json under it (recursively). Every world is labelled by
+    :func:`~vlmexplore.worlds.label.world_label`, the same however it is spelled (``depot`` for
+    ``nav2/depot.yaml``, ``brsu-c069`` for ``brsu-c069/map.yaml``, ``office`` for the catalogue
+    name); two different maps with the same label get the name of the folder above
+    (``x-room``, ``y-room``). Naming one world twice is an error."""
     items = [w for s in spec.split(",") if s.strip() for w in expand_world_set(s.strip())]  # "real" -> its worlds
     if not items:
         raise BenchError("--worlds is empty")
     out: list[tuple[str, str]] = []
-    files: list[Path] = []
     for item in items:
         p = Path(item).expanduser()
         if p.is_dir():
             found = sorted(q for q in p.rglob("*") if q.suffix.lower() in WORLD_SUFFIXES and q.is_file())
             if not found:
                 raise BenchError(f"no world files (*.yaml, *.json) under {p}")
-            for q in found:
-                parts = list(q.relative_to(p).with_suffix("").parts)
-                if len(parts) > 1 and parts[-1].lower() == "map":  # aws_small_house/map.yaml -> aws_small_house
-                    parts = parts[:-1]
-                out.append((_label("-".join(parts)), str(q.resolve())))
-        elif p.suffix.lower() in WORLD_SUFFIXES or p.exists():
+            out.extend((world_label(str(q.resolve())), str(q.resolve())) for q in found)
+        elif is_world_file(item) or p.exists():
             if not p.exists():
                 raise BenchError(f"world file not found: {p}")
-            files.append(p)
-            out.append(("", str(p.resolve())))
+            out.append((world_label(str(p.resolve())), str(p.resolve())))
         else:
-            out.append((_label(item), item))
-    # label files: stem, or parent-stem where stems collide
-    stems = [Path(a).stem for lab, a in out if not lab]
-    for i, (lab, arg) in enumerate(out):
-        if not lab:
+            out.append((world_label(item), item))
+    for k, (lab, arg) in enumerate(out):
+        if arg in (a for _, a in out[:k]):
+            raise BenchError(f"--worlds names the world {lab!r} twice ({arg})")
+    # different maps with the same label: told apart by the folder above the one that named them
+    labels = [lab for lab, _ in out]
+    for k, (lab, arg) in enumerate(out):
+        if labels.count(lab) > 1 and Path(arg).is_absolute():
             q = Path(arg)
-            name = q.stem if stems.count(q.stem) == 1 else f"{q.parent.name}-{q.stem}"
-            out[i] = (_label(name), arg)
+            above = q.parent.parent if q.stem.lower() in GENERIC_STEMS else q.parent
+            out[k] = (clean_label(f"{above.name}-{lab}"), arg)
     seen: dict[str, int] = {}
-    for i, (lab, arg) in enumerate(out):
+    for k, (lab, arg) in enumerate(out):
         n = seen.get(lab, 0)
         seen[lab] = n + 1
         if n:
-            out[i] = (f"{lab}-{n + 1}", arg)
+            out[k] = (f"{lab}-{n + 1}", arg)
     return out
 
 

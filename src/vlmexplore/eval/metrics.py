@@ -19,6 +19,7 @@ import numpy as np
 
 from vlmexplore.core.errors import UserError
 from vlmexplore.eval.revisit import RADIUS_M, SPACING_M, revisit_counts, revisit_histogram
+from vlmexplore.worlds.label import world_label
 
 COVERAGE_LEVELS = (0.90, 0.95, 0.99)
 BENCH_FILE = "bench.json"  # written by ``vlmexplore bench`` next to result.json: its labels
@@ -43,7 +44,10 @@ class Episode:
 
     @property
     def world(self) -> str:
-        return str(self.labels.get("world") or self.result.get("world") or "?")
+        """The bench's label, else :func:`~vlmexplore.worlds.label.world_label` of result.json's world."""
+        if self.labels.get("world"):
+            return str(self.labels["world"])
+        return world_label(str(self.result["world"])) if self.result.get("world") else "?"
 
     @property
     def method(self) -> str:

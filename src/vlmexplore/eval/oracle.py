@@ -148,8 +148,10 @@ def plan_oracle(
     spacing_m: float = 0.75,
     sample_m: float = 0.1,
     solver: str = "elkai",
+    label: str | None = None,
 ) -> OracleResult:
-    """Plan the oracle tour (see the module docstring)."""
+    """Plan the oracle tour (see the module docstring). ``label`` names the world in the result
+    (``world_label`` of what the user typed, as bench and report name it; default ``world.name``)."""
     from vlmexplore.sim.coverage import CoverageTracker
     from vlmexplore.sim.geometry import Geometry
     from vlmexplore.sim.raycast import PaddedGrid
@@ -221,7 +223,7 @@ def plan_oracle(
     lb = max(0.0, float(np.quantile(geo, target)) - radius_m) if geo.size else 0.0
     vps = [(float(world.origin[0] + (pts[i, 1] + 0.5) * res), float(world.origin[1] + (pts[i, 0] + 0.5) * res)) for i in order]
     return OracleResult(
-        world=world.name,
+        world=label or world.name,
         start=(float(start[0]), float(start[1]), float(start[2])),
         target=float(target),
         distance_m=reached_at if math.isfinite(reached_at) else full,

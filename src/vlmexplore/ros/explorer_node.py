@@ -10,9 +10,13 @@ to ``--out``: ``decisions.jsonl``, ``markers.jsonl`` (what it published, one lin
 ``result.json``. Coverage is not known on a real robot (it needs the ground truth): the simulator
 node reports it.
 
-``termination`` is the loop's (``complete``, ``max_distance``, ``stuck``, ...), or ``rejected`` when
-move_base rejected every goal sent, ``error`` when a wait ran out mid-run (for example move_base
-rejecting ``~max_rejections`` goals in a row, or the clock stopping).
+The episode is run by the simulator's runner pieces: the same stop rule (``cfg.limits``, with the
+stall rule measured on the known free area of the map, see :class:`KnownArea`), the same
+:func:`~vlmexplore.runner.episode.drive` and the same atomic episode writer.
+``termination`` is one of :mod:`vlmexplore.runner.terminations`: the loop's (``complete``,
+``max_distance``, ``stuck``, ...), or ``rejected`` when move_base rejected every goal sent,
+``error`` when a wait ran out mid-run (for example move_base rejecting ``~max_rejections`` goals
+in a row, or the clock stopping).
 Exit status: 0 when exploration ended (``complete``, a limit), 1 for ``stuck``, ``rejected`` or
 ``error``, 2 for
 a setup problem (no map, no TF, no move_base: one log line saying what to check), 130 on Ctrl-C.
@@ -23,19 +27,19 @@ from __future__ import annotations
 import argparse
 import json
 import logging
-import math
 import sys
 import time
-import traceback
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
 import numpy as np
 
-from vlmexplore.core.ports import Frontier
+from vlmexplore.core.grid import FREE
+from vlmexplore.core.ports import Frontier, Pose
 from vlmexplore.ros.markers import build_specs, summary, to_marker_array
 from vlmexplore.runner.record import EpisodeRecorder
+from vlmexplore.runner.terminations import ERROR, INTERRUPTED, REJECTED, STUCK
 from vlmexplore.util.jsonsafe import jsonable
 
 log = logging.getLogger(__name__)
@@ -46,6 +50,8 @@ EXPLORER_DEFAULTS: dict[str, Any] = {
     "return_to_start": False,
     "start_paused": False,
 }
+
+KNOWN_AREA_MIN_GAIN_M2 = 0.25  # the stall rule on ROS: "grew" means by at least this much known free area
 
 REPUBLISH_EVENTS = ("nav", "backtrack", "blacklist_all", "dp_removed", "final_sweep", "sweep_unreachable",
                     "return_to_start")
@@ -140,21 +146,37 @@ class RosRecorder(EpisodeRecorder):
                 log.debug("marker publish failed: %s", exc)
 
 
-def _default_out(selector: str) -> Path:
-    from vlmexplore.runner.episode import new_run_dir
+class KnownArea:
+    """The ROS stall rule's progress measure: the known free area (m^2) of the latest map.
 
-    return new_run_dir(f"ros-{selector}")
+    Coverage needs the ground truth, which a real robot does not have; the free area its map
+    knows grows as it explores. Computed once per map received."""
+
+    def __init__(self, robot: Any) -> None:
+        self.robot = robot
+        self._count = -1
+        self._value = 0.0
+
+    def __call__(self) -> float:
+        n = self.robot.map_count()
+        if n != self._count:
+            grid = self.robot.last_map()
+            self._count = n
+            self._value = float((grid.data == FREE).sum()) * grid.resolution ** 2 if grid is not None else 0.0
+        return self._value
 
 
 def run_explorer(args: argparse.Namespace) -> int:
+    """``vlmexplore ros``: ``args`` as parsed by :mod:`vlmexplore.commands.ros` (its ``overrides``
+    already hold the ``--vlm-*`` flags)."""
     from vlmexplore import __version__
-    from vlmexplore.commands.explore import vlm_overrides
-    from vlmexplore.core.config import make_config
     from vlmexplore.core.errors import UserError
-    from vlmexplore.methods.frontier_loop import make_method
     from vlmexplore.ros import RosSetupError, require_rospy
     from vlmexplore.ros.convert import parse_ros_args, resolve_params
     from vlmexplore.ros.robot import RosRobot, RosRobotParams, RosTimeout, Shutdown
+    from vlmexplore.runner.episode import build_method, drive, make_run_config, new_run_dir
+    from vlmexplore.runner.stop import StopRule
+    from vlmexplore.runner.writer import EpisodeWriter
 
     rospy = require_rospy()
     from std_msgs.msg import Bool
@@ -164,12 +186,8 @@ def run_explorer(args: argparse.Namespace) -> int:
         ros_args = parse_ros_args(list(args.ros_args))
     except ValueError as exc:
         raise UserError(str(exc)) from None
-    cfg = make_config(args.preset, args.config_file, list(args.overrides) + vlm_overrides(args))
-    if args.max_distance is not None:
-        if not (args.max_distance > 0 and math.isfinite(args.max_distance)):
-            raise UserError(f"--max-distance must be a positive number of metres, got {args.max_distance}")
-        cfg.limits.max_distance_m = float(args.max_distance)
-    out = Path(args.out) if args.out else _default_out(args.selector)
+    cfg = make_run_config(args.preset, args.config_file, list(args.overrides), args.max_distance)
+    out = Path(args.out) if args.out else new_run_dir(f"ros-{args.selector}")
     if (out / "result.json").exists() and not args.force:
         raise UserError(f"{out} already holds an episode (result.json); choose another --out or pass --force")
 
@@ -196,9 +214,13 @@ def run_explorer(args: argparse.Namespace) -> int:
 
     rec = RosRecorder(out_dir=out, publish=marker_pub.publish, frame_id=params["global_frame"],
                       stamp=rospy.get_rostime, loginfo=rospy.loginfo, robot_xy=xy)
+    rules: list[StopRule] = []  # the stop rule, once the robot is connected
 
     def on_resume(msg: Any) -> None:
         if msg.data:
+            if robot.paused.is_set():
+                for rule in rules:
+                    rule.restart_stall_clock()  # time held by the user is not a stall
             robot.paused.clear()
         else:
             if not robot.paused.is_set():
@@ -218,47 +240,30 @@ def run_explorer(args: argparse.Namespace) -> int:
 
     rng = np.random.default_rng(args.seed)
     out.mkdir(parents=True, exist_ok=True)
-    method = make_method(cfg, rng, out, selector=args.selector)
+    method = build_method("frontier", args.selector, cfg, rng, out)
     start = robot.pose()
-    run_config = {"node": rospy.get_name(), "selector": args.selector, "preset": args.preset, "seed": args.seed,
-                  "params": params, "overrides": list(args.overrides), "config": cfg.to_dict()}
-    import yaml
-
-    (out / "config.yaml").write_text(yaml.safe_dump(jsonable(run_config), sort_keys=False))
+    writer = EpisodeWriter(out)
+    writer.config({"node": rospy.get_name(), "selector": args.selector, "preset": args.preset, "seed": args.seed,
+                   "params": params, "overrides": list(args.overrides), "config": cfg.to_dict()})
     rec.open()
-    lim = cfg.limits
-    t_wall0 = time.monotonic()
-
-    def stop() -> str | None:
-        if rospy.is_shutdown():
-            return "interrupted"
-        if robot.odometer() >= lim.max_distance_m:
-            return "max_distance"
-        if robot.now() >= lim.max_sim_time_s or time.monotonic() - t_wall0 >= lim.max_wall_time_s:
-            return "max_time"
-        return None
+    rule = StopRule(cfg.limits, robot, lambda: rec.decisions, progress=KnownArea(robot),
+                    min_gain=KNOWN_AREA_MIN_GAIN_M2, interrupted=rospy.is_shutdown, wall_clock=time.monotonic)
+    rules.append(rule)
 
     rospy.loginfo(f"exploring with {method.name} ({args.preset} preset); markers on "
                   f"{rospy.resolve_name(params['marker_topic'])}, pause/resume on "
                   f"{rospy.resolve_name(params['resume_topic'])}")
-    error: str | None = None
-    try:
-        termination = method.run(robot, rec, stop)
-    except (Shutdown, KeyboardInterrupt):
-        termination = "interrupted"
-    except RosTimeout as exc:
-        termination, error = "error", str(exc)
-        rospy.logerr(f"exploration stopped: {exc}")
-    except Exception as exc:
-        termination, error = "error", f"{type(exc).__name__}: {exc}"
-        rospy.logerr(f"exploration failed: {error}\n{traceback.format_exc()}")
-    if robot.goals_sent > 0 and robot.goals_rejected == robot.goals_sent and termination != "interrupted":
+    termination, error = drive(method, robot, rec, rule, "frontier", interrupts=(Shutdown, KeyboardInterrupt),
+                               known_errors=(RosTimeout,))
+    if termination == ERROR:
+        rospy.logerr(f"exploration stopped: {error}")
+    if robot.goals_sent > 0 and robot.goals_rejected == robot.goals_sent and termination != INTERRUPTED:
         rospy.logerr(f"move_base rejected every goal ({robot.goals_rejected} of {robot.goals_sent}); the robot "
                      "never moved: check move_base and ~move_base_action")
-        termination = "rejected"
+        termination = REJECTED
     rospy.loginfo(f"exploration ended: {termination} after {rec.decisions} decisions, {robot.odometer():.1f} m")
     returned: bool | None = None
-    if params["return_to_start"] and termination not in ("interrupted", "error"):
+    if params["return_to_start"] and termination not in (INTERRUPTED, ERROR):
         rec.event({"event": "return_to_start", "to": [start.x, start.y], "t": robot.now()})
         rospy.loginfo(f"returning to the start ({start.x:.2f}, {start.y:.2f})")
         try:
@@ -270,32 +275,25 @@ def run_explorer(args: argparse.Namespace) -> int:
         except (Shutdown, RosTimeout) as exc:
             returned = False
             rospy.logwarn(f"return to start failed: {exc}")
-    wall = time.monotonic() - t_wall0
+    wall = rule.wall_elapsed()
     rec.close()
     robot.close()
-    _write_outputs(out, robot, rec, start, termination, error, wall, returned, args, cfg, __version__)
+    write_outputs(writer, robot, rec, start, termination, error, wall, returned, args, cfg, __version__)
     rospy.loginfo(f"wrote {out}")
-    if termination == "interrupted":
+    if termination == INTERRUPTED:
         return 130
-    return 1 if termination in ("stuck", "error", "rejected") else 0
+    return 1 if termination in (STUCK, ERROR, REJECTED) else 0
 
 
-def _write_outputs(out: Path, robot: Any, rec: RosRecorder, start: Any, termination: str, error: str | None,
-                   wall: float, returned: bool | None, args: argparse.Namespace, cfg: Any, version: str) -> None:
-    from vlmexplore.draw.annotate import annotate_map, encode_png
-
+def write_outputs(writer: Any, robot: Any, rec: RosRecorder, start: Any, termination: str, error: str | None,
+                  wall: float, returned: bool | None, args: argparse.Namespace, cfg: Any, version: str) -> None:
+    """trajectory.csv, map.png (when a map arrived) and result.json of a ROS episode."""
     rows = robot.trajectory_rows()
-    lines = ["t,x,y,yaw"] + [f"{a:.4f},{b:.4f},{c:.4f},{d:.4f}" for a, b, c, d in rows]
-    (out / "trajectory.csv").write_text("\n".join(lines) + "\n")
+    writer.trajectory(rows)
     grid = robot.last_map()
     last = rows[-1] if rows else (0.0, start.x, start.y, start.yaw)
     if grid is not None:
-        from vlmexplore.core.ports import Pose
-
-        xy = np.asarray([(r[1], r[2]) for r in rows], dtype=float).reshape(-1, 2)
-        img = annotate_map(grid, Pose(last[1], last[2], last[3]), xy, rec.scan_points, rec.frontiers,
-                           rec.decision_points, rec.blacklist, None, max_px=1024)
-        (out / "map.png").write_bytes(encode_png(img))
+        writer.map_png(grid, Pose(last[1], last[2], last[3]), rows, rec)
     result = {
         "world": "ros", "method": "frontier", "selector": args.selector, "preset": args.preset, "seed": args.seed,
         "start": [start.x, start.y, start.yaw], "coverage": None, "distance_m": robot.odometer(),
@@ -303,9 +301,9 @@ def _write_outputs(out: Path, robot: Any, rec: RosRecorder, start: Any, terminat
         "ros_time_s": last[0], "final_pose": [last[1], last[2], last[3]], "returned_to_start": returned,
         "goals_sent": robot.goals_sent, "goals_rejected": robot.goals_rejected, "markers_published": rec.published,
         "scan_points": [list(p) for p in rec.scan_points], "known_free_m2": (
-            float((grid.data == 0).sum()) * grid.resolution ** 2 if grid is not None else None),
+            float((grid.data == FREE).sum()) * grid.resolution ** 2 if grid is not None else None),
         "vlm_calls": rec.vlm.calls, "vlm_wait_s": rec.vlm.wait_s, "vlm_fallbacks": rec.vlm.fallbacks,
-        **rec.extra, "status": "ok" if termination != "error" else "failed", "error": error,
+        **rec.extra, "status": "ok" if termination != ERROR else "failed", "error": error,
         "config": cfg.to_dict(), "version": version,
     }
-    (out / "result.json").write_text(json.dumps(jsonable(result), indent=1))
+    writer.result(result)

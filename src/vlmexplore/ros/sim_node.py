@@ -382,14 +382,13 @@ GOAL_MODES = ("navigate", "reject", "abort")
 
 
 def run_sim(args: Any) -> int:
-    from vlmexplore.commands.explore import parse_start
     from vlmexplore.core.config import make_config
     from vlmexplore.core.errors import UserError
     from vlmexplore.ros import require_rospy
     from vlmexplore.ros.convert import parse_ros_args, resolve_params
     from vlmexplore.worlds.catalogue import load_world
     from vlmexplore.worlds.resample import resample
-    from vlmexplore.worlds.start import validate_start
+    from vlmexplore.worlds.start import parse_start, resolve_start
 
     rospy = require_rospy()
     try:
@@ -411,12 +410,7 @@ def run_sim(args: Any) -> int:
         if not params[k] > 0:
             raise UserError(f"{k} must be positive, got {params[k]}")
     world = resample(load_world(params["world"], seed=args.seed), cfg.sim.grid_cell_m)
-    if args.start:
-        x, y, yaw = parse_start(args.start)
-        start = validate_start(world, x, y, yaw, cfg.sim.robot_radius_m)
-    else:
-        assert world.start is not None
-        start = tuple(float(v) for v in world.start)  # type: ignore[assignment]
+    start = resolve_start(world, parse_start(args.start) if args.start else None, cfg.sim.robot_radius_m)
     node = SimNode(rospy, world, cfg, Pose(*start), args.seed, params, Path(args.out) if args.out else None)
     node.setup()
     node.spin()

@@ -1,36 +1,40 @@
 """One episode: a world, a simulated robot, a method; its folder of results.
 
 ``run_episode(spec, out_dir)`` is the single entry point used by ``vlmexplore explore`` and by
-the benchmark runner. Every file is written atomically (temp file, then rename); Ctrl-C writes
-what was done so far with ``termination: interrupted``.
+the benchmark runner. The ROS node (:mod:`vlmexplore.ros.explorer_node`) runs the same pieces on a
+real robot: the stop rule (:mod:`vlmexplore.runner.stop`), :func:`drive` and the episode writer
+(:mod:`vlmexplore.runner.writer`). Every file is written atomically; Ctrl-C writes what was done so
+far with ``termination: interrupted``. The terminations are listed in
+:mod:`vlmexplore.runner.terminations`.
+
+The same spec (world, method, selector, preset, seed, start, config) gives the same episode: every
+limit but the wall-time one is checked on robot time at every ``stop()`` call, and the progress
+display only reads the robot.
 """
 
 from __future__ import annotations
 
-import csv
-import io
-import json
 import logging
 import math
-import os
 import platform
-import tempfile
 import time
-from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from vlmexplore import __version__
 from vlmexplore.core.config import Config, make_config
-from vlmexplore.core.errors import UserError
-from vlmexplore.core.ports import Pose
-from vlmexplore.runner.record import EpisodeRecorder
-from vlmexplore.runner.registry import METHODS, SELECTORS, method_factory
-from vlmexplore.util.jsonsafe import jsonable
+from vlmexplore.core.errors import EpisodeStop, UserError
+from vlmexplore.core.ports import Pose, Robot, Selector
+from vlmexplore.runner.progress import Display, Progress, auto_progress
+from vlmexplore.runner.record import EpisodeRecorder, StopCheck
+from vlmexplore.runner.registry import METHODS, SELECTORS, method_factory, selector_factory
+from vlmexplore.runner.stop import StopRule
+from vlmexplore.runner.terminations import ERROR, INTERRUPTED, method_termination
+from vlmexplore.runner.writer import EpisodeWriter
+from vlmexplore.worlds.label import world_label
 
 log = logging.getLogger(__name__)
 
@@ -48,36 +52,19 @@ class EpisodeSpec:
     max_distance: float | None = None
 
     def config(self) -> Config:
-        cfg = make_config(self.preset, self.config_file, self.overrides)
-        if self.max_distance is not None:
-            if not (self.max_distance > 0 and math.isfinite(self.max_distance)):
-                raise UserError(f"--max-distance must be a positive number of metres, got {self.max_distance}")
-            cfg.limits.max_distance_m = float(self.max_distance)
-        return cfg
+        return make_run_config(self.preset, self.config_file, self.overrides, self.max_distance)
 
 
-def _atomic_write(path: Path, data: bytes | str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data.encode("utf-8") if isinstance(data, str) else data)
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
-
-
-def _csv(header: list[str], rows: list[tuple[float, ...]], digits: int = 4) -> str:
-    buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    w.writerow(header)
-    for r in rows:
-        w.writerow([f"{v:.{digits}f}" for v in r])
-    return buf.getvalue()
+def make_run_config(preset: str, config_file: str | None, overrides: list[str],
+                    max_distance: float | None = None) -> Config:
+    """The config of a run: the preset, then the config file, then ``--set`` overrides, then
+    ``--max-distance`` (a UserError when it is not a positive number of metres)."""
+    cfg = make_config(preset, config_file, overrides)
+    if max_distance is not None:
+        if not (max_distance > 0 and math.isfinite(max_distance)):
+            raise UserError(f"--max-distance must be a positive number of metres, got {max_distance}")
+        cfg.limits.max_distance_m = float(max_distance)
+    return cfg
 
 
 def new_run_dir(name: str, root: Path = Path("runs")) -> Path:
@@ -90,6 +77,12 @@ def new_run_dir(name: str, root: Path = Path("runs")) -> Path:
     return out
 
 
+def default_run_dir(world: str, method: str, selector: str, seed: int) -> Path:
+    """``runs/<time>-<world label>-<selector or method>-s<seed>``: where ``explore`` writes by default."""
+    name = method if method != "frontier" else selector
+    return new_run_dir(f"{world_label(world)}-{name}-s{seed}")
+
+
 def validate_names(spec: EpisodeSpec) -> None:
     if spec.method not in METHODS:
         raise UserError(f"unknown method {spec.method!r}; choose from {', '.join(sorted(METHODS))}")
@@ -97,114 +90,105 @@ def validate_names(spec: EpisodeSpec) -> None:
         raise UserError(f"unknown selector {spec.selector!r}; choose from {', '.join(sorted(SELECTORS))}")
 
 
+def build_selector(name: str, cfg: Config, rng: np.random.Generator, out_dir: Path | None) -> Selector:
+    """The selector ``--selector NAME`` names (see :mod:`vlmexplore.runner.registry`)."""
+    selector: Selector = selector_factory(name)(cfg, rng, out_dir)
+    return selector
+
+
+def build_method(method: str, selector: str, cfg: Config, rng: np.random.Generator, out_dir: Path | None) -> Any:
+    """The Strategy for ``--method``; the paper's loop (``frontier``) gets the selector built here."""
+    factory = method_factory(method)
+    if method == "frontier":
+        return factory(cfg, rng, out_dir, selector=build_selector(selector, cfg, rng, out_dir))
+    return factory(cfg, rng, out_dir)
+
+
+def drive(strategy: Any, robot: Robot, rec: EpisodeRecorder, stop: StopCheck, method: str,
+          interrupts: tuple[type[BaseException], ...] = (KeyboardInterrupt,),
+          known_errors: tuple[type[Exception], ...] = ()) -> tuple[str, str | None]:
+    """Run ``strategy`` to its end; returns (termination, error message or None).
+
+    ``interrupts`` end it ``interrupted``; :class:`~vlmexplore.core.errors.EpisodeStop` ends it with
+    its own termination; a :class:`UserError` propagates (bad input, said in one line); any other
+    exception ends it ``error`` (logged with its traceback, except ``known_errors``: their message
+    says it all). A baseline's ``complete`` becomes ``no_frontiers``."""
+    try:
+        termination = strategy.run(robot, rec, stop)
+    except interrupts:
+        return INTERRUPTED, None
+    except EpisodeStop as exc:
+        return exc.termination, str(exc)
+    except UserError:
+        raise
+    except known_errors as exc:
+        log.error("episode stopped: %s", exc)
+        return ERROR, str(exc)
+    except Exception as exc:  # keep what was done, record the error
+        log.exception("episode failed")
+        return ERROR, f"{type(exc).__name__}: {exc}"
+    return method_termination(termination, method), None
+
+
 def run_episode(
     spec: EpisodeSpec,
     out_dir: Path,
-    progress: bool = False,
-    on_progress: Callable[[float, float], None] | None = None,
+    progress: Progress | bool | None = None,
 ) -> dict[str, Any]:
     """Run one episode and write its folder; returns the result.json content.
 
+    ``progress``: True for a bar on a terminal and progress lines elsewhere
+    (:func:`~vlmexplore.runner.progress.auto_progress`), or a :class:`Progress` of one's own.
     Raises UserError for bad input (unknown world, start in a wall, bad config) before anything runs.
     """
     from vlmexplore.sim.robot import SimRobot
-    from vlmexplore.worlds.catalogue import choose_start, load_world, validate_start
+    from vlmexplore.worlds.catalogue import load_world
     from vlmexplore.worlds.resample import resample
+    from vlmexplore.worlds.start import resolve_start
 
     validate_names(spec)
     cfg = spec.config()
     world = resample(load_world(spec.world, seed=spec.seed), cfg.sim.grid_cell_m)
-    radius = cfg.sim.robot_radius_m
-    if spec.start is not None:
-        sx, sy, syaw = spec.start
-        validate_start(world, sx, sy, syaw, radius)
-        start = (float(sx), float(sy), float(syaw))
-    elif world.start is not None:
-        start = tuple(float(v) for v in world.start)  # type: ignore[assignment]
-        validate_start(world, *start, radius)
-    else:
-        start = choose_start(world, radius)
+    start = resolve_start(world, spec.start, cfg.sim.robot_radius_m)
     rng = np.random.default_rng(spec.seed)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    factory = method_factory(spec.method)
-    if spec.method == "frontier":
-        strategy = factory(cfg, rng, out_dir, selector=spec.selector)
-    else:
-        strategy = factory(cfg, rng, out_dir)
+    strategy = build_method(spec.method, spec.selector, cfg, rng, out_dir)
     selector_name = spec.selector if spec.method == "frontier" else ""
-    run_config = {
+    writer = EpisodeWriter(out_dir)
+    writer.config({
         "world": spec.world, "method": spec.method, "selector": selector_name, "preset": spec.preset,
         "seed": spec.seed, "start": list(start), "max_distance": spec.max_distance,
         "overrides": list(spec.overrides), "config_file": spec.config_file, "config": cfg.to_dict(),
-    }
-    _atomic_write(out_dir / "config.yaml", yaml.safe_dump(jsonable(run_config), sort_keys=False))
+    })
 
     robot = SimRobot(world, cfg, np.random.default_rng([spec.seed, 1]), Pose(*start))
     rec = EpisodeRecorder(out_dir=out_dir)
     rec.open()
-    lim = cfg.limits
-    t_wall0 = time.perf_counter()
-    t_cpu0 = time.process_time()
-    bar = None
-    if progress:
-        from tqdm import tqdm
-
-        bar = tqdm(total=100, unit="%", bar_format="{desc} |{bar}| {n:.1f}% coverage {postfix}", leave=False)
-    last_ui = [0.0]
-    best = [robot.coverage(), robot.now()]  # best coverage so far, and the robot time it was reached
+    rule = StopRule(cfg.limits, robot, lambda: rec.decisions, progress=robot.coverage)
+    sink = auto_progress() if progress is True else (progress or None)
+    display = Display(sink, robot)
 
     def stop() -> str | None:
-        now_wall = time.perf_counter()
-        if now_wall - last_ui[0] > 0.2:
-            last_ui[0] = now_wall
-            cov = robot.coverage()
-            if bar is not None:
-                bar.n = round(100 * cov, 1)
-                bar.set_postfix_str(f"{robot.odometer():.1f} m")
-            if on_progress is not None:
-                on_progress(cov, robot.odometer())
-            if cov >= best[0] + 0.001:
-                best[0], best[1] = cov, robot.now()
-            elif lim.stall_s > 0 and robot.now() - best[1] > lim.stall_s:
-                return "stuck"  # e.g. explore_lite switching between two goals for ever
-        if robot.odometer() >= lim.max_distance_m:
-            return "max_distance"
-        if robot.now() >= lim.max_sim_time_s or now_wall - t_wall0 >= lim.max_wall_time_s:
-            return "max_time"
-        if rec.decisions >= lim.max_decisions:
-            return "max_decisions"
-        return None
+        reason = rule()
+        display.tick()  # reads the robot only: never changes the episode
+        return reason
 
-    error: str | None = None
+    t_cpu0 = time.process_time()
     try:
-        termination = strategy.run(robot, rec, stop)
-    except KeyboardInterrupt:
-        termination = "interrupted"
-    except UserError:
-        rec.close()
-        raise
-    except Exception as exc:  # keep what was done, record the error
-        log.exception("episode failed")
-        termination = "error"
-        error = f"{type(exc).__name__}: {exc}"
+        termination, error = drive(strategy, robot, rec, stop, spec.method)
     finally:
-        if bar is not None:
-            bar.close()
-    wall = time.perf_counter() - t_wall0
+        display.close()
+        rec.close()
+    wall = rule.wall_elapsed()
     rec.extra["cpu_time_s"] = time.process_time() - t_cpu0
-    rec.close()
-    result = write_outputs(out_dir, spec, cfg, world, robot, rec, start, termination, wall, error, selector_name)
-    return result
+    return write_outputs(writer, spec, cfg, world, robot, rec, start, termination, wall, error, selector_name)
 
 
-def write_outputs(out_dir: Path, spec: EpisodeSpec, cfg: Config, world: Any, robot: Any, rec: EpisodeRecorder,
-                  start: tuple[float, float, float], termination: str, wall: float, error: str | None,
-                  selector_name: str) -> dict[str, Any]:
-    from vlmexplore.draw.annotate import encode_png, final_map
-
+def write_outputs(writer: EpisodeWriter, spec: EpisodeSpec, cfg: Config, world: Any, robot: Any,
+                  rec: EpisodeRecorder, start: tuple[float, float, float], termination: str, wall: float,
+                  error: str | None, selector_name: str) -> dict[str, Any]:
     traj = robot.trajectory_rows()
-    cov_rows = robot.coverage_log()
     sim_time = robot.now()
     result: dict[str, Any] = {
         "world": spec.world,
@@ -232,28 +216,22 @@ def write_outputs(out_dir: Path, spec: EpisodeSpec, cfg: Config, world: Any, rob
         "resolution": world.resolution,
         "origin": list(world.origin),
         **rec.extra,
-        "status": "ok" if termination != "error" else "failed",
+        "status": "ok" if termination != ERROR else "failed",
         "error": error,
         "config": cfg.to_dict(),
         "version": __version__,
         "python": platform.python_version(),
         "numpy": np.__version__,
     }
-    _atomic_write(out_dir / "trajectory.csv", _csv(["t", "x", "y", "yaw"], [tuple(r) for r in traj]))
-    _atomic_write(out_dir / "coverage.csv", _csv(["distance_m", "coverage"], [tuple(r) for r in cov_rows], 5))
-    buf = io.BytesIO()
-    np.savez_compressed(
-        buf, world_cells=world.cells, revealed=robot.revealed_mask(), navigable=robot.navigable_mask(),
+    writer.trajectory(traj)
+    writer.coverage(robot.coverage_log())
+    writer.arrays(
+        world_cells=world.cells, revealed=robot.revealed_mask(), navigable=robot.navigable_mask(),
         occupancy=robot.occupancy().data, resolution=np.float64(world.resolution),
         origin=np.asarray(world.origin, dtype=np.float64),
     )
-    _atomic_write(out_dir / "episode.npz", buf.getvalue())
-    p = robot.pose()
-    xy = np.asarray([(r[1], r[2]) for r in traj], dtype=float).reshape(-1, 2)
-    img = final_map(robot.occupancy(), p, xy, rec.scan_points, rec.frontiers, rec.decision_points, rec.blacklist,
-                    max_px=1024, min_contour_points=cfg.frontier.min_contour_points)
-    _atomic_write(out_dir / "map.png", encode_png(img))
-    _atomic_write(out_dir / "result.json", json.dumps(jsonable(result), indent=1))
+    writer.map_png(robot.occupancy(), robot.pose(), traj, rec)
+    writer.result(result)
     return result
 
 
@@ -265,4 +243,5 @@ def summary_line(result: dict[str, Any]) -> str:
     )
 
 
-__all__ = ["EpisodeSpec", "run_episode", "summary_line", "asdict"]
+__all__ = ["EpisodeSpec", "build_method", "build_selector", "default_run_dir", "drive", "make_run_config",
+           "new_run_dir", "run_episode", "summary_line"]

@@ -1,4 +1,9 @@
-"""Start poses: choosing a safe one, and checking one a user gives."""
+"""Start poses: choosing a safe one, checking one a user gives, and the one an episode uses.
+
+``resolve_start`` is the single rule shared by ``explore`` / ``bench`` (the runner), ``oracle`` and
+``ros-sim``: a ``--start`` given by the user (checked), else the world's own start (which
+``load_world`` sets: the source's, or one chosen for the seed).
+"""
 
 from __future__ import annotations
 
@@ -143,3 +148,35 @@ def validate_start(
         )
     yaw = math.atan2(math.sin(yaw), math.cos(yaw))
     return (float(x), float(y), float(yaw))
+
+
+def parse_start(text: str) -> tuple[float, float, float]:
+    """``--start X,Y[,YAW]`` (metres, radians; yaw 0 when left out) as three finite floats."""
+    parts = [p.strip() for p in text.split(",")]
+    if len(parts) not in (2, 3):
+        raise WorldError(f"--start expects X,Y or X,Y,YAW (metres, radians), got {text!r}")
+    try:
+        vals = [float(p) for p in parts]
+    except ValueError:
+        raise WorldError(f"--start expects numbers, got {text!r}") from None
+    if not all(math.isfinite(v) for v in vals):
+        raise WorldError(f"--start expects finite numbers, got {text!r}")
+    if len(vals) == 2:
+        vals.append(0.0)
+    return vals[0], vals[1], vals[2]
+
+
+def resolve_start(
+    world: World, start: tuple[float, float, float] | None, robot_radius_m: float = DEFAULT_ROBOT_RADIUS_M
+) -> tuple[float, float, float]:
+    """The start pose of an episode on ``world``: ``start`` when given, else ``world.start``, else
+    one chosen by :func:`choose_start`. A given or stored start is checked with
+    :func:`validate_start` for a robot of ``robot_radius_m`` (a :class:`WorldError` says why it
+    cannot be used); its yaw is kept as given."""
+    if start is None:
+        if world.start is None:
+            return choose_start(world, robot_radius_m)
+        start = world.start
+    x, y, yaw = (float(v) for v in start)
+    validate_start(world, x, y, yaw, robot_radius_m)
+    return (x, y, yaw)
