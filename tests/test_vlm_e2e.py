@@ -1,4 +1,5 @@
-"""End-to-end: `vlmexplore explore --selector vlm` against a scripted fake server, then replayed."""
+"""End-to-end: `vlmexplore explore --selector vlm` against a scripted fake server, then replayed; the
+summary line counts the model's decisions and the fallbacks; --vlm-on-error stop ends the episode."""
 
 from __future__ import annotations
 
@@ -9,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from fakes.servers import Act, FakeVlmServer, Request, status, text
-from fakes.vlmctx import FAKE_KEY, clean_env  # noqa: F401
+from fakes.vlmctx import FAKE_KEY
 from vlmexplore.commands.main import main
 
 
@@ -57,6 +58,13 @@ def test_explore_with_a_fake_vlm_then_replay(tmp_path: Path, monkeypatch: pytest
     # The second VLM decision's request carried the first decision's turn.
     later = [r for r in srv.posts() if len(r.messages()) > 1]
     assert later and later[0].messages()[1]["role"] == "model"
+    vlm = res["vlm"]
+    assert vlm["answered"] + vlm["fallbacks"] + vlm["unreadable"] == len(vlm_dec) and vlm["answered"] > 0
+    printed = capsys.readouterr().out
+    assert f"; VLM: {vlm['answered']} decisions, {vlm['fallbacks']} fallbacks" in printed
+    live_warnings = [r for r in caplog.records if r.levelno >= logging.WARNING and r.name.startswith("vlmexplore")]
+    assert any("failed" in r.getMessage() for r in live_warnings)  # the scripted 500
+    caplog.clear()
 
     monkeypatch.delenv("OPENAI_API_KEY")
     rc = main(["explore", "--world", "apartment", "--seed", "1", "--selector", "vlm",
@@ -67,9 +75,34 @@ def test_explore_with_a_fake_vlm_then_replay(tmp_path: Path, monkeypatch: pytest
     res2 = json.loads((again / "result.json").read_text())
     for k in ("vlm_calls", "vlm_wait_s", "vlm_tokens_in", "vlm_tokens_out", "vlm_fallbacks", "sim_time_s"):
         assert res2[k] == res[k], k
+    # The replay says it is one, and does not repeat the recorded faults as its own warnings.
+    assert f"; VLM (replay of {live}): {vlm['answered']} decisions" in capsys.readouterr().out
+    assert not [r for r in caplog.records if r.levelno >= logging.WARNING and r.name.startswith("vlmexplore.vlm")]
+    assert not [r for r in caplog.records if r.levelno >= logging.WARNING and "fell back" in r.getMessage()]
+    assert any(r.getMessage().startswith("replayed: ") for r in caplog.records)
 
     for f in tmp_path.rglob("*"):
         if f.is_file():
             assert FAKE_KEY.encode() not in f.read_bytes(), f
     assert all(FAKE_KEY not in r.getMessage() for r in caplog.records)
     assert FAKE_KEY not in capsys.readouterr().out
+
+
+def test_on_error_stop_ends_the_episode_with_vlm_error(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                                     capsys: pytest.CaptureFixture[str]) -> None:
+    monkeypatch.setenv("OPENAI_API_KEY", FAKE_KEY)
+    out = tmp_path / "stop"
+
+    def act(req: Request) -> Act:
+        return text("0") if len(req.messages()) == 1 else status(503)  # the second decision fails for good
+
+    with FakeVlmServer(act) as srv:
+        rc = main(["explore", "--world", "tb3_sandbox", "--selector", "vlm", "--vlm-provider", "openai",
+                   "--vlm-base-url", srv.url("openai"), "--vlm-on-error", "stop", "--set", "vlm.retry_delay_s=0.01",
+                   "--out", str(out), "--quiet"])
+    assert rc == 1
+    res = json.loads((out / "result.json").read_text())
+    assert res["termination"] == "vlm_error" and "server_error" in res["error"]
+    assert res["vlm"]["answered"] == 1 and res["vlm"]["fallbacks"] == 0
+    printed = capsys.readouterr()
+    assert printed.out.startswith("vlm_error: ") and "the VLM failed" in printed.err

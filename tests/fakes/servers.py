@@ -68,11 +68,12 @@ class Request:
 
     @property
     def protocol(self) -> str:
-        if self.path.endswith(":generateContent") or ":generateContent?" in self.path:
+        path = self.path.split("?", 1)[0]
+        if path.endswith(":generateContent"):
             return "gemini"
-        if self.path.endswith("/chat/completions"):
+        if path.endswith("/chat/completions"):
             return "openai"
-        if self.path.endswith("/messages"):
+        if path.endswith("/messages"):
             return "anthropic"
         return "other"
 

@@ -478,6 +478,9 @@ class FrontierMethod:
             rec.extra["goals"] = dict(self.loop.goals)
             share = goal_shares(self.loop.goals)
             rec.extra["selector_share"] = None if share is None else round(share, 4)
+            summary = getattr(self.loop.selector, "summary", None)
+            if self.loop.selector.name == "vlm" and callable(summary):
+                rec.extra["vlm"] = summary()  # the model's decisions, fallbacks, replay source
             try:
                 self.loop.selector.close()
             except Exception as exc:

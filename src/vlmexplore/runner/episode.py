@@ -236,11 +236,23 @@ def write_outputs(writer: EpisodeWriter, spec: EpisodeSpec, cfg: Config, world: 
 
 
 def summary_line(result: dict[str, Any]) -> str:
-    return (
+    line = (
         f"{result['termination']}: coverage {100 * result['coverage']:.1f}% after {result['distance_m']:.1f} m, "
         f"{result['decisions']} decisions, {result['sim_time_s']:.0f} s simulated in {result['wall_time_s']:.1f} s "
         f"({result['realtime_factor'] or 0:.0f}x real time)"
     )
+    return line + vlm_summary(result.get("vlm"))
+
+
+def vlm_summary(vlm: dict[str, Any] | None) -> str:
+    """``; VLM: 12 decisions, 2 fallbacks`` (a replay says whose), or "" without a VLM."""
+    if not vlm:
+        return ""
+    label = f"VLM (replay of {vlm['replay_of']})" if vlm.get("replay_of") else "VLM"
+    text = f"; {label}: {vlm.get('answered', 0)} decisions, {vlm.get('fallbacks', 0)} fallbacks"
+    if vlm.get("unreadable"):
+        text += f", {vlm['unreadable']} unreadable (all candidates blacklisted)"
+    return text
 
 
 __all__ = ["EpisodeSpec", "build_method", "build_selector", "default_run_dir", "drive", "make_run_config",

@@ -15,6 +15,7 @@ from typing import IO, Any
 
 from vlmexplore.core.ports import Frontier
 from vlmexplore.util.jsonsafe import jsonable
+from vlmexplore.util.redact import env_secrets, redact
 
 # A StopCheck returns a termination reason ("max_distance", "max_time", "interrupted", ...) or None.
 StopCheck = Callable[[], str | None]
@@ -40,6 +41,7 @@ class EpisodeRecorder:
     goal: tuple[float, float] | None = None
     vlm: VlmTotals = field(default_factory=VlmTotals)
     extra: dict[str, Any] = field(default_factory=dict)  # method-specific numbers for result.json
+    secrets: list[str] = field(default_factory=env_secrets)  # masked in decisions.jsonl (API keys)
     _fh: IO[str] | None = None
 
     def open(self) -> None:
@@ -57,13 +59,13 @@ class EpisodeRecorder:
         self.decisions += 1
         entry = {"decision": self.decisions, **entry}
         if self._fh is not None:
-            self._fh.write(json.dumps(jsonable(entry)) + "\n")
+            self._fh.write(json.dumps(redact(jsonable(entry), self.secrets)) + "\n")
             self._fh.flush()
 
     def event(self, entry: dict[str, Any]) -> None:
         """A line in decisions.jsonl that is not a decision (a fault, a backtrack, a blacklist)."""
         if self._fh is not None:
-            self._fh.write(json.dumps(jsonable(entry)) + "\n")
+            self._fh.write(json.dumps(redact(jsonable(entry), self.secrets)) + "\n")
             self._fh.flush()
 
     def scan_point(self, x: float, y: float) -> None:

@@ -11,7 +11,9 @@ One writer for the simulator's runner and the ROS node:
 
 ``decisions.jsonl`` is streamed by the recorder (:mod:`vlmexplore.runner.record`) while the
 episode runs. Floats are rounded to 6 decimals in JSON/YAML and 4 (5 for coverage) in the CSVs,
-so that the same episode writes the same bytes.
+so that the same episode writes the same bytes. No API key reaches a file: ``config.yaml`` and
+``result.json`` go through :func:`vlmexplore.util.redact.redact` (the key variables' values, and
+credentials inside any URL such as ``vlm.base_url``).
 """
 
 from __future__ import annotations
@@ -31,6 +33,7 @@ from vlmexplore.core.ports import Pose
 from vlmexplore.runner.record import EpisodeRecorder
 from vlmexplore.util.atomic import atomic_write
 from vlmexplore.util.jsonsafe import jsonable
+from vlmexplore.util.redact import env_secrets, redact
 
 
 def csv_text(header: Sequence[str], rows: Sequence[Sequence[float]], digits: int = 4) -> str:
@@ -45,14 +48,15 @@ def csv_text(header: Sequence[str], rows: Sequence[Sequence[float]], digits: int
 class EpisodeWriter:
     """Writes the files of one episode folder (see the module docstring)."""
 
-    def __init__(self, out_dir: Path) -> None:
+    def __init__(self, out_dir: Path, secrets: Sequence[str] | None = None) -> None:
         self.out_dir = Path(out_dir)
+        self.secrets = env_secrets() if secrets is None else list(secrets)
 
     def _write(self, name: str, data: bytes | str) -> None:
         atomic_write(self.out_dir / name, data)
 
     def config(self, run_config: dict[str, Any]) -> None:
-        self._write("config.yaml", yaml.safe_dump(jsonable(run_config), sort_keys=False))
+        self._write("config.yaml", yaml.safe_dump(redact(jsonable(run_config), self.secrets), sort_keys=False))
 
     def trajectory(self, rows: Sequence[Sequence[float]]) -> None:
         self._write("trajectory.csv", csv_text(["t", "x", "y", "yaw"], rows))
@@ -75,4 +79,4 @@ class EpisodeWriter:
         self._write("map.png", encode_png(img))
 
     def result(self, result: dict[str, Any]) -> None:
-        self._write("result.json", json.dumps(jsonable(result), indent=1))
+        self._write("result.json", json.dumps(redact(jsonable(result), self.secrets), indent=1))

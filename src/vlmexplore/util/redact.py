@@ -17,8 +17,10 @@ Nothing here imports another part of the package.
 
 from __future__ import annotations
 
+import base64
 import os
 import re
+import urllib.parse
 from collections.abc import Iterable, Mapping
 from typing import Any, TypeVar
 
@@ -71,11 +73,13 @@ def _walk(value: Any, secrets: list[str]) -> Any:
 
 
 def url_secrets(url: str) -> list[str]:
-    """The credentials inside ``url`` as literal strings (user-info, key-carrying query values),
-    for scrubbing text where they may appear outside the URL."""
+    """The credentials inside ``url`` as literal strings (user-info, its Basic-auth encoding,
+    key-carrying query values), for scrubbing text where they may appear outside the URL."""
     out: list[str] = []
     for m in re.finditer(r"(?i)\b[a-z][a-z0-9+.\-]*://([^\s/?#@'\"<>]+)@", url):
-        out.extend(p for p in m.group(1).split(":") if p)
+        userinfo = urllib.parse.unquote(m.group(1))
+        out.extend(p for p in userinfo.split(":") if p)
+        out.append(base64.b64encode(userinfo.encode()).decode())  # as sent in "Authorization: Basic ..."
     for m in _SECRET_QUERY.finditer(url):
         value = url[m.end(1):m.end()]
         if value:

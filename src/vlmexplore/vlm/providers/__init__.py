@@ -30,6 +30,7 @@ from __future__ import annotations
 
 from vlmexplore.core.config import VlmConfig
 from vlmexplore.util.loader import load_attr
+from vlmexplore.util.suggest import unknown_name
 from vlmexplore.vlm.providers.base import Provider, ProviderSetupError, check_base_url
 
 PROVIDERS: dict[str, str] = {
@@ -43,7 +44,7 @@ PROVIDERS: dict[str, str] = {
 def make_provider(cfg: VlmConfig) -> Provider:
     """The provider ``cfg.provider``; a missing SDK or key is a one-line :class:`ProviderSetupError`."""
     if cfg.provider not in PROVIDERS:
-        raise ProviderSetupError(f"unknown VLM provider {cfg.provider!r}; choose from {', '.join(PROVIDERS)}")
+        raise ProviderSetupError(unknown_name("VLM provider", cfg.provider, PROVIDERS, sort=False))
     if cfg.timeout_s <= 0:
         raise ProviderSetupError(f"vlm.timeout_s must be positive, got {cfg.timeout_s}")
     if cfg.max_attempts < 1:

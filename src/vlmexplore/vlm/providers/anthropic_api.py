@@ -24,7 +24,13 @@ from vlmexplore.vlm.chat import (
     TextPart,
     Turn,
 )
-from vlmexplore.vlm.providers.base import elapsed_error_message, error_for_status, key_from_env, require_sdk
+from vlmexplore.vlm.providers.base import (
+    elapsed_error_message,
+    error_for_status,
+    key_from_env,
+    require_sdk,
+    split_query,
+)
 from vlmexplore.vlm.providers.deadline import deadline
 
 DEFAULT_MODEL = "claude-sonnet-4-5"
@@ -45,9 +51,10 @@ class AnthropicProvider:
         self._cfg = cfg
         self._key = key_from_env(KEY_VARS, "anthropic")
         self._http_client = deadline_client(cfg.base_url, cfg.timeout_s)
-        self._client = anthropic.Anthropic(api_key=self._key, base_url=cfg.base_url or None, max_retries=0,
+        base, query = split_query(cfg.base_url)
+        self._client = anthropic.Anthropic(api_key=self._key, base_url=base or None, max_retries=0,
                                            timeout=cfg.timeout_s,
-                                           http_client=self._http_client)
+                                           http_client=self._http_client, default_query=query or None)
         self.model = cfg.model or DEFAULT_MODEL
         self.key_vars = KEY_VARS
         self.has_key = True

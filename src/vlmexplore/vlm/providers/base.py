@@ -66,6 +66,15 @@ def check_base_url(url: str) -> None:
         raise ProviderSetupError(f"--vlm-base-url must be an http:// or https:// URL with a host, got {shown!r}")
 
 
+def split_query(url: str) -> tuple[str, dict[str, str]]:
+    """``url`` without its query string, and the query's parameters (for SDKs that take them apart:
+    a key some gateways want as ``?api_key=...`` is then sent on every request)."""
+    parts = urllib.parse.urlsplit(url)
+    if not parts.query:
+        return url, {}
+    return urllib.parse.urlunsplit(parts._replace(query="")), dict(urllib.parse.parse_qsl(parts.query))
+
+
 def shown_url(url: str) -> str:
     """The base URL as it may be shown: credentials masked, cut to one short line."""
     return shorten(redact(url), 80)

@@ -26,7 +26,13 @@ from vlmexplore.vlm.chat import (
     TextPart,
     Turn,
 )
-from vlmexplore.vlm.providers.base import elapsed_error_message, error_for_status, key_from_env, require_sdk
+from vlmexplore.vlm.providers.base import (
+    elapsed_error_message,
+    error_for_status,
+    key_from_env,
+    require_sdk,
+    split_query,
+)
 from vlmexplore.vlm.providers.deadline import deadline
 
 DEFAULT_MODEL = "gpt-4o"  # the model the paper compared against
@@ -48,9 +54,10 @@ class OpenAIProvider:
         self._cfg = cfg
         self._key = key_from_env(KEY_VARS, "openai", required=not cfg.base_url)
         self._http_client = deadline_client(cfg.base_url, cfg.timeout_s)
-        self._client = openai.OpenAI(api_key=self._key or PLACEHOLDER_KEY, base_url=cfg.base_url or None,
+        base, query = split_query(cfg.base_url)
+        self._client = openai.OpenAI(api_key=self._key or PLACEHOLDER_KEY, base_url=base or None,
                                      max_retries=0, timeout=cfg.timeout_s,
-                                     http_client=self._http_client)
+                                     http_client=self._http_client, default_query=query or None)
         self.model = cfg.model or ("" if cfg.base_url else DEFAULT_MODEL)
         self.key_vars = KEY_VARS
         self.has_key = bool(self._key)
