@@ -9,6 +9,7 @@ import cv2
 import numpy as np
 import pytest
 
+from fakes.worlds import frontier, vertical_frontier
 from vlmexplore.core.config import make_config
 from vlmexplore.core.frontiers import detect_frontiers
 from vlmexplore.core.grid import OccupancyGrid
@@ -44,13 +45,6 @@ def _room(known_x: tuple[float, float] = (1.0, 6.0), known_y: tuple[float, float
     return OccupancyGrid(data, RES, (0.0, 0.0, 0.0))
 
 
-def _frontier(i: int, x: float, y0: float, y1: float, pose: Pose) -> Frontier:
-    ys = np.arange(y0, y1, RES)
-    pts = np.stack([np.full_like(ys, x), ys], axis=1)
-    goal = (x, float(ys[len(ys) // 2]))
-    return Frontier(i, goal, goal, pts, len(pts), pose.dist(*goal))
-
-
 def _mask(img: np.ndarray, colour: tuple[int, int, int], tol: int = 40) -> np.ndarray:
     return np.all(np.abs(img.astype(int) - np.array(colour)) <= tol, axis=2)
 
@@ -80,7 +74,7 @@ def test_marks_drawn_where_expected() -> None:
     grid = _room()
     pose = Pose(3.0, 2.0, math.pi / 2)  # facing +y: arrow points up on the page
     traj = np.array([[1.5, 1.5], [2.0, 2.0], [3.0, 2.0]])
-    frontiers = [_frontier(0, 1.05, 1.2, 2.8, pose), _frontier(1, 5.95, 1.2, 2.8, pose)]
+    frontiers = [vertical_frontier(0, 1.05, 1.2, 2.8, pose), vertical_frontier(1, 5.95, 1.2, 2.8, pose)]
     img, frame = annotate_map_frame(grid, pose, traj, [(1.5, 1.5)], frontiers, max_px=768)
     assert _mask(img, YELLOW, 30).sum() > 50
     assert _mask(img, BLUE, 30).sum() > 20
@@ -106,7 +100,7 @@ def test_digits_stay_legible_on_a_big_map() -> None:
     data = np.zeros((800, 800), dtype=np.int8)
     grid = OccupancyGrid(data, RES, (-20.0, -20.0, 0.0))
     pose = Pose(0.0, 0.0, 0.0)
-    fr = [_frontier(3, 10.0, -1.0, 1.0, pose)]
+    fr = [vertical_frontier(3, 10.0, -1.0, 1.0, pose)]
     img, frame = annotate_map_frame(grid, pose, frontiers=fr, max_px=512)
     assert max(img.shape[:2]) <= 512
     magenta = _mask(img[: frame.height], MAGENTA, 40).astype(np.uint8)
@@ -120,8 +114,7 @@ def test_digits_stay_legible_on_a_big_map() -> None:
 def test_labels_near_the_edge_and_overlapping_are_separated() -> None:
     grid = _room()
     pose = Pose(3.0, 2.0, 0.0)
-    a = Frontier(0, (5.99, 3.99), (5.99, 3.99), np.array([[5.99, 3.99]]), 1, 1.0)
-    b = Frontier(1, (5.97, 3.97), (5.97, 3.97), np.array([[5.97, 3.97]]), 1, 1.0)
+    a, b = frontier(0, (5.99, 3.99)), frontier(1, (5.97, 3.97))
     img, frame = annotate_map_frame(grid, pose, frontiers=[a, b], max_px=400)
     magenta = _mask(img[: frame.height], MAGENTA, 40).astype(np.uint8)
     n, _, stats, _ = cv2.connectedComponentsWithStats(magenta)

@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from fakes.servers import Act, FakeVlmServer, Request, text
-from fakes.vlmctx import FAKE_KEY, clean_env  # noqa: F401
+from fakes.vlmctx import FAKE_KEY
 from vlmexplore.commands.main import main
 from vlmexplore.decisions.fmt import DecisionSetError, builtin_set, read_set
 from vlmexplore.decisions.make import make_set

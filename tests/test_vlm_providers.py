@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from fakes.servers import EMPTY, REFUSE, FakeVlmServer, Request, slow, status, text
-from fakes.vlmctx import FAKE_KEY, KEY_VARS, clean_env, frontier_image, make_ctx, vlm_config  # noqa: F401
+from fakes.vlmctx import FAKE_KEY, KEY_VARS, frontier_image, make_ctx, vlm_config
 from vlmexplore.core.errors import UserError
 from vlmexplore.selectors.vlm import make_selector
 from vlmexplore.vlm.prompt import MAP_CAPTION, builtin_prompt

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from fakes.servers import EMPTY, FakeVlmServer, slow, status, text
-from fakes.vlmctx import FAKE_KEY, KEY_VARS, clean_env, make_ctx, vlm_config  # noqa: F401
+from fakes.vlmctx import FAKE_KEY, KEY_VARS, make_ctx, vlm_config
 from vlmexplore.core.errors import UserError
 from vlmexplore.core.ports import Choice, DecisionRecord, Pose
 from vlmexplore.selectors.vlm import make_selector

@@ -1,28 +1,20 @@
-"""Decision contexts, configs and env hygiene for the VLM tests."""
+"""Decision contexts and configs for the VLM tests."""
 
 from __future__ import annotations
 
-import os
 from typing import Any
 
 import numpy as np
-import pytest
 
+from fakes.env import clean_env  # noqa: F401  (re-exported: the tests that import it from here)
+from fakes.worlds import frontier
 from vlmexplore.core.config import Config
 from vlmexplore.core.grid import OccupancyGrid
-from vlmexplore.core.ports import DecisionContext, Frontier, Pose
+from vlmexplore.core.ports import DecisionContext, Pose
 
 FAKE_KEY = "sk-test-SECRET-123"
 KEY_VARS = {"gemini": "GEMINI_API_KEY", "openai": "OPENAI_API_KEY", "anthropic": "ANTHROPIC_API_KEY"}
 RES = 0.05
-
-
-@pytest.fixture(autouse=True)
-def clean_env(monkeypatch: pytest.MonkeyPatch) -> None:
-    """No real key or endpoint from the developer's shell can leak into a test."""
-    for k in list(os.environ):
-        if k.startswith(("GOOGLE_", "GEMINI_", "OPENAI_", "ANTHROPIC_")):
-            monkeypatch.delenv(k, raising=False)
 
 
 def vlm_config(provider: str, base_url: str = "", preset_paper: bool = False, **vlm: Any) -> Config:
@@ -60,7 +52,7 @@ def make_ctx(step: int = 1, n: int = 3, path_d: list[float] | None = None,
         ys = np.arange(1.2, 2.2, RES)
         pts = np.stack([np.full_like(ys, x), ys], axis=1)
         goal = (x, 1.7)
-        frontiers.append(Frontier(i, goal, goal, pts, len(pts), pose.dist(*goal)))
+        frontiers.append(frontier(i, goal, pts, pose=pose))
     dists = path_d if path_d is not None else [5.0 + i for i in range(n)]
 
     def capture(i: int) -> np.ndarray:
