@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from fakes.servers import ECHO_HEADERS, FakeVlmServer, Request, text, trickle
-from fakes.vlmctx import FAKE_KEY, KEY_VARS, clean_env, make_ctx, vlm_config  # noqa: F401
+from fakes.vlmctx import FAKE_KEY, KEY_VARS, make_ctx, vlm_config
 from vlmexplore.commands.main import main
 from vlmexplore.selectors.vlm import make_selector
 from vlmexplore.util.redact import KEY_ENV_VARS, redact, url_secrets

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from fakes.servers import FakeVlmServer, status, text
-from fakes.vlmctx import FAKE_KEY, KEY_VARS, clean_env, make_ctx, vlm_config  # noqa: F401
+from fakes.vlmctx import FAKE_KEY, KEY_VARS, make_ctx, vlm_config
 from vlmexplore.commands.main import main
 from vlmexplore.core.errors import UserError
 from vlmexplore.selectors.vlm import make_selector
