@@ -24,14 +24,20 @@ from pathlib import Path
 from typing import Any
 
 OPTIONS: dict[str, list[str]] = {
-    "base": ["loop.sweep_candidates=1"],
-    "sweep5": ["loop.sweep_candidates=5"],
+    "base": ["loop.sweep_candidates=1", "frontier.min_new_area_m2=0"],
+    "sweep5": ["loop.sweep_candidates=5", "frontier.min_new_area_m2=0"],
     "r5": ["loop.sweep_candidates=1", "frontier.max_distance_m=5.0"],
     "r5_sweep5": ["loop.sweep_candidates=5", "frontier.max_distance_m=5.0"],
     "np": ["loop.sweep_candidates=1", "frontier.distance_to=nearest_point"],
     "np_sweep5": ["loop.sweep_candidates=5", "frontier.distance_to=nearest_point"],
     "r5_np_sweep5": ["loop.sweep_candidates=5", "frontier.max_distance_m=5.0", "frontier.distance_to=nearest_point"],
     "path_bt": ["loop.sweep_candidates=5", "loop.backtrack_order=path"],
+    # the wasted tail: frontiers whose goal can reveal less than this much unknown area are skipped
+    "area0": ["loop.sweep_candidates=5", "frontier.min_new_area_m2=0"],
+    "area0.5": ["loop.sweep_candidates=5", "frontier.min_new_area_m2=0.5"],
+    "area1": ["loop.sweep_candidates=5", "frontier.min_new_area_m2=1.0"],
+    "area2": ["loop.sweep_candidates=5", "frontier.min_new_area_m2=2.0"],
+    "area1_path_bt": ["loop.sweep_candidates=5", "frontier.min_new_area_m2=1.0", "loop.backtrack_order=path"],
 }
 
 

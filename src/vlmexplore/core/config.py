@@ -128,6 +128,8 @@ class FrontierConfig:
     max_distance_m: float = num(3.0, 0.1, 1000.0)  # only frontiers whose goal lies within this radius of the robot
     max_frontiers: int = num(5, 1, 100)  # at most this many, nearest first
     snap_goal: bool = True  # move the moment centroid onto the nearest frontier point
+    min_new_area_m2: float = num(1.0, 0.0, 1000.0, zero_ok=True)  # skip frontiers whose goal sees less unknown than this (0 = off; paper: off)
+    new_area_range_m: float = num(5.0, 0.5, 30.0)  # sensor range of that estimate (the mapper's range)
     drop_zero_area: bool = False  # drop contours of zero moment area, i.e. one-cell-thick lines (paper code: true)
     distance_to: DistanceTo = "goal"  # the radius test and order measure to the "goal" (paper) or the frontier's "nearest_point"
 
@@ -322,6 +324,7 @@ class Config:
 # Each departure of ``default`` from the paper, as (section.key, paper value). docs/PARAMETERS.md
 # explains them; the benchmark measures them.
 PAPER_OVERRIDES: dict[str, Any] = {
+    "frontier.min_new_area_m2": 0.0,  # every frontier counts, however little it can reveal
     "frontier.drop_zero_area": True,  # the code's midpoint is None for a zero-area contour: dropped
     "frontier.snap_goal": False,  # the code's goal and distance are the contour's moment centroid
     "vlm.report_outcomes": False,  # the code sends no note of how a choice turned out

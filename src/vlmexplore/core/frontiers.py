@@ -128,3 +128,47 @@ def find_frontiers(
     raw = detect_frontiers(grid, cfg.min_contour_points, cfg.snap_goal, cfg.drop_zero_area)
     radius = cfg.max_distance_m if max_distance_m is None else max_distance_m
     return filter_frontiers(raw, x, y, radius, cfg.max_frontiers, is_blacklisted, cfg.distance_to), raw
+
+
+def visible_unknown_area(grid: OccupancyGrid, walls: np.ndarray, goal: tuple[float, float], range_m: float,
+                         reach_m: float = 0.5) -> float:
+    """Unknown area (m^2) a 360-degree sensor could see from where the robot would stand to reach
+    ``goal``: unknown cells within ``range_m`` along rays that stop at the first ``walls`` cell.
+
+    ``walls`` is the occupied mask inflated by the robot radius, the cells the robot's centre cannot
+    enter: a wall gap narrower than the robot is closed in it, so sight through such a gap, which
+    the robot cannot follow, does not count. The rays start at the free cell outside ``walls``
+    nearest to the goal, within ``reach_m`` (the navigator's goal snap); with none there the goal
+    is out of reach and reveals nothing. A sliver, or an opening through a gap the robot cannot
+    pass, reveals almost nothing.
+    """
+    res = grid.resolution
+    gr, gc = grid.world_to_cell(goal[0], goal[1])
+    if not grid.in_bounds(gr, gc):
+        return 0.0
+    k = max(1, int(math.ceil(reach_m / res)))
+    r_lo, r_hi = max(0, gr - k), min(grid.height, gr + k + 1)
+    c_lo, c_hi = max(0, gc - k), min(grid.width, gc + k + 1)
+    ok = ~walls[r_lo:r_hi, c_lo:c_hi] & (grid.data[r_lo:r_hi, c_lo:c_hi] == FREE)
+    if not ok.any():
+        return 0.0
+    rows, cols = np.nonzero(ok)
+    d2 = (rows + r_lo - gr) ** 2 + (cols + c_lo - gc) ** 2
+    j = int(np.argmin(d2))
+    if d2[j] > k * k:
+        return 0.0
+    r0, c0 = int(rows[j] + r_lo), int(cols[j] + c_lo)
+    steps_n = max(1, int(math.ceil(range_m / res)))
+    n_rays = max(16, int(math.ceil(2 * math.pi * steps_n)))
+    ang = np.linspace(0.0, 2.0 * math.pi, n_rays, endpoint=False)
+    steps = np.arange(1, steps_n + 1, dtype=np.float64)
+    rr = np.rint(r0 + np.sin(ang)[:, None] * steps[None, :]).astype(np.int64)
+    cc = np.rint(c0 + np.cos(ang)[:, None] * steps[None, :]).astype(np.int64)
+    inside = (rr >= 0) & (rr < grid.height) & (cc >= 0) & (cc < grid.width)
+    rr_c = np.clip(rr, 0, grid.height - 1)
+    cc_c = np.clip(cc, 0, grid.width - 1)
+    stop = (~inside) | walls[rr_c, cc_c]
+    first = np.where(stop.any(axis=1), stop.argmax(axis=1), steps_n)
+    seen = np.arange(steps_n)[None, :] < first[:, None]
+    flat = (rr_c * grid.width + cc_c)[seen & (grid.data[rr_c, cc_c] == UNKNOWN)]
+    return float(np.unique(flat).size) * res * res

@@ -25,6 +25,7 @@ from __future__ import annotations
 import copy
 import logging
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -34,8 +35,8 @@ import numpy as np
 
 from vlmexplore.core.config import Config
 from vlmexplore.core.errors import EpisodeStop, UserError
-from vlmexplore.core.frontiers import RawFrontier, find_frontiers
-from vlmexplore.core.grid import FREE, OccupancyGrid
+from vlmexplore.core.frontiers import RawFrontier, find_frontiers, visible_unknown_area
+from vlmexplore.core.grid import FREE, OCCUPIED, OccupancyGrid
 from vlmexplore.core.memory import Blacklist, DecisionPointList
 from vlmexplore.core.ports import (
     Choice,
@@ -50,6 +51,7 @@ from vlmexplore.core.ports import (
     Selector,
 )
 from vlmexplore.nav.costmap import Costmap
+from vlmexplore.nav.gridops import inflate
 from vlmexplore.nav.planner import Planner
 from vlmexplore.runner.record import EpisodeRecorder, StopCheck, frontier_summary
 
@@ -112,6 +114,8 @@ class FrontierLoop:
         self.iterations = 0
         self.started = False
         self.forked = False  # True in a copy made for a privileged look-ahead
+        self.skipped_small = 0  # frontier goals skipped as worth nothing (frontier.min_new_area_m2)
+        self._area_cache: tuple[Any, Any, dict[tuple[float, float], float]] = (None, None, {})
 
     # -- pieces -----------------------------------------------------------------------------
     def scan(self, robot: Robot, rec: EpisodeRecorder) -> None:
@@ -140,9 +144,33 @@ class FrontierLoop:
         fcfg = self.cfg.frontier
         if limit is not None:
             fcfg = replace(fcfg, max_frontiers=limit)
-        cands, raw = find_frontiers(grid, x, y, fcfg, self.blacklist.contains, max_distance_m=radius)
+        cands, raw = find_frontiers(grid, x, y, fcfg, self._excluded(grid), max_distance_m=radius)
         self._all_frontiers = raw  # every frontier of this map (radius and blacklist do not change it)
         return cands, raw
+
+    def _excluded(self, grid: OccupancyGrid) -> Callable[[tuple[float, float]], bool]:
+        """Blacklisted goals, and (``frontier.min_new_area_m2`` > 0) goals whose frontier can reveal
+        almost nothing: a sliver, or an opening through a gap narrower than the robot."""
+        fcfg = self.cfg.frontier
+        if fcfg.min_new_area_m2 <= 0:
+            return self.blacklist.contains
+        if self._area_cache[0] is not grid:
+            walls = inflate(grid.data == OCCUPIED, self.cfg.sim.robot_radius_m / grid.resolution)
+            self._area_cache = (grid, walls, {})
+        _, walls, areas = self._area_cache
+
+        def excluded(goal: tuple[float, float]) -> bool:
+            if self.blacklist.contains(goal):
+                return True
+            key = (round(goal[0], 3), round(goal[1], 3))
+            if key not in areas:
+                areas[key] = visible_unknown_area(grid, walls, goal, fcfg.new_area_range_m,
+                                                  reach_m=self.cfg.nav.goal_snap_m)
+                if areas[key] < fcfg.min_new_area_m2:
+                    self.skipped_small += 1
+            return areas[key] < fcfg.min_new_area_m2
+
+        return excluded
 
     def _frontiers(self, grid: OccupancyGrid, x: float, y: float, radius: float | None = None,
                    limit: int | None = None) -> list[Frontier]:
@@ -475,6 +503,7 @@ class FrontierMethod:
         finally:
             rec.extra["decision_points_pushed"] = self.loop.decision_points_seen
             rec.extra["blacklisted"] = len(self.loop.blacklist)
+            rec.extra["frontiers_skipped_small"] = self.loop.skipped_small
             rec.extra["goals"] = dict(self.loop.goals)
             share = goal_shares(self.loop.goals)
             rec.extra["selector_share"] = None if share is None else round(share, 4)

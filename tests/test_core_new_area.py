@@ -1,0 +1,66 @@
+"""What a frontier can reveal: unknown area in line of sight of its goal, on the robot's map."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from vlmexplore.core.frontiers import visible_unknown_area
+from vlmexplore.core.grid import FREE, OCCUPIED, UNKNOWN, OccupancyGrid
+from vlmexplore.nav.gridops import inflate
+
+RES = 0.05
+RADIUS = 0.18
+
+
+def _room_with_wall_gap(gap_m: float) -> OccupancyGrid:
+    """A known 4 x 4 m room (x < 4) whose east wall has a gap of ``gap_m``; unknown beyond."""
+    data = np.full((80, 160), UNKNOWN, dtype=np.int8)
+    data[:, :80] = FREE
+    data[:, 80] = OCCUPIED
+    g = int(round(gap_m / RES))
+    if g:
+        data[40 - g // 2: 40 - g // 2 + g, 80] = FREE
+    return OccupancyGrid(data, RES, (0.0, 0.0, 0.0))
+
+
+def _area(grid: OccupancyGrid, goal: tuple[float, float]) -> float:
+    walls = inflate(grid.data == OCCUPIED, RADIUS / RES)
+    return visible_unknown_area(grid, walls, goal, 5.0, reach_m=0.5)
+
+
+def test_a_wide_opening_reveals_much_a_gap_narrower_than_the_robot_almost_nothing() -> None:
+    goal = (4.025, 2.0)  # the frontier lies in the gap
+    wide = _area(_room_with_wall_gap(1.0), goal)
+    narrow = _area(_room_with_wall_gap(0.25), goal)  # 25 cm: the 36 cm robot cannot pass
+    assert wide > 5.0
+    assert narrow < 1.0
+    assert _area(_room_with_wall_gap(0.0), goal) < narrow + 1e-9
+
+
+def test_a_sliver_reveals_less_than_an_open_room() -> None:
+    data = np.full((80, 80), FREE, dtype=np.int8)
+    data[0, :] = data[-1, :] = data[:, 0] = data[:, -1] = OCCUPIED
+    data[38:40, 20:40] = UNKNOWN  # a 1 m x 10 cm pocket the sensor never saw
+    grid = OccupancyGrid(data, RES, (0.0, 0.0, 0.0))
+    sliver = _area(grid, (1.5, 1.95))
+    assert 0.0 < sliver <= 20 * 2 * RES * RES + 1e-9
+    open_room = np.full((80, 80), UNKNOWN, dtype=np.int8)
+    open_room[:, :10] = FREE
+    assert _area(OccupancyGrid(open_room, RES, (0.0, 0.0, 0.0)), (0.45, 2.0)) > 10.0
+
+
+def test_walls_stop_sight_and_range_bounds_it() -> None:
+    data = np.full((200, 200), UNKNOWN, dtype=np.int8)
+    data[95:105, 95:105] = FREE
+    grid = OccupancyGrid(data, RES, (0.0, 0.0, 0.0))
+    none = np.zeros(data.shape, dtype=bool)
+    a2 = visible_unknown_area(grid, none, (5.0, 5.0), 2.0)
+    assert visible_unknown_area(grid, np.ones(data.shape, dtype=bool), (5.0, 5.0), 2.0) == 0.0  # no place to stand
+    a4 = visible_unknown_area(grid, none, (5.0, 5.0), 4.0)
+    assert a2 == pytest.approx(np.pi * 2.0**2 - 0.25, rel=0.08)
+    assert a4 > 3.5 * a2
+    boxed = none.copy()
+    boxed[90, 90:110] = boxed[110, 90:110] = boxed[90:111, 90] = boxed[90:111, 110] = True
+    inside = (19 * 19 - 10 * 10) * RES * RES  # the unknown ring inside the box, nothing beyond its walls
+    assert visible_unknown_area(grid, boxed, (5.0, 5.0), 4.0) == pytest.approx(inside, rel=0.05)
