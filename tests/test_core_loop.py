@@ -35,6 +35,8 @@ SETTINGS: dict[str, Any] = {
     "frontier.snap_goal": False,  # goal = the pocket's centre
     "frontier.distance_to": "goal",
     "frontier.drop_zero_area": False,
+    "frontier.min_new_area_m2": 0.0,  # every frontier counts, however little unknown it shows
+    "frontier.new_area_range_m": 5.0,
     "loop.scan_turns": 9,
     "loop.scan_step_deg": 40.0,
     "loop.scan_on_goal": True,
@@ -522,4 +524,14 @@ def test_sweep_candidates_hands_the_nearest_far_frontiers_to_the_selector(tmp_pa
     assert r.selector.offered() == [[H, F]]  # nearest by path first
     assert [d["kind"] for d in r.decisions] == ["sweep_decision", "sweep"]
     assert r.went_to() == [F, H]
+    assert r.end == "complete"
+
+
+@pytest.mark.parametrize(("min_area", "offered"), [(0.0, True), (0.5, False)])
+def test_min_new_area_skips_a_frontier_that_can_reveal_almost_nothing(
+        tmp_path: Path, min_area: float, offered: bool) -> None:
+    robot = world(A)  # 9 unknown cells: 0.09 m2
+    r = run_loop(tmp_path, robot, cfg=config(frontier__min_new_area_m2=min_area))
+    assert r.went_to() == ([A] if offered else [])
+    assert (r.loop.skipped_small > 0) is not offered
     assert r.end == "complete"
