@@ -68,8 +68,12 @@ def test_validate_start() -> None:
         validate_start(w, -0.99, 2.01, 0.0, 0.18)
     with pytest.raises(WorldError, match="out of bounds"):
         validate_start(w, *w.cell_to_world(70, 150), 0.0, 0.18)
-    with pytest.raises(WorldError, match="out of bounds"):
+    with pytest.raises(
+        WorldError, match=r"outside the map of two_rooms: x in \[-1\.00, 7\.00\], y in \[2\.00, 6\.00\] m$"
+    ):
         validate_start(w, 100.0, 0.0, 0.0, 0.18)
+    with pytest.raises(WorldError, match=r"^start pose \(-1e\+308, 1e\+308\) is outside the map"):
+        validate_start(w, -1e308, 1e308, 0.0, 0.18)  # no cell arithmetic, so no overflow
     xn, yn = w.cell_to_world(30, 2)  # 0.05 m from the wall cell's edge... plus half a cell
     with pytest.raises(WorldError, match=r"too close to a wall \(clearance 0\.07 m < robot radius 0\.18 m\)"):
         validate_start(w, xn, yn, 0.0, 0.18)

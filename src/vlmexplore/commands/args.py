@@ -14,11 +14,15 @@ import argparse
 
 from vlmexplore.core.config import PRESETS
 
+RANDOM_START_HELP = ("start at a random safe pose chosen by --seed instead of the world's start "
+                     "(the one 'vlmexplore worlds show' prints)")
+
 
 def add_config_args(p: argparse.ArgumentParser, seed_help: str | None = "random seed of the episode",
-                    max_distance: bool = True) -> None:
-    """``--preset``, ``--config``, ``--set``, ``--seed`` (unless ``seed_help`` is None) and
-    ``--max-distance`` (unless ``max_distance`` is False)."""
+                    max_distance: bool = True, random_start_help: str | None = RANDOM_START_HELP) -> None:
+    """``--preset``, ``--config``, ``--set``, ``--seed`` (unless ``seed_help`` is None),
+    ``--random-start`` (unless ``random_start_help`` is None) and ``--max-distance`` (unless
+    ``max_distance`` is False)."""
     g = p.add_argument_group("configuration (docs/PARAMETERS.md lists every key)")
     g.add_argument("--preset", default="default", choices=list(PRESETS),
                    help="parameter preset: the package's defaults, or the paper's settings")
@@ -28,6 +32,8 @@ def add_config_args(p: argparse.ArgumentParser, seed_help: str | None = "random 
                    help="override a config value, e.g. --set frontier.max_distance_m=4 (repeatable)")
     if seed_help is not None:
         g.add_argument("--seed", type=int, default=0, help=seed_help)
+    if random_start_help is not None:
+        g.add_argument("--random-start", action="store_true", help=random_start_help)
     if max_distance:
         g.add_argument("--max-distance", type=float, default=None, metavar="M",
                        help="stop after driving this many metres (sets limits.max_distance_m)")

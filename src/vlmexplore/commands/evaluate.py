@@ -27,9 +27,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     b.add_argument("--seeds", default="3", help="N (seeds 0..N-1) or a comma-separated list (default 3)")
     b.add_argument("--workers", type=int, default=None, help=f"parallel episodes (default: cores, {os.cpu_count()})")
     b.add_argument("--out", required=True, help="output folder (reused to resume)")
-    add_config_args(b, seed_help=None)  # every episode; --seeds chooses the seeds
+    b.add_argument("--force", action="store_true",
+                   help="write into a folder that is not empty and holds no episodes or report")
+    add_config_args(b, seed_help=None,  # every episode; --seeds chooses the seeds
+                    random_start_help="start each seed's episodes at a random safe pose chosen by the seed "
+                    "(default: every episode starts at the world's start)")
     add_vlm_args(b)
-    b.add_argument("--executor", default="local", choices=("local", "ray"))
+    b.add_argument("--executor", default="local", choices=("local", "ray"),
+                   help="run the episodes in local processes, or on a Ray cluster")
     b.add_argument("--ray-address", default=None, help="Ray cluster address (default: $RAY_ADDRESS, else a local Ray)")
     b.add_argument("--retry-failed", action="store_true", help="run failed episodes again")
     b.add_argument("--no-report", action="store_true", help="skip results/table/plots/report")
@@ -47,7 +52,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     )
     r.add_argument("dir", help="folder holding episode folders (searched recursively)")
     r.add_argument("--out", default=None, help="where to write (default: DIR)")
-    r.add_argument("--no-animation", action="store_true")
+    r.add_argument("--no-animation", action="store_true", help="report without the GIFs")
+    r.add_argument("--force", action="store_true",
+                   help="write into an --out folder that is not empty and holds no episodes or report")
     r.add_argument("--embed", action="store_true", help="inline every image in report.html")
     r.set_defaults(func=_report)
 
@@ -67,6 +74,7 @@ def _bench(args: argparse.Namespace) -> int:
     plan = plan_bench(
         args.worlds, args.methods, args.seeds, args.out, preset=args.preset, config_file=args.config_file,
         overrides=config_overrides(args), max_distance=args.max_distance, retry_failed=args.retry_failed, runner=args.runner,
+        random_start=args.random_start, force=args.force,
     )
     address = args.ray_address or os.environ.get("RAY_ADDRESS") or None
     stats = run_bench(plan, workers=args.workers, executor=args.executor, ray_address=address,
@@ -83,9 +91,12 @@ def _bench(args: argparse.Namespace) -> int:
 
 
 def _report(args: argparse.Namespace) -> int:
+    from vlmexplore.runner.outdir import check_out_dir
+
     root = Path(args.dir)
     if not root.is_dir():
         raise UserError(f"not a folder: {root}")
+    check_out_dir(args.out or root, flag="--out" if args.out else "DIR", force=args.force, kind="report")
     html = _write_report(root, Path(args.out) if args.out else None, animate=not args.no_animation, embed=args.embed)
     print(f"report: {html}")
     return 0

@@ -10,7 +10,7 @@ import sys
 from pathlib import Path
 
 from vlmexplore.commands.args import add_config_args, add_vlm_args, config_overrides
-from vlmexplore.core.errors import UserError
+from vlmexplore.runner.outdir import check_out_dir, removed_on_user_error
 from vlmexplore.runner.registry import METHODS, SELECTORS
 from vlmexplore.runner.terminations import ERROR, INTERRUPTED, VLM_ERROR
 
@@ -20,9 +20,10 @@ def add_episode_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--method", default="frontier", choices=sorted(METHODS),
                    help="exploration method (frontier = the paper's loop, which takes --selector)")
     p.add_argument("--selector", default="nearest", choices=sorted(SELECTORS), help="frontier selector")
-    p.add_argument("--start", type=str, default=None,
-                   help="start pose X,Y[,YAW] in the world frame (default: the world's start for --seed)")
-    add_config_args(p, seed_help="seed of the episode: chooses the start pose and every random draw")
+    p.add_argument("--start", type=str, default=None, metavar="X,Y[,YAW]",
+                   help="start pose in the world frame, metres and radians (default: the world's start, "
+                   "as 'vlmexplore worlds show' prints it; see --random-start)")
+    add_config_args(p, seed_help="seed of the episode's random draws (and of the start pose with --random-start)")
     add_vlm_args(p)
 
 
@@ -32,13 +33,14 @@ def cmd_explore(args: argparse.Namespace) -> int:
 
     spec = EpisodeSpec(
         world=args.world, method=args.method, selector=args.selector, preset=args.preset, seed=args.seed,
-        start=parse_start(args.start) if args.start else None, config_file=args.config_file,
+        start=parse_start(args.start) if args.start else None, random_start=args.random_start,
+        config_file=args.config_file,
         overrides=config_overrides(args), max_distance=args.max_distance,
     )
     out = Path(args.out) if args.out else default_run_dir(args.world, args.method, args.selector, args.seed)
-    if out.exists() and (out / "result.json").exists() and not args.force:
-        raise UserError(f"{out} already holds an episode (result.json); choose another --out or pass --force")
-    result = run_episode(spec, out, progress=not args.quiet)
+    check_out_dir(out, flag="--out", force=args.force, kind="episode")
+    with removed_on_user_error(out):  # a mistake found once the folder was made leaves none behind
+        result = run_episode(spec, out, progress=not args.quiet)
     print(summary_line(result) + f" -> {out}")
     termination = result["termination"]
     if termination in (ERROR, VLM_ERROR):
@@ -52,6 +54,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p = sub.add_parser("explore", help="explore a world with the paper's loop or a baseline")
     add_episode_args(p)
     p.add_argument("--out", default=None, help="episode folder (default: a new folder under runs/)")
-    p.add_argument("--force", action="store_true", help="overwrite an existing episode folder")
+    p.add_argument("--force", action="store_true",
+                   help="write into an --out folder that already holds an episode or other files")
     p.add_argument("--quiet", action="store_true", help="no progress bar or progress lines")
     p.set_defaults(func=cmd_explore)

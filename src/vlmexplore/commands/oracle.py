@@ -1,10 +1,10 @@
 """``vlmexplore oracle``: the length of a short coverage tour planned on the known map (a reference).
 
-    vlmexplore oracle --world W [--seed N] [--start X,Y,YAW] [--target 0.99] [--spacing 0.75]
-                      [--json] [--png FILE]
+    vlmexplore oracle --world W [--start X,Y,YAW | --random-start --seed N] [--target 0.99]
+                      [--spacing 0.75] [--json] [--png FILE]
 
-The start is the one ``vlmexplore explore`` uses with the same ``--world``, ``--seed`` and
-``--start``, so the two distances compare.
+The start is the one ``vlmexplore explore`` uses with the same ``--world``, ``--start``,
+``--random-start`` and ``--seed``, so the two distances compare.
 """
 
 from __future__ import annotations
@@ -25,8 +25,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
         "joined by shortest paths. Prints the distance to reach the coverage target.",
     )
     p.add_argument("--world", default="office", help="catalogue name or map file (as for explore)")
-    p.add_argument("--seed", type=int, default=0, help="start seed, as for explore (default 0)")
-    p.add_argument("--start", default=None, help="start pose X,Y[,YAW] (overrides the seed's start)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the start pose with --random-start, as for explore")
+    p.add_argument("--random-start", action="store_true",
+                   help="start at a random safe pose chosen by --seed instead of the world's start, as for explore")
+    p.add_argument("--start", default=None, metavar="X,Y[,YAW]",
+                   help="start pose (default: the world's start, as 'vlmexplore worlds show' prints it)")
     p.add_argument("--target", type=float, default=0.99, help="coverage to reach, 0..1 (default 0.99)")
     p.add_argument("--spacing", type=float, default=0.75, help="candidate viewpoint lattice, metres (default 0.75)")
     p.add_argument("--radius", type=float, default=5.0, help="view radius, metres (default 5.0, the paper's)")
@@ -50,7 +53,8 @@ def run(args: argparse.Namespace) -> int:
             raise UserError(f"{name} must be a positive number, got {v}")
     if args.target > 1:
         raise UserError(f"--target is a fraction in (0, 1], got {args.target}")
-    world = resample(load_world(args.world, seed=args.seed), SimConfig().grid_cell_m)  # the simulator's grid
+    start_seed = args.seed if args.random_start else None  # as explore: the world's start unless asked
+    world = resample(load_world(args.world, seed=start_seed), SimConfig().grid_cell_m)  # the simulator's grid
     start = resolve_start(world, parse_start(args.start) if args.start is not None else None, args.robot_radius)
     try:
         result = plan_oracle(world, start, robot_radius_m=args.robot_radius, radius_m=args.radius,

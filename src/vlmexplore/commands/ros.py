@@ -35,11 +35,11 @@ def cmd_ros_sim(args: argparse.Namespace) -> int:
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p = sub.add_parser("ros", help="run the explorer as a ROS 1 node (map, TF, move_base, RViz markers)")
     p.add_argument("--selector", default="nearest", choices=sorted(SELECTORS), help="frontier selector")
-    add_config_args(p, seed_help="seed of the selector's random draws")
+    add_config_args(p, seed_help="seed of the selector's random draws", random_start_help=None)
     add_vlm_args(p)
     p.add_argument("--out", default=None, help="episode folder (default: a new folder under runs/)")
     p.add_argument("--force", action="store_true", help="overwrite an existing episode folder")
-    p.add_argument("--node-name", default="vlmexplore_explorer")
+    p.add_argument("--node-name", default="vlmexplore_explorer", help="ROS node name")
     g = p.add_argument_group("ROS names and waits (each also a private parameter ~NAME)")
     g.add_argument("--map-topic", dest="map_topic", default=None, help="nav_msgs/OccupancyGrid (default /map)")
     g.add_argument("--odom-topic", dest="odom_topic", default=None, help="nav_msgs/Odometry fallback (/odom)")
@@ -63,8 +63,10 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
 
     s = sub.add_parser("ros-sim", help="serve the simulated robot over ROS 1 (map, TF, odom, camera, move_base)")
     s.add_argument("--world", dest="world", default=None, help="catalogue name, generated spec or map file")
-    add_config_args(s, seed_help="chooses the world's start pose, as for explore", max_distance=False)
-    s.add_argument("--start", default=None, help="start pose X,Y[,YAW] (default: the world's start for --seed)")
+    add_config_args(s, seed_help="seed of the simulation (and of the start pose with --random-start)",
+                    max_distance=False)
+    s.add_argument("--start", default=None, metavar="X,Y[,YAW]",
+                   help="start pose (default: the world's start, as 'vlmexplore worlds show' prints it)")
     s.add_argument("--speedup", dest="speedup", type=float, default=None,
                    help="simulated seconds per wall second (1); /clock is published")
     s.add_argument("--goal-mode", dest="goal_mode", default=None, choices=["navigate", "reject", "abort"],
@@ -72,6 +74,6 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     s.add_argument("--camera-hz", dest="camera_hz", type=float, default=None,
                    help="images per simulated second while subscribed (1)")
     s.add_argument("--out", default=None, help="folder for sim_result.json (true coverage) and trajectory.csv")
-    s.add_argument("--node-name", default="vlmexplore_sim")
+    s.add_argument("--node-name", default="vlmexplore_sim", help="ROS node name")
     _ros_args(s)
     s.set_defaults(func=cmd_ros_sim)

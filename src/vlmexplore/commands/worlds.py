@@ -17,7 +17,11 @@ from vlmexplore.worlds.world import FREE, OUT_OF_BOUNDS, WALL, World, WorldError
 
 def register(subparsers: Any) -> None:
     parser = subparsers.add_parser(
-        "worlds", help="list the built-in worlds, or show one", description=__doc__
+        "worlds",
+        help="list the built-in worlds, or show one",
+        description="List the built-in worlds, or show the facts of one: a catalogue name, "
+        "generated:STYLE[:SEED[:WxH]], a ROS map_server .yaml or a HouseExpo .json. The start pose "
+        "'worlds show' prints is the one 'explore' uses unless --start or --random-start is given.",
     )
     sub = parser.add_subparsers(dest="worlds_command", metavar="{list,show}")
     p_list = sub.add_parser("list", help="the built-in worlds")
@@ -34,7 +38,10 @@ def register(subparsers: Any) -> None:
     p_show.add_argument("--png", metavar="FILE", help="write a picture of the ground truth (+y up)")
     p_show.add_argument("--labels", action="store_true", help="tint rooms in the picture")
     p_show.add_argument(
-        "--seed", type=int, default=None, help="choose a random safe start pose from this seed"
+        "--seed",
+        type=int,
+        default=None,
+        help="show the random safe start pose this seed chooses (as explore --random-start --seed N)",
     )
     p_show.add_argument(
         "--resolution", type=float, default=None, help="metres per cell (generated / HouseExpo)"

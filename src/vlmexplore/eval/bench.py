@@ -29,7 +29,10 @@ from vlmexplore.eval.executors import (
     run_local,
     run_ray,
 )
+from vlmexplore.runner.outdir import check_out_dir
 from vlmexplore.runner.registry import METHODS, SELECTORS
+from vlmexplore.util.suggest import unknown_name
+from vlmexplore.util.text import clip
 from vlmexplore.worlds.catalogue import expand_world_set
 from vlmexplore.worlds.label import GENERIC_STEMS, WORLD_SUFFIXES, clean_label, is_world_file, world_label
 
@@ -57,9 +60,9 @@ def expand_worlds(spec: str) -> list[tuple[str, str]]:
             if not found:
                 raise BenchError(f"no world files (*.yaml, *.json) under {p}")
             out.extend((world_label(str(q.resolve())), str(q.resolve())) for q in found)
-        elif is_world_file(item) or p.exists():
+        elif is_world_file(item) or p.exists() or "/" in item or os.sep in item:
             if not p.exists():
-                raise BenchError(f"world file not found: {p}")
+                raise BenchError(f"--worlds: no such world file or folder: {clip(item, 100)}")
             out.append((world_label(str(p.resolve())), str(p.resolve())))
         else:
             out.append((world_label(item), item))
@@ -95,8 +98,7 @@ def expand_methods(spec: str) -> list[tuple[str, str, str]]:
         elif item in METHODS:
             out.append((item, item, "nearest"))
         else:
-            names = sorted(set(SELECTORS) | set(METHODS))
-            raise BenchError(f"unknown method {item!r}; choose from {', '.join(names)}")
+            raise BenchError(unknown_name("method", item, set(SELECTORS) | set(METHODS)))
     if len({lab for lab, _, _ in out}) != len(out):
         raise BenchError("--methods names a method twice")
     return out
@@ -139,16 +141,24 @@ def plan_bench(
     max_distance: float | None = None,
     retry_failed: bool = False,
     runner: str = DEFAULT_RUNNER,
+    random_start: bool = False,
+    force: bool = False,
 ) -> BenchPlan:
+    """Every episode of the matrix, after checking every input (see :func:`check_inputs`): a mistake
+    is one line before anything runs or any folder is made."""
+    check_out_dir(out, flag="--out", force=force, kind="bench")
     root = Path(out).expanduser().resolve()
     if config_file and not Path(config_file).exists():
         raise BenchError(f"config file not found: {config_file}")
     if max_distance is not None and not max_distance > 0:
         raise BenchError("--max-distance must be positive")
+    world_list, method_list, seed_list = expand_worlds(worlds), expand_methods(methods), expand_seeds(seeds)
+    if runner == DEFAULT_RUNNER:  # another runner reads its own inputs
+        check_inputs(world_list, method_list, preset, config_file, list(overrides or []), max_distance, random_start)
     plan = BenchPlan(out=root)
-    for wlabel, warg in expand_worlds(worlds):
-        for mlabel, method, selector in expand_methods(methods):
-            for seed in expand_seeds(seeds):
+    for wlabel, warg in world_list:
+        for mlabel, method, selector in method_list:
+            for seed in seed_list:
                 key = f"{wlabel}__{mlabel}__seed{seed}"
                 plan.total += 1
                 if is_done(root / key, retry_failed):
@@ -159,9 +169,31 @@ def plan_bench(
                     method=method, selector=selector, seed=seed, preset=preset,
                     config_file=str(Path(config_file).resolve()) if config_file else None,
                     overrides=list(overrides or []), max_distance=max_distance, runner=runner,
-                    replace_failed=retry_failed,
+                    replace_failed=retry_failed, random_start=random_start,
                 ))
     return plan
+
+
+def check_inputs(worlds: list[tuple[str, str]], methods: list[tuple[str, str, str]], preset: str,
+                 config_file: str | None, overrides: list[str], max_distance: float | None,
+                 random_start: bool) -> None:
+    """What every episode will need, resolved once before the first one: the config, each world
+    (loaded, with its start pose checked unless the seeds choose starts), and the VLM provider when
+    a method asks for one. Raises the one-line UserError an episode would have failed with."""
+    from vlmexplore.runner.episode import make_run_config
+    from vlmexplore.worlds.catalogue import load_world
+    from vlmexplore.worlds.resample import resample
+    from vlmexplore.worlds.start import resolve_start
+
+    cfg = make_run_config(preset, config_file, overrides, max_distance)
+    for _label, arg in worlds:
+        world = load_world(arg)
+        if not random_start:
+            resolve_start(resample(world, cfg.sim.grid_cell_m), None, cfg.sim.robot_radius_m)
+    if any(selector == "vlm" for _, method, selector in methods if method == "frontier"):
+        from vlmexplore.vlm.providers import make_provider
+
+        make_provider(cfg.vlm).close()  # the name, the SDK, the key and the URL
 
 
 @contextmanager

@@ -76,12 +76,14 @@ class Task:
     max_distance: float | None = None
     runner: str = DEFAULT_RUNNER
     replace_failed: bool = False
+    random_start: bool = False  # the seed chooses the start pose (else the world's own start)
 
     def labels(self) -> dict[str, Any]:
         return {
             "key": self.key, "world": self.world_label, "world_arg": self.world, "method": self.method_label,
             "registry_method": self.method, "selector": self.selector, "seed": self.seed, "preset": self.preset,
             "overrides": list(self.overrides), "max_distance": self.max_distance, "runner": self.runner,
+            "random_start": self.random_start,
         }
 
 
@@ -172,7 +174,8 @@ def _make_spec(task: Task) -> Any:
 
     return EpisodeSpec(
         world=task.world, method=task.method, selector=task.selector, preset=task.preset, seed=task.seed,
-        config_file=task.config_file, overrides=list(task.overrides), max_distance=task.max_distance,
+        random_start=task.random_start, config_file=task.config_file, overrides=list(task.overrides),
+        max_distance=task.max_distance,
     )
 
 

@@ -409,7 +409,8 @@ def run_sim(args: Any) -> int:
     for k in ("speedup", "step_s"):
         if not params[k] > 0:
             raise UserError(f"{k} must be positive, got {params[k]}")
-    world = resample(load_world(params["world"], seed=args.seed), cfg.sim.grid_cell_m)
+    start_seed = args.seed if getattr(args, "random_start", False) else None  # else the world's start
+    world = resample(load_world(params["world"], seed=start_seed), cfg.sim.grid_cell_m)
     start = resolve_start(world, parse_start(args.start) if args.start else None, cfg.sim.robot_radius_m)
     node = SimNode(rospy, world, cfg, Pose(*start), args.seed, params, Path(args.out) if args.out else None)
     node.setup()

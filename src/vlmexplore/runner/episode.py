@@ -34,6 +34,7 @@ from vlmexplore.runner.registry import METHODS, SELECTORS, method_factory, selec
 from vlmexplore.runner.stop import StopRule
 from vlmexplore.runner.terminations import ERROR, INTERRUPTED, method_termination
 from vlmexplore.runner.writer import EpisodeWriter
+from vlmexplore.util.suggest import unknown_name
 from vlmexplore.worlds.label import world_label
 
 log = logging.getLogger(__name__)
@@ -47,6 +48,7 @@ class EpisodeSpec:
     preset: str = "default"
     seed: int = 0
     start: tuple[float, float, float] | None = None
+    random_start: bool = False  # the start chosen by the seed, not the world's own (ignored with start)
     config_file: str | None = None
     overrides: list[str] = field(default_factory=list)
     max_distance: float | None = None
@@ -85,9 +87,9 @@ def default_run_dir(world: str, method: str, selector: str, seed: int) -> Path:
 
 def validate_names(spec: EpisodeSpec) -> None:
     if spec.method not in METHODS:
-        raise UserError(f"unknown method {spec.method!r}; choose from {', '.join(sorted(METHODS))}")
+        raise UserError(unknown_name("method", spec.method, METHODS))
     if spec.method == "frontier" and spec.selector not in SELECTORS:
-        raise UserError(f"unknown selector {spec.selector!r}; choose from {', '.join(sorted(SELECTORS))}")
+        raise UserError(unknown_name("selector", spec.selector, SELECTORS))
 
 
 def build_selector(name: str, cfg: Config, rng: np.random.Generator, out_dir: Path | None) -> Selector:
@@ -148,7 +150,7 @@ def run_episode(
 
     validate_names(spec)
     cfg = spec.config()
-    world = resample(load_world(spec.world, seed=spec.seed), cfg.sim.grid_cell_m)
+    world = resample(load_world(spec.world, seed=spec.seed if spec.random_start else None), cfg.sim.grid_cell_m)
     start = resolve_start(world, spec.start, cfg.sim.robot_radius_m)
     rng = np.random.default_rng(spec.seed)
     out_dir = Path(out_dir)

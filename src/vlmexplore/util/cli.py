@@ -27,7 +27,8 @@ _RST_LITERAL = re.compile(r"``([^`]+)``")
 
 
 class HelpFormatter(argparse.RawDescriptionHelpFormatter):
-    """Descriptions as written (markup removed); every meaningful default after the option's help."""
+    """Descriptions as laid out (markup removed; a single line is wrapped); every meaningful default
+    after the option's help."""
 
     def _get_help_string(self, action: argparse.Action) -> str | None:
         text = action.help or ""
@@ -48,6 +49,12 @@ class HelpFormatter(argparse.RawDescriptionHelpFormatter):
 
     def _format_text(self, text: str) -> str:
         return super()._format_text(_RST_LITERAL.sub(r"\1", text))
+
+    def _fill_text(self, text: str, width: int, indent: str) -> str:
+        # a description laid out over several lines keeps its layout; one long line is wrapped
+        if "\n" in text.strip():
+            return super()._fill_text(text, width, indent)
+        return argparse.HelpFormatter._fill_text(self, text, width, indent)
 
 
 class CliParser(argparse.ArgumentParser):

@@ -19,5 +19,7 @@ def load_attr(spec: str) -> Any:
 def load_named(table: Mapping[str, str], name: str, kind: str, error: type[Exception] = KeyError) -> Any:
     """``load_attr(table[name])``; an unknown ``name`` raises ``error`` listing the known ones."""
     if name not in table:
-        raise error(f"unknown {kind} {name!r}; choose from {', '.join(sorted(table))}")
+        from vlmexplore.util.suggest import unknown_name
+
+        raise error(unknown_name(kind, name, table))
     return load_attr(table[name])

@@ -126,21 +126,32 @@ def choose_start(
     return (x, y, yaw)
 
 
+def _metres(v: float) -> str:
+    """A coordinate for a message: two decimals, or three significant digits when it is huge."""
+    return f"{v:.2f}" if abs(v) < 1e7 else f"{v:.3g}"
+
+
 def validate_start(
     world: World, x: float, y: float, yaw: float = 0.0, robot_radius_m: float = DEFAULT_ROBOT_RADIUS_M
 ) -> tuple[float, float, float]:
     """Check a start pose; return it (yaw normalised to (-pi, pi]) or raise WorldError."""
     if not all(math.isfinite(v) for v in (x, y, yaw)):
         raise WorldError(f"start pose ({x}, {y}, {yaw}) is not a finite number")
-    where = f"start pose ({x:.2f}, {y:.2f})"
+    where = f"start pose ({_metres(x)}, {_metres(y)})"
+    x0, y0 = world.origin[0], world.origin[1]
+    x1, y1 = x0 + world.width * world.resolution, y0 + world.height * world.resolution
+    extent = f"x in [{_metres(x0)}, {_metres(x1)}], y in [{_metres(y0)}, {_metres(y1)}]"
+    if not (x0 <= x < x1 and y0 <= y < y1):  # before any cell arithmetic, which could overflow
+        raise WorldError(f"{where} is outside the map of {world.name}: {extent} m")
     row, col = world.world_to_cell(x, y)
-    if not (0 <= row < world.height and 0 <= col < world.width):
-        raise WorldError(f"{where} is out of bounds (outside the map of {world.name})")
+    row, col = min(max(row, 0), world.height - 1), min(max(col, 0), world.width - 1)
     cell = int(world.cells[row, col])
     if cell == WALL:
         raise WorldError(f"{where} is inside a wall")
     if cell == OUT_OF_BOUNDS:
-        raise WorldError(f"{where} is out of bounds (outside the building in {world.name})")
+        raise WorldError(
+            f"{where} is out of bounds (outside the building in {world.name}; the map spans {extent} m)"
+        )
     clearance = point_clearance(world, x, y, search_m=robot_radius_m + 1.0)
     if clearance < robot_radius_m:
         raise WorldError(
