@@ -175,6 +175,7 @@ def run_explorer(args: argparse.Namespace) -> int:
     from vlmexplore.ros.convert import parse_ros_args, resolve_params
     from vlmexplore.ros.robot import RosRobot, RosRobotParams, RosTimeout, Shutdown
     from vlmexplore.runner.episode import build_method, drive, make_run_config, new_run_dir
+    from vlmexplore.runner.outdir import check_out_dir
     from vlmexplore.runner.stop import StopRule
     from vlmexplore.runner.writer import EpisodeWriter
 
@@ -188,8 +189,7 @@ def run_explorer(args: argparse.Namespace) -> int:
         raise UserError(str(exc)) from None
     cfg = make_run_config(args.preset, args.config_file, list(args.overrides), args.max_distance)
     out = Path(args.out) if args.out else new_run_dir(f"ros-{args.selector}")
-    if (out / "result.json").exists() and not args.force:
-        raise UserError(f"{out} already holds an episode (result.json); choose another --out or pass --force")
+    check_out_dir(out, flag="--out", force=args.force, kind="episode")  # the rule explore follows
 
     rospy.init_node(args.node_name, argv=[sys.argv[0], *ros_args])
     robot_defaults = asdict(RosRobotParams(progress_window_s=cfg.nav.progress_window_s,
