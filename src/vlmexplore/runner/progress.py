@@ -43,17 +43,18 @@ class BarProgress:
 
 
 class LogProgress:
-    """One line per ``period_s`` of wall time: ``progress: coverage 41.2%, 63.0 m, 410 s simulated``."""
+    """A line at the first update, then one per ``period_s`` of wall time:
+    ``progress: coverage 41.2%, 63.0 m, 410 s simulated``."""
 
     def __init__(self, file: IO[str] | None = None, period_s: float = LOG_PERIOD_S, label: str = "progress") -> None:
         self.file = file
         self.period_s = period_s
         self.label = label
-        self._last = time.perf_counter()
+        self._last: float | None = None
 
     def update(self, coverage: float | None, distance_m: float, sim_time_s: float) -> None:
         now = time.perf_counter()
-        if now - self._last < self.period_s:
+        if self._last is not None and now - self._last < self.period_s:
             return
         self._last = now
         out = self.file if self.file is not None else sys.stderr
@@ -80,13 +81,13 @@ class Display:
         self.sink = sink
         self.robot = robot
         self.period_s = period_s
-        self._last = 0.0
+        self._last: float | None = None
 
     def tick(self) -> None:
         if self.sink is None:
             return
         now = time.perf_counter()
-        if now - self._last <= self.period_s:
+        if self._last is not None and now - self._last <= self.period_s:
             return
         self._last = now
         cov = self.robot.coverage() if hasattr(self.robot, "coverage") else None

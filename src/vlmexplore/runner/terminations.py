@@ -23,8 +23,8 @@ MEANINGS: dict[str, str] = {
     MAX_DISTANCE: "the robot drove limits.max_distance_m",
     MAX_TIME: "limits.max_sim_time_s of robot time, or limits.max_wall_time_s of wall time, ran out",
     MAX_DECISIONS: "the method made limits.max_decisions decisions",
-    STUCK: "no progress: coverage grew by less than 0.1% in limits.stall_s of robot time, or the "
-    "method gave up (repeated navigation failures with frontiers left)",
+    STUCK: "no progress: coverage (on ROS: the known free area) did not grow within limits.stall_s of "
+    "robot time, or the method gave up (repeated navigation failures with frontiers left)",
     VLM_ERROR: "the VLM failed and the run was asked to stop on a VLM error (--vlm-on-error stop)",
     REJECTED: "ROS only: move_base rejected every goal sent, so the robot never moved",
     INTERRUPTED: "Ctrl-C (or ROS shutting down); everything done so far is kept",

@@ -9,5 +9,5 @@
   and ``safe_yaml_load`` (no alias bombs), with one-line errors
 - ``text``: ``clip``, a value shown in a message, never whole
 
-Nothing here imports another part of the package, except ``core.errors`` for ``UserError``.
+Nothing here imports another part of the package: every other package may import util.
 """

@@ -9,8 +9,9 @@
   than a bounded number of nodes (a "billion laughs" alias bomb), recursive aliases and nesting
   too deep, and names the line and column of a syntax error.
 
-Every problem raises ``error`` (:class:`~vlmexplore.core.errors.UserError` unless the caller names
-another) with a message that starts with ``what`` (for example ``"config file x.yaml"``) and never
+Every problem raises ``error``, the caller's own error class (a
+:class:`~vlmexplore.core.errors.UserError` such as ``ConfigError`` or ``WorldError``, so that the
+user gets one line; ``ValueError`` when none is named), with a message that starts with ``what`` (for example ``"config file x.yaml"``) and never
 echoes file contents.
 """
 
@@ -23,7 +24,6 @@ from typing import Any
 
 import yaml
 
-from vlmexplore.core.errors import UserError
 from vlmexplore.util.text import clip, shorten
 
 YAML_MAX_NODES = 100_000  # nodes after alias expansion (a config has a few hundred)
@@ -36,7 +36,7 @@ def _size(n: int) -> str:
 
 
 def check_regular_file(path: str | os.PathLike[str], max_bytes: int, what: str,
-                       error: type[Exception] = UserError) -> os.stat_result:
+                       error: type[Exception] = ValueError) -> os.stat_result:
     """The ``os.stat`` of ``path`` (symlinks followed) when it is a regular file of at most
     ``max_bytes``; otherwise ``error`` with a one-line reason."""
     shown = clip(str(path), 100)
@@ -59,7 +59,7 @@ def check_regular_file(path: str | os.PathLike[str], max_bytes: int, what: str,
 
 
 def read_bytes_capped(path: str | os.PathLike[str], max_bytes: int, what: str,
-                      error: type[Exception] = UserError) -> bytes:
+                      error: type[Exception] = ValueError) -> bytes:
     """The bytes of regular file ``path``, at most ``max_bytes`` of them (else ``error``)."""
     check_regular_file(path, max_bytes, what, error)
     shown = clip(str(path), 100)
@@ -81,7 +81,7 @@ def read_bytes_capped(path: str | os.PathLike[str], max_bytes: int, what: str,
 
 
 def read_text_capped(path: str | os.PathLike[str], max_bytes: int, what: str,
-                     error: type[Exception] = UserError) -> str:
+                     error: type[Exception] = ValueError) -> str:
     """The UTF-8 text of regular file ``path`` (a leading byte-order mark dropped), at most
     ``max_bytes`` bytes (else ``error``)."""
     data = read_bytes_capped(path, max_bytes, what, error)
@@ -132,7 +132,7 @@ def _check_expansion(root: yaml.Node, what: str, max_nodes: int, error: type[Exc
 
 
 def safe_yaml_load(text: str, what: str, max_nodes: int = YAML_MAX_NODES,
-                   error: type[Exception] = UserError) -> Any:
+                   error: type[Exception] = ValueError) -> Any:
     """``yaml.safe_load(text)``, refusing alias bombs, recursive aliases and deep nesting; a syntax
     error names its line and column. ``None`` for an empty document."""
     loader = _Loader(text)
