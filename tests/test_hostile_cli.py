@@ -301,3 +301,17 @@ def test_bench_into_a_users_folder_needs_force(capsys: pytest.CaptureFixture[str
     line = one_line_error(capsys, "bench", "--worlds", "nowhere", "--out", str(tmp_path), "-q")
     assert "--force" in line
     assert sorted(p.name for p in tmp_path.iterdir()) == ["notes.txt"]
+
+
+def test_a_folder_of_earlier_runs_is_reused_without_force(tmp_path: Path) -> None:
+    from vlmexplore.runner.outdir import check_out_dir
+
+    episode = tmp_path / "bench1" / "office__nearest__seed0"
+    episode.mkdir(parents=True)
+    (episode / "result.json").write_text("{}")
+    (tmp_path / "notes.txt").write_text("mine")
+    assert check_out_dir(tmp_path, kind="bench") == tmp_path  # episodes below: a bench resumes there
+    assert check_out_dir(tmp_path, kind="report") == tmp_path
+    with pytest.raises(UserError, match="already holds an episode"):
+        check_out_dir(episode, kind="episode")
+    assert check_out_dir(episode, kind="episode", force=True) == episode

@@ -96,7 +96,8 @@ def _report(args: argparse.Namespace) -> int:
     root = Path(args.dir)
     if not root.is_dir():
         raise UserError(f"not a folder: {root}")
-    check_out_dir(args.out or root, flag="--out" if args.out else "DIR", force=args.force, kind="report")
+    # the report goes into DIR unless --out: DIR is the user's choice, --out must not hold their files
+    check_out_dir(args.out or root, flag="--out" if args.out else "DIR", force=args.force or not args.out, kind="report")
     html = _write_report(root, Path(args.out) if args.out else None, animate=not args.no_animation, embed=args.embed)
     print(f"report: {html}")
     return 0

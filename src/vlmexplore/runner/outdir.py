@@ -76,13 +76,16 @@ def _probe(folder: Path, flag: str, target: Path) -> None:
         pass
 
 
-def _holds_episodes(folder: Path) -> bool:
-    try:
-        for child in folder.iterdir():
-            if (child / "result.json").is_file():
-                return True
-    except OSError:
-        return False
+def _holds_episodes(folder: Path, max_entries: int = 20_000) -> bool:
+    """Whether an episode folder (one holding result.json) lies anywhere under ``folder``; the walk
+    stops after ``max_entries`` entries (a huge folder is then taken as not holding any)."""
+    seen = 0
+    for here, dirs, files in os.walk(folder):
+        if "result.json" in files and Path(here) != folder:
+            return True
+        seen += len(dirs) + len(files)
+        if seen > max_entries:
+            return False
     return False
 
 
