@@ -13,6 +13,7 @@ import cv2
 import numpy as np
 
 from vlmexplore.draw import colours as C
+from vlmexplore.util.atomic import atomic_write
 
 TILE_HEIGHT_PX = 240
 BORDER_PX = 6
@@ -64,7 +65,5 @@ def save_strip(folder: Path, decision: int, images: Sequence[np.ndarray], chosen
     ok, buf = cv2.imencode(".jpg", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY])
     if not ok:  # pragma: no cover - cv2 only fails on an empty image
         raise ValueError("could not encode the frontier strip")
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_bytes(buf.tobytes())
-    tmp.replace(path)
+    atomic_write(path, buf.tobytes())
     return path

@@ -17,6 +17,7 @@ import numpy as np
 from PIL import Image, ImageDraw
 
 from vlmexplore.eval.metrics import Episode, cumulative_distance
+from vlmexplore.util.angles import wrap_angle
 
 FREE_SEEN = (212, 212, 212)
 FREE_UNSEEN = (97, 97, 97)
@@ -109,7 +110,7 @@ def _sample_poses(traj: np.ndarray, every_m: float = 0.25, every_rad: float = 0.
     keep = [0]
     last_s, last_yaw = s[0], traj[0, 3]
     for i in range(1, len(traj)):
-        dyaw = abs((traj[i, 3] - last_yaw + math.pi) % (2 * math.pi) - math.pi)
+        dyaw = abs(wrap_angle(traj[i, 3] - last_yaw))
         if s[i] - last_s >= every_m or dyaw >= every_rad:
             keep.append(i)
             last_s, last_yaw = s[i], traj[i, 3]

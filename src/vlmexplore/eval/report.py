@@ -18,6 +18,7 @@ from __future__ import annotations
 import base64
 import csv
 import html
+import io
 import logging
 import math
 import re
@@ -37,6 +38,7 @@ from vlmexplore.eval.plots import (
     revisits_figure,
     scatter_figure,
 )
+from vlmexplore.util.atomic import atomic_write
 
 log = logging.getLogger(__name__)
 
@@ -69,13 +71,12 @@ def _fmt(value: Any) -> str:
 
 
 def write_results_csv(rows: list[dict[str, Any]], path: Path) -> Path:
-    tmp = path.with_name(f".{path.name}.tmp")
-    with tmp.open("w", newline="", encoding="utf-8") as fh:
-        wr = csv.writer(fh)
-        wr.writerow(COLUMNS)
-        for r in rows:
-            wr.writerow([_fmt(r.get(c, "")) for c in COLUMNS])
-    tmp.replace(path)
+    buf = io.StringIO(newline="")
+    wr = csv.writer(buf)
+    wr.writerow(COLUMNS)
+    for r in rows:
+        wr.writerow([_fmt(r.get(c, "")) for c in COLUMNS])
+    atomic_write(path, buf.getvalue())
     return path
 
 
@@ -357,9 +358,7 @@ def build_report(root: str | Path, out: str | Path | None = None, animate: bool 
                 body.append(_img(strip, dest, embed, caption))
     doc = ("<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><title>vlmexplore report</title>"
            f"<style>{CSS}</style></head><body>\n" + "\n".join(body) + "\n</body></html>\n")
-    tmp = html_path.with_name(".report.html.tmp")
-    tmp.write_text(doc, encoding="utf-8")
-    tmp.replace(html_path)
+    atomic_write(html_path, doc)
     made["html"] = html_path
     made["episodes"] = len(episodes)
     made["seconds"] = time.perf_counter() - t0
