@@ -1,4 +1,4 @@
-"""Start poses: choice and validation."""
+"""Start poses: choice, validation, parsing, and the one start an episode uses."""
 
 from __future__ import annotations
 
@@ -7,7 +7,14 @@ import math
 import numpy as np
 import pytest
 
-from vlmexplore.worlds.start import choose_start, clearance_map, point_clearance, validate_start
+from vlmexplore.worlds.start import (
+    choose_start,
+    clearance_map,
+    parse_start,
+    point_clearance,
+    resolve_start,
+    validate_start,
+)
 from vlmexplore.worlds.world import FREE, OUT_OF_BOUNDS, WALL, World, WorldError
 
 
@@ -79,3 +86,39 @@ def test_validate_start() -> None:
         validate_start(w, xn, yn, 0.0, 0.18)
     with pytest.raises(WorldError, match="finite"):
         validate_start(w, float("nan"), y, 0.0, 0.18)
+
+
+def test_parse_start() -> None:
+    assert parse_start("1.5, -2") == (1.5, -2.0, 0.0)
+    assert parse_start("1,2,3.1") == (1.0, 2.0, 3.1)
+    for bad in ("abc", "1", "1,2,3,4", "1,nan", "1,inf,0"):
+        with pytest.raises(WorldError, match="--start"):
+            parse_start(bad)
+
+
+def test_resolve_start_given_then_the_worlds_then_a_chosen_one() -> None:
+    w = two_rooms()
+    x, y = w.cell_to_world(30, 40)
+    assert resolve_start(w, (x, y, 7.0), 0.18) == (x, y, 7.0)  # checked; the yaw as given
+    with pytest.raises(WorldError, match="inside a wall"):
+        resolve_start(w, (*w.cell_to_world(0, 0), 0.0), 0.18)
+    assert w.start is None
+    assert resolve_start(w, None, 0.18) == choose_start(w, 0.18)
+    w.start = (x, y, 1.0)
+    assert resolve_start(w, None, 0.18) == (x, y, 1.0)
+    w.start = w.cell_to_world(1, 1) + (0.0,)  # a stored start that the robot does not fit: said, not asserted
+    with pytest.raises(WorldError, match="too close to a wall"):
+        resolve_start(w, None, 0.18)
+
+
+def test_explore_and_the_oracle_start_at_the_same_pose(tmp_path, capsys) -> None:
+    import json
+
+    from vlmexplore.commands.main import main
+
+    assert main(["oracle", "--world", "tb3_sandbox", "--seed", "2", "--json"]) == 0
+    oracle = json.loads(capsys.readouterr().out)
+    assert main(["explore", "--world", "tb3_sandbox", "--seed", "2", "--out", str(tmp_path / "ep"), "--quiet",
+                 "--max-distance", "0.5"]) == 0
+    explore = json.loads((tmp_path / "ep" / "result.json").read_text())
+    assert oracle["start"] == pytest.approx(explore["start"], abs=1e-4)
