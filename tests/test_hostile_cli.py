@@ -315,3 +315,8 @@ def test_a_folder_of_earlier_runs_is_reused_without_force(tmp_path: Path) -> Non
     with pytest.raises(UserError, match="already holds an episode"):
         check_out_dir(episode, kind="episode")
     assert check_out_dir(episode, kind="episode", force=True) == episode
+
+
+def test_a_long_start_is_cut_in_the_message(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
+    line = one_line_error(capsys, "explore", "--start", "9" * 400 + ",1", "--out", str(tmp_path / "ep"))
+    assert "--start" in line and len(line) < 200

@@ -12,6 +12,7 @@ import math
 import cv2
 import numpy as np
 
+from vlmexplore.util.text import clip
 from vlmexplore.worlds.world import FREE, OUT_OF_BOUNDS, WALL, World, WorldError
 
 DEFAULT_ROBOT_RADIUS_M = 0.18  # the paper's robot
@@ -165,13 +166,13 @@ def parse_start(text: str) -> tuple[float, float, float]:
     """``--start X,Y[,YAW]`` (metres, radians; yaw 0 when left out) as three finite floats."""
     parts = [p.strip() for p in text.split(",")]
     if len(parts) not in (2, 3):
-        raise WorldError(f"--start expects X,Y or X,Y,YAW (metres, radians), got {text!r}")
+        raise WorldError(f"--start expects X,Y or X,Y,YAW (metres, radians), got {clip(text, 60)}")
     try:
         vals = [float(p) for p in parts]
     except ValueError:
-        raise WorldError(f"--start expects numbers, got {text!r}") from None
+        raise WorldError(f"--start expects numbers, got {clip(text, 60)}") from None
     if not all(math.isfinite(v) for v in vals):
-        raise WorldError(f"--start expects finite numbers, got {text!r}")
+        raise WorldError(f"--start expects finite numbers, got {clip(text, 60)}")
     if len(vals) == 2:
         vals.append(0.0)
     return vals[0], vals[1], vals[2]
