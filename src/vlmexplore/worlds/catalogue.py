@@ -4,8 +4,9 @@
 
 - a path ending in ``.yaml`` / ``.yml``: a ROS map_server map;
 - a path ending in ``.json``: a HouseExpo floor plan;
-- ``generated:STYLE[:SEED[:WxH]]``: a generated building (seed 0 and the style's default size if
-  left out), for example ``generated:office:7:25x18``;
+- ``generated:STYLE[:SEED[:WxH]][:bare]``: a generated building (seed 0 and the style's default
+  size if left out), for example ``generated:office:7:25x18``; furnished, with some rooms unlit,
+  unless it ends in ``:bare``;
 - a catalogue name (``list_worlds()``).
 
 ``seed`` chooses the start pose (a seeded random safe cell, see ``start.choose_start``); it does not
@@ -336,9 +337,11 @@ def _parse_generated(spec: str) -> tuple[str, int, tuple[float, float] | None]:
 
 
 def _load_generated(text: str, resolution: float | None) -> World:
-    style, seed, size = _parse_generated(text)
+    bare = text.lower().endswith(":bare")  # no furniture, no unlit rooms
+    style, seed, size = _parse_generated(text[: -len(":bare")] if bare else text)
     w, h = size if size is not None else DEFAULT_SIZES_M[style]
-    return generate(style, seed, w, h, DEFAULT_RESOLUTION if resolution is None else resolution)
+    return generate(style, seed, w, h, DEFAULT_RESOLUTION if resolution is None else resolution,
+                    furniture=not bare, dark_rooms=not bare)
 
 
 register_world_format(
@@ -349,7 +352,7 @@ register_world_format(
     "generated",
     _load_generated,
     prefix="generated:",
-    description="a generated building, generated:STYLE[:SEED[:WxH]]",
+    description="a generated building, generated:STYLE[:SEED[:WxH]][:bare]",
 )
 
 

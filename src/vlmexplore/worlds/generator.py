@@ -16,6 +16,14 @@ asked for with exact rational arithmetic, so the same (style, seed, size, resolu
 bytes on any machine. Interior walls are 0.10 m thick and outer walls 0.15 m (at least one cell);
 doorways are 0.8-1.2 m wide. Every room is reachable from every other one; everything outside the
 building is OUT_OF_BOUNDS. Rooms are labelled (``World.labels`` / ``label_names``).
+
+Rooms are furnished by their type (``furniture``; corridors stay empty): desks and chairs in
+offices, a long table in meeting rooms, counters in kitchens, beds and wardrobes in bedrooms...
+(see ``worlds.furniture``). Furniture footprints are WALL cells, so maps get clutter like real
+buildings; the boxes themselves (``World.furniture``) are for the RGB camera, as are the door
+openings (``World.doors``) and the unlit rooms (``World.dark``, seeded, more often storage
+rooms). ``furniture=False, dark_rooms=False`` (the spec suffix ``:bare``) gives the empty
+building of the same seed, cell for cell: furniture and darkness are drawn after the layout.
 """
 
 from __future__ import annotations
@@ -26,7 +34,8 @@ from fractions import Fraction
 
 import numpy as np
 
-from vlmexplore.worlds.world import FREE, OUT_OF_BOUNDS, WALL, World, WorldError
+from vlmexplore.worlds.furniture import Part, furnish_room, pick_dark
+from vlmexplore.worlds.world import FREE, OUT_OF_BOUNDS, WALL, Box, World, WorldError
 
 UNIT = Fraction(1, 20)  # metres per layout unit (5 cm)
 STYLES = ("apartment", "office", "large")
@@ -477,6 +486,8 @@ def generate(
     height_m: float | None = None,
     resolution: float = DEFAULT_RESOLUTION,
     name: str | None = None,
+    furniture: bool = True,
+    dark_rooms: bool = True,
 ) -> World:
     """Generate a building as a World (see the module docstring)."""
     if style not in STYLES:
@@ -509,9 +520,18 @@ def generate(
         doors = [(i, j, ("h" if ax == "v" else "v", e, lo, hi)) for i, j, (ax, e, lo, hi) in doors]
         W, H = H, W
 
-    size_text = f"{w_m:g}x{h_m:g}"
+    rooms = [k for k, s in enumerate(b.spaces) if not s.corridor]
+    dark: set[int] = set()
+    if dark_rooms:
+        flags = pick_dark([b.spaces[k].name for k in rooms], rng)
+        dark = {k for k, f in zip(rooms, flags, strict=True) if f}
+    parts: dict[int, list[Part]] = {}
+    if furniture:
+        parts = _furnish(b.spaces, merges, doors, rooms, rng)
+
+    size_text = f"{w_m:g}x{h_m:g}" + ("" if furniture or dark_rooms else ":bare")
     world_name = name or f"generated:{style}:{int(seed)}:{size_text}"
-    world = _paint(b.spaces, merges, doors, W, H, resolution, world_name)
+    world = _paint(b.spaces, merges, doors, W, H, resolution, world_name, parts, dark)
     world.source = f"generated:{style}:{int(seed)}:{size_text}"
     world.license = GENERATED_LICENSE
     if main is None:
@@ -525,6 +545,29 @@ def generate(
     return world
 
 
+def _furnish(
+    spaces: list[Space], merges: list[tuple[int, int]], doors: list[Door], rooms: list[int], rng: np.random.Generator
+) -> dict[int, list[Part]]:
+    """The furniture parts of every room (space index -> parts, layout units)."""
+    openings: dict[int, list[tuple[str, int, int, int]]] = {k: [] for k in rooms}
+    for i, j, (axis, edge, lo, hi) in doors:
+        for k in (i, j):
+            if k in openings:
+                openings[k].append((axis, edge, lo, hi))
+    for i, j in merges:
+        ov = _overlap(spaces[i], spaces[j])
+        if ov is not None:
+            for k in (i, j):
+                if k in openings:
+                    openings[k].append(ov)
+    out = {}
+    for k in rooms:
+        s = spaces[k]
+        interior = (s.x0 + 1, s.y0 + 1, s.x1 - 1, s.y1 - 1)  # inside the walls (0.10 m centred on the edges)
+        out[k] = furnish_room(s.name, interior, openings[k], rng)
+    return out
+
+
 def _paint(
     spaces: list[Space],
     merges: list[tuple[int, int]],
@@ -533,6 +576,8 @@ def _paint(
     H: int,
     resolution: float,
     name: str,
+    parts: dict[int, list[Part]] | None = None,
+    dark: set[int] | None = None,
 ) -> World:
     f = UNIT / Fraction(str(resolution))  # cells per unit, exact
 
@@ -577,6 +622,8 @@ def _paint(
         cells[r0:r1, c0:c1] = FREE
         labels[r0:r1, c0:c1] = label_of[k]
 
+    door_cells: list[tuple[int, int, int, int]] = []  # (row0, col0, row1, col1) of each door opening
+
     def opening(i: int, j: int, lo: int | None, hi: int | None, label: int) -> None:
         a, b = rects[i], rects[j]
         ov = _overlap(spaces[i], spaces[j])
@@ -590,6 +637,8 @@ def _paint(
                 s0, s1 = max(s0, off + cs(lo)), min(s1, off + cs(hi))
             cells[s0:s1, g0:g1] = FREE
             labels[s0:s1, g0:g1] = label
+            if lo is not None:
+                door_cells.append((s0, g0, s1, g1))
         else:
             low, high = (a, b) if a[3] <= b[1] else (b, a)
             g0, g1 = low[3], high[1]
@@ -598,12 +647,30 @@ def _paint(
                 s0, s1 = max(s0, off + cs(lo)), min(s1, off + cs(hi))
             cells[g0:g1, s0:s1] = FREE
             labels[g0:g1, s0:s1] = label
+            if lo is not None:
+                door_cells.append((g0, s0, g1, s1))
 
     for i, j in merges:
         opening(i, j, None, None, corridor_id)
     for i, j, (_axis, _edge, lo, hi) in doors:
         opening(i, j, lo, hi, 0)
+    boxes: list[Box] = []
+    unit_m = float(UNIT)
+    for k, room_parts in sorted((parts or {}).items()):
+        s, (fc0, fr0, fc1, fr1) = spaces[k], rects[k]
+        for p in room_parts:
+            x0, y0, x1, y1 = p.rect
+            # a side flush with the room's walls stays flush on any grid (no free strip behind it)
+            c0 = fc0 if x0 <= s.x0 + 1 else max(fc0, off + cs(x0))
+            r0 = fr0 if y0 <= s.y0 + 1 else max(fr0, off + cs(y0))
+            c1 = fc1 if x1 >= s.x1 - 1 else min(fc1, off + cs(x1))
+            r1 = fr1 if y1 >= s.y1 - 1 else min(fr1, off + cs(y1))
+            cells[r0:r1, c0:c1] = WALL
+            labels[r0:r1, c0:c1] = 0
+            boxes.append(Box(p.kind, x0 * unit_m, y0 * unit_m, x1 * unit_m, y1 * unit_m,
+                             p.z0 / 100.0, p.z1 / 100.0, label_of[k]))
     origin = (-off * resolution, -off * resolution, 0.0)
+    ox, oy = origin[0], origin[1]
     return World(
         name=name,
         cells=cells,
@@ -611,4 +678,10 @@ def _paint(
         origin=origin,
         labels=labels,
         label_names=label_names,
+        furniture=tuple(boxes),
+        doors=tuple(
+            (ox + c0 * resolution, oy + r0 * resolution, ox + c1 * resolution, oy + r1 * resolution)
+            for r0, c0, r1, c1 in door_cells
+        ),
+        dark=frozenset(label_of[k] for k in sorted(dark or ())),
     )

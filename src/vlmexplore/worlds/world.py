@@ -1,4 +1,10 @@
-"""The ground truth of a simulated building."""
+"""The ground truth of a simulated building.
+
+Besides its cells a world may carry what only the RGB camera needs: ``furniture`` (boxes whose
+footprints are already WALL cells, so every sensor but the camera treats them as obstacles),
+``doors`` (the openings cut through walls, for door frames and lintels) and ``dark`` (the ids of
+unlit rooms).
+"""
 
 from __future__ import annotations
 
@@ -19,6 +25,20 @@ class WorldError(UserError):
     """A world that cannot be loaded or used (message is one line, for the user)."""
 
 
+@dataclass(frozen=True)
+class Box:
+    """One part of a piece of furniture (or a door's lintel): an axis-aligned box in metres."""
+
+    kind: str  # what it is, for the renderer's colours ("desk", "chair", "bed", "shelving", ...)
+    x0: float
+    y0: float
+    x1: float
+    y1: float
+    z0: float  # bottom, metres above the floor
+    z1: float  # top
+    room: int = 0  # the label id of the room it stands in (0 = none)
+
+
 @dataclass
 class World:
     """A building: free / wall / out-of-bounds cells on a grid (row 0 at the lowest y)."""
@@ -32,6 +52,9 @@ class World:
     label_names: dict[int, str] = field(default_factory=dict)  # room id -> category ("Bedroom", "corridor")
     source: str = ""  # file path, or "generated:STYLE:SEED:WxH"
     license: str = ""
+    furniture: tuple[Box, ...] = ()  # boxes drawn by the camera; their footprints are WALL cells
+    doors: tuple[tuple[float, float, float, float], ...] = ()  # openings (x0, y0, x1, y1) cut through walls
+    dark: frozenset[int] = frozenset()  # label ids of unlit rooms (the camera draws them near black)
 
     @property
     def height(self) -> int:
