@@ -153,7 +153,7 @@ def test_make_and_score_end_to_end_with_a_fake_openai_server(tmp_path: Path, mon
     out = tmp_path / "set"
     assert main(["decisions", "make", "--worlds", "apartment", "--seeds", "1", "--out", str(out),
                  "--set", MORE_DECISIONS[0], "--image-format", "jpeg"]) == 0
-    with FakeVlmServer(lambda req: text("0\nThe first.")) as srv:
+    with FakeVlmServer(lambda req: text("0\nThe first."), served=("m1", "m2")) as srv:
         rc = main(["decisions", "score", str(out), "--selector", "nearest,random,vlm", "--vlm-provider", "openai",
                    "--vlm-base-url", srv.url("openai"), "--vlm-model", "m1", "--vlm-model", "m2",
                    "--out", str(tmp_path / "score"), "-q"])
