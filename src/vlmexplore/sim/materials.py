@@ -104,7 +104,7 @@ def _floor(kind: str, fine: bool) -> tuple[np.ndarray, np.ndarray]:
     elif kind == "kitchen":
         tiles(15, [(214, 206, 188), (168, 92, 70)], (120, 110, 100), checker=True)
     elif kind == "bath":
-        tiles(10, [(206, 220, 228), (190, 206, 216), (214, 226, 232)], (150, 160, 168), checker=False)
+        tiles(10, [(206, 218, 226), (196, 210, 220), (212, 222, 230)], (172, 180, 188), checker=False)
     elif kind in ("bedroom", "living"):  # wood planks 0.2 m x 1.2 m, staggered
         tones = [(176, 128, 84), (160, 114, 72), (186, 138, 92), (150, 104, 66)] if kind == "bedroom" else \
             [(128, 86, 56), (116, 76, 48), (138, 94, 60), (106, 70, 44)]
@@ -230,11 +230,13 @@ def _wall(kind: str) -> tuple[np.ndarray, np.ndarray]:
     pal[6] = (104, 72, 50)  # dark wood casing
     skirting = 0.1
 
-    def tiled(top: float, size: int, a: tuple[int, int, int], b: tuple[int, int, int], grout: tuple[int, int, int]) -> None:
+    def tiled(top: float, size: int, a: tuple[int, int, int], b: tuple[int, int, int], grout: tuple[int, int, int],
+              accent: int = 0) -> None:
+        """Tiles ``size`` texels square up to ``top`` metres; every ``accent``-th row in tone ``b``."""
         pal[2], pal[5], pal[3] = a, b, grout
         r = (hh / WALL_TEXEL_M).astype(int)
         zone = hh < top
-        tone = np.where(((r // size) * 3 + cc // size) % 5 == 0, 5, 2)
+        tone = np.where((r // size) % accent == accent - 1, 5, 2) if accent else np.full(hh.shape, 2)
         pat[zone] = tone[zone]
         line = zone & ((r % size == 0) | (cc % size == 0))
         pat[line] = 3
@@ -249,10 +251,10 @@ def _wall(kind: str) -> tuple[np.ndarray, np.ndarray]:
         pat[(hh >= 1.0) & (hh < 1.06)] = 4
     elif kind == "kitchen":  # tiled splashback to 1.5 m
         pal[0], pal[1] = (232, 222, 170), (120, 110, 96)
-        tiled(1.5, 6, (238, 238, 232), (214, 226, 222), (176, 176, 170))
+        tiled(1.5, 6, (238, 238, 232), (214, 226, 222), (196, 196, 190))
     elif kind == "bath":  # tiled to the ceiling
         pal[0], pal[1] = (236, 240, 242), (150, 160, 168)
-        tiled(9.0, 8, (226, 236, 244), (172, 202, 222), (166, 176, 184))
+        tiled(9.0, 6, (228, 236, 242), (150, 190, 214), (192, 200, 206), accent=7)
         skirting = 0.0
     elif kind == "bedroom":  # striped wallpaper
         pal[0], pal[2], pal[1] = (214, 200, 222), (196, 178, 208), (240, 238, 232)
@@ -271,7 +273,7 @@ def _wall(kind: str) -> tuple[np.ndarray, np.ndarray]:
         pat[(hh >= 0.88) & (hh < 0.95)] = 4
     elif kind == "lab":
         pal[0], pal[1] = (236, 238, 236), (90, 110, 100)
-        tiled(0.3, 6, (210, 226, 216), (196, 214, 204), (170, 180, 174))
+        tiled(0.3, 6, (210, 226, 216), (196, 214, 204), (186, 196, 190))
     elif kind == "gym":  # two-tone paint
         pal[0], pal[2], pal[1] = (236, 236, 232), (60, 92, 150), (40, 44, 52)
         pat[hh < 1.2] = 2
@@ -281,7 +283,7 @@ def _wall(kind: str) -> tuple[np.ndarray, np.ndarray]:
         pat[(hh < 1.2) & (cc % 16 == 0)] = 3
     elif kind == "lobby":  # stone slabs to 1.2 m
         pal[0], pal[1] = (220, 214, 200), (120, 110, 96)
-        tiled(1.2, 24, (190, 180, 160), (178, 168, 148), (150, 140, 124))
+        tiled(1.2, 24, (190, 180, 160), (178, 168, 148), (160, 150, 134), accent=2)
     elif kind == "outdoor":
         pal[0], pal[1] = (180, 176, 170), (110, 106, 100)
     elif kind == DARK:
@@ -324,6 +326,7 @@ FURNITURE: dict[str, tuple[tuple[int, int, int], tuple[int, int, int], str]] = {
     "monitor": ((26, 26, 32), (44, 44, 50), "screen"),
     "chair": ((44, 64, 122), (56, 80, 146), ""),
     "chair_back": ((36, 52, 100), (44, 64, 122), ""),
+    "chair_leg": ((60, 60, 64), (70, 70, 74), ""),
     "bookshelf": ((112, 80, 54), (128, 94, 64), "books"),
     "shelving": ((150, 154, 160), (170, 174, 180), "boxes"),
     "cabinet": ((186, 186, 180), (200, 200, 194), "seams"),
@@ -358,7 +361,6 @@ FURNITURE: dict[str, tuple[tuple[int, int, int], tuple[int, int, int], str]] = {
     "tv": ((14, 14, 18), (30, 30, 34), "screen"),
     "lab_bench": ((226, 228, 224), (226, 228, 224), "seams"),
     "bench_top": ((32, 32, 34), (42, 42, 46), ""),
-    "lab_shelf": ((176, 178, 184), (190, 192, 198), ""),
     "workbench": ((150, 140, 122), (150, 140, 122), "seams"),
     "wood_top": ((176, 136, 92), (190, 150, 104), ""),
     "rack": ((30, 32, 36), (40, 42, 46), "racks"),

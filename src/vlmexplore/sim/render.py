@@ -94,19 +94,27 @@ def room_regions(world: World, door_width_m: float = 1.2) -> np.ndarray:
     return regions
 
 
-def furniture_cells(world: World) -> np.ndarray:
-    """bool (H, W): WALL cells that belong to furniture (a cell centre within half a cell of a box)."""
-    out = np.zeros(world.cells.shape, dtype=bool)
+def _box_cells(world: World) -> list[tuple[int, int, int, int]]:
+    """(row0, row1, col0, col1) of each furniture box: the cells whose centre lies within half a
+    cell of it (exactly its cells when it is aligned with the grid, as generated boxes are)."""
     res = world.resolution
     ox, oy = world.origin[0], world.origin[1]
     eps = 0.01
+    out = []
     for b in world.furniture:
         c0 = max(0, math.floor((b.x0 - ox) / res - 1 + eps) + 1)
         c1 = min(world.width, math.ceil((b.x1 - ox) / res - eps))
         r0 = max(0, math.floor((b.y0 - oy) / res - 1 + eps) + 1)
         r1 = min(world.height, math.ceil((b.y1 - oy) / res - eps))
-        if c0 < c1 and r0 < r1:
-            out[r0:r1, c0:c1] = True
+        out.append((r0, max(r0, r1), c0, max(c0, c1)))
+    return out
+
+
+def furniture_cells(world: World) -> np.ndarray:
+    """bool (H, W): WALL cells that belong to furniture."""
+    out = np.zeros(world.cells.shape, dtype=bool)
+    for r0, r1, c0, c1 in _box_cells(world):
+        out[r0:r1, c0:c1] = True
     return out & (world.cells == WALL)
 
 
@@ -290,6 +298,10 @@ class Renderer:
                 regions = np.where(near, world.labels[ir, ic], regions)
         if not free.any():
             return regions
+        for b, (r0, r1, c0, c1) in zip(world.furniture, _box_cells(world), strict=True):
+            if b.room > 0:  # under and behind furniture: its own room (the nearest free cell may lie across a wall)
+                sub = regions[r0:r1, c0:c1]
+                sub[~free[r0:r1, c0:c1]] = b.room
         _, (ir, ic) = ndimage.distance_transform_edt(regions == 0, return_indices=True)
         return np.asarray(regions[ir, ic], dtype=np.int32)
 
@@ -341,9 +353,9 @@ class Renderer:
         g = np.array(geo, dtype=np.float64)
         self.bx0, self.by0, self.bx1, self.by1, self.bz0, self.bz1 = (g[:, k] for k in range(6))
         spec = [mat.FURNITURE.get(k, mat.UNKNOWN_FURNITURE) for k in kinds]
-        scale = np.where(np.array(dark), DARK_FACTOR, 1.0)[:, None].astype(np.float32)
-        self.b_side = np.array([s[0] for s in spec], dtype=np.float32) * scale
-        self.b_top = np.array([s[1] for s in spec], dtype=np.float32) * scale
+        self.b_scale = np.where(np.array(dark), DARK_FACTOR, 1.0).astype(np.float32)
+        self.b_side = np.array([s[0] for s in spec], dtype=np.float32)
+        self.b_top = np.array([s[1] for s in spec], dtype=np.float32) * self.b_scale[:, None]
         self.b_pattern = np.array([mat.PATTERNS.index(s[2]) for s in spec], dtype=np.int8)
         self.b_dark = np.array(dark)
         self.b_cx = (self.bx0 + self.bx1) / 2
@@ -568,6 +580,7 @@ class Renderer:
         edge = (along < 1.3 * px_m) | (length - along < 1.3 * px_m)
         pat = self.b_pattern[b]
         side_col = self._face_pattern(self.b_side[b].astype(np.float64), pat, along, length, px_m)
+        side_col *= self.b_scale[b][:, None]
         gain = shade * f * np.where(edge & ~inside, 0.62, 1.0)
         fog_add = FOG_COLOUR[None, :] * (1.0 - f)[:, None]
         front32 = _pack(side_col * gain[:, None] + fog_add)

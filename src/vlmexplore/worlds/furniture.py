@@ -93,9 +93,12 @@ def _solid(t: Template) -> bool:
 # ----------------------------------------------------------------------------------- templates
 def chair(a: int, d: int, back_far: bool = True) -> list[PartSpec]:
     """A 0.5 x 0.5 m chair whose low corner is at (a, d); its back away from (or towards) the wall."""
-    if back_far:
-        return [("chair", a, d, a + 10, d + 8, 42, 48), ("chair_back", a, d + 8, a + 10, d + 10, 0, 96)]
-    return [("chair", a, d + 2, a + 10, d + 10, 42, 48), ("chair_back", a, d, a + 10, d + 2, 0, 96)]
+    seat, back = ((d, d + 8), (d + 8, d + 10)) if back_far else ((d + 2, d + 10), (d, d + 2))
+    return [
+        ("chair", a, seat[0], a + 10, seat[1], 42, 48),
+        ("chair_back", a + 1, back[0], a + 9, back[1], 42, 94),
+        ("chair_leg", a + 4, seat[0] + 3, a + 6, seat[0] + 5, 0, 42),
+    ]
 
 
 def desk(A: int = 28, seat: bool = True, screen: bool = True) -> Template:
@@ -194,7 +197,8 @@ def bathtub() -> Template:
     return Template(34, 15, (("bathtub", 0, 0, 34, 15, 0, 56),))
 
 
-def bed(width: int) -> Template:
+def bed(width: int, stands: bool = True) -> Template:
+    """A bed ``width`` wide and 2 m long, its headboard against the wall, nightstands beside it."""
     parts: list[PartSpec] = [
         ("headboard", 0, 0, width, 2, 0, 105),
         ("bed", 0, 2, width, 40, 0, 55),
@@ -204,10 +208,20 @@ def bed(width: int) -> Template:
         parts += [("pillow", 2, 3, half - 1, 9, 55, 64), ("pillow", half + 1, 3, width - 2, 9, 55, 64)]
     else:
         parts.append(("pillow", 2, 3, width - 2, 9, 55, 64))
-    # nightstands either side of the head
+    if not stands:
+        return Template(width, 40, tuple(parts))
     parts = [(k, a0 + 9, d0, a1 + 9, d1, z0, z1) for k, a0, d0, a1, d1, z0, z1 in parts]
     parts += [("nightstand", 0, 0, 9, 8, 0, 56), ("nightstand", width + 9, 0, width + 18, 8, 0, 56)]
     return Template(width + 18, 40, tuple(parts))
+
+
+def bed_along(width: int = 18) -> Template:
+    """A single bed with its long side against the wall (the headboard at one end)."""
+    return Template(40, width, (
+        ("headboard", 0, 0, 2, width, 0, 95),
+        ("bed", 2, 0, 40, width, 0, 55),
+        ("pillow", 3, 2, 9, width - 2, 55, 64),
+    ))
 
 
 def wardrobe(A: int) -> Template:
@@ -238,12 +252,8 @@ def armchair() -> Template:
     )
 
 
-def bench(A: int, D: int = 15, kind: str = "lab_bench", top: str = "bench_top", shelf: bool = False) -> Template:
-    parts: list[PartSpec] = [(kind, 0, 0, A, D, 0, 88), (top, 0, 0, A, D, 88, 92)]
-    if shelf:
-        mid = D // 2
-        parts.append(("lab_shelf", 2, mid - 1, A - 2, mid + 1, 92, 165))
-    return Template(A, D, tuple(parts))
+def bench(A: int, D: int = 15, kind: str = "lab_bench", top: str = "bench_top") -> Template:
+    return Template(A, D, ((kind, 0, 0, A, D, 0, 88), (top, 0, 0, A, D, 88, 92)))
 
 
 def student_row(n: int) -> Template:
@@ -492,14 +502,16 @@ def _kitchen(r: Room) -> None:
 
 
 def _toilet(r: Room) -> None:
-    n = min(3, (r.wall_len() - 2 * ZONE_SIDE) // 18)
+    """Cubicles in a toilet of 8 m2 or more (an office's), else one toilet and a basin (a home's)."""
     placed = False
-    while n >= 1 and not placed:
-        placed = r.against(toilet_stall(n))
-        n -= 1
+    if r.w * r.h >= 3200:
+        n = min(3, (r.wall_len() - 2 * ZONE_SIDE) // 18)
+        while n >= 1 and not placed:
+            placed = r.against(toilet_stall(n))
+            n -= 1
     if not placed:
         r.against(toilet())
-    r.against(vanity(2 * r.randint(12, 20)))
+    r.against(vanity(2 * r.randint(10, 20)))
 
 
 def _bathroom(r: Room) -> None:
@@ -510,8 +522,10 @@ def _bathroom(r: Room) -> None:
 
 def _bedroom(r: Room) -> None:
     width = 32 if r.w * r.h >= 3600 and r.chance(70) else 18
-    if not r.against(bed(width)):
-        r.against(bed(18))
+    options = [bed(width), bed(width, stands=False), bed(18), bed(18, stands=False), bed_along(18), bed_along(16)]
+    for t in options:  # the widest bed that fits
+        if r.against(t):
+            break
     r.against(wardrobe(2 * r.randint(12, 20)))
     if r.w * r.h >= 5200 and r.chance(60):
         r.against(desk(24))
@@ -525,6 +539,8 @@ def _living(r: Room) -> None:
         r.against(armchair())
     if r.chance(60):
         r.against(shelving(2 * r.randint(8, 14), 8, "bookshelf", 190))
+    if r.w * r.h >= 8000:  # 20 m2: a dining corner too
+        r.free(table(28, 16, 2, 2))
     r.corner(plant())
 
 
@@ -567,7 +583,7 @@ def _lab(r: Room, kind: str = "lab_bench", top: str = "bench_top") -> None:
     long_ = max(r.w, r.h)
     L = min(long_ - 2 * PASSAGE - 10, 2 * r.randint(40, 70))
     for _ in range(5):
-        if L < 30 or not r.free(bench(L, 30, kind, top, shelf=kind == "lab_bench"), first=True):
+        if L < 30 or not r.free(bench(L, 30, kind, top), first=True):
             break
     for _ in range(3):
         r.against(bench(2 * r.randint(20, 36), 15, kind, top))
