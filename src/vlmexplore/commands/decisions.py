@@ -28,6 +28,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
                    help="config override for every episode (repeatable)")
     m.add_argument("--image-format", default="png", choices=("png", "jpeg"),
                    help="frontier images as the PNG bytes a VLM is sent, or JPEG (smaller sets)")
+    m.add_argument("--random-start", action="store_true",
+                   help="each seed chooses its own start (seeded) instead of the world's start")
     m.add_argument("--force", action="store_true", help="replace --out if it exists")
     m.set_defaults(func=cmd_make)
 
@@ -79,7 +81,7 @@ def cmd_make(args: argparse.Namespace) -> int:
     from vlmexplore.decisions.make import make_set
 
     header = make_set(_worlds(args.worlds), _seeds(args.seeds), Path(args.out), args.preset, args.overrides,
-                      "jpeg" if args.image_format == "jpeg" else "png", args.force)
+                      "jpeg" if args.image_format == "jpeg" else "png", args.force, random_start=args.random_start)
     print(f"decision set: {header['decisions']} decisions from {len(header['episodes'])} episodes -> {args.out}")
     return 0
 

@@ -130,8 +130,10 @@ def episode_name(world: str, seed: int) -> str:
 
 
 def make_set(worlds: list[str], seeds: list[int], out: Path, preset: str = "default", overrides: list[str] | None = None,
-             image_format: str = "png", force: bool = False, progress: bool = True) -> dict[str, Any]:
-    """Run one rollout episode per world and seed and write the decision set to ``out``."""
+             image_format: str = "png", force: bool = False, progress: bool = True,
+             random_start: bool = False) -> dict[str, Any]:
+    """Run one rollout episode per world and seed and write the decision set to ``out``
+    (``random_start``: each seed chooses its own start instead of the world's)."""
     from vlmexplore.runner.episode import EpisodeSpec, run_episode
     from vlmexplore.vlm.prompt import load_prompt
 
@@ -154,7 +156,8 @@ def make_set(worlds: list[str], seeds: list[int], out: Path, preset: str = "defa
             folder = work / name
             if progress:
                 print(f"decisions make: {name} ...", file=sys.stderr, flush=True)
-            spec = EpisodeSpec(world=world, selector="rollout", preset=preset, seed=seed, overrides=overrides)
+            spec = EpisodeSpec(world=world, selector="rollout", preset=preset, seed=seed, overrides=overrides,
+                               random_start=random_start)
             result = run_episode(spec, folder)
             cfg_dict = result.get("config", {})
             rows_file = folder / "decision_set" / "rows.jsonl"
@@ -175,7 +178,8 @@ def make_set(worlds: list[str], seeds: list[int], out: Path, preset: str = "defa
                 new_files["frontiers"] = [new_files[f"f{i}"] for i in range(len(r["candidates"]))]
                 r["files"] = new_files
                 decisions.append(r)
-            episodes.append({"episode": name, "world": world, "seed": seed, "decisions": len(rows),
+            episodes.append({"episode": name, "world": world, "seed": seed, "random_start": random_start,
+                             "start": result.get("start"), "decisions": len(rows),
                              "coverage": result.get("coverage"), "distance_m": result.get("distance_m"),
                              "termination": result.get("termination"), "selector_share": result.get("selector_share")})
             if progress:
