@@ -67,7 +67,7 @@ def room_of(world: World, name: str, nth: int = 0, dark: bool | None = None) -> 
 
 
 def half(img: np.ndarray) -> np.ndarray:
-    return np.asarray(Image.fromarray(img).resize((img.shape[1] // 2, img.shape[0] // 2), Image.LANCZOS))
+    return np.asarray(Image.fromarray(img).resize((img.shape[1] // 2, img.shape[0] // 2), Image.Resampling.LANCZOS))
 
 
 def caption(img: np.ndarray, text: str) -> np.ndarray:
