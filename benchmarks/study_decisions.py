@@ -33,10 +33,13 @@ OPTIONS: dict[str, list[str]] = {
     "r5_np_sweep5": ["loop.sweep_candidates=5", "frontier.max_distance_m=5.0", "frontier.distance_to=nearest_point"],
     "path_bt": ["loop.sweep_candidates=5", "loop.backtrack_order=path"],
     # the wasted tail: frontiers whose goal can reveal less than this much unknown area are skipped
-    "area0": ["loop.sweep_candidates=5", "frontier.min_new_area_m2=0"],
+    "area0": ["loop.sweep_candidates=5", "frontier.min_new_area_m2=0", "loop.sweep_min_area_per_m=0"],
     "area0.5": ["loop.sweep_candidates=5", "frontier.min_new_area_m2=0.5"],
     "area1": ["loop.sweep_candidates=5", "frontier.min_new_area_m2=1.0"],
     "area2": ["loop.sweep_candidates=5", "frontier.min_new_area_m2=2.0"],
+    "area1_apm0": ["loop.sweep_candidates=5", "frontier.min_new_area_m2=1.0", "loop.sweep_min_area_per_m=0"],
+    "area1_apm0.25": ["loop.sweep_candidates=5", "frontier.min_new_area_m2=1.0", "loop.sweep_min_area_per_m=0.25"],
+    "area1_apm0.5": ["loop.sweep_candidates=5", "frontier.min_new_area_m2=1.0", "loop.sweep_min_area_per_m=0.5"],
     "area1_path_bt": ["loop.sweep_candidates=5", "frontier.min_new_area_m2=1.0", "loop.backtrack_order=path"],
 }
 

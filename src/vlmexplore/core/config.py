@@ -153,6 +153,7 @@ class LoopConfig:
     backtrack_order: BacktrackOrder = "euclidean"  # decision points nearest first by "euclidean" distance (paper) or "path" length
     backtrack_pop_picked: bool = False  # remove a decision point from the list when it is picked (paper code: true)
     backtrack_via_graph: bool = False  # arrive with the yaw of the visited-vertex graph's last edge (paper code: true)
+    sweep_min_area_per_m: float = num(0.25, 0.0, 100.0, zero_ok=True)  # a far frontier is worth the drive when it can reveal this many m^2 per metre of path (0 = always; needs frontier.min_new_area_m2 > 0)
     sweep_candidates: int = num(5, 1, 100)  # the final sweep offers its k nearest (by path) frontiers; 2+ = a decision for the selector
 
 
@@ -253,9 +254,10 @@ class ExploreLiteConfig:
     blacklist_tolerance_cells: int = num(5, 0, 10000)  # |dx|, |dy| < this many cells
     double_resolution_quirk: bool = True  # cost uses min_distance (m) * resolution, as the code does
     centroid_quirk: bool = True  # centroid = sum of all cells but the initial / size, as the code does
-    inscribed_clearance: bool = True  # cells within the robot radius of an obstacle are not FREE (costmap)
+    inscribed_clearance: bool = False  # True: cells within the robot radius of an obstacle are not FREE (explore_costmap.launch's costmap); False: the SLAM map, as explore.launch
     initial_scan: bool = True  # one 360-degree spin at the start, as every method here does (not in the original)
     goal_yaw: bool = False  # the original sends orientation w=1 (yaw 0); False: let the follower keep its heading
+    centroid_onto_frontier: bool = True  # a centroid off its frontier (curved frontiers) is moved to the frontier cell nearest it; False: the original's centroid
 
 
 @dataclass
@@ -276,6 +278,12 @@ class NbvConfig:
     reassign_period_s: float = num(1.0, 0.05, 3600.0)  # s between assigner rounds while driving (original: 100 Hz + 0.5 s delay)
     switch_tolerance_m: float = num(0.3, 0.0, 100.0)  # a winner this close to the current goal is the same goal
     blacklist_radius_m: float = num(0.5, 0.0, 100.0)  # departure: forget points near reached / failed goals
+    rrt_detectors: bool = True  # the global and local RRT detectors run beside the OpenCV one, as single.launch runs them
+    rrt_global_eta: float = num(15.0, 0.05, 1000.0)  # m, single.launch Geta
+    rrt_local_eta: float = num(1.0, 0.05, 1000.0)  # m, single.launch eta
+    rrt_iterations_per_s: float = num(100.0, 1.0, 100000.0)  # RRT iterations per second of robot time, each detector (rate 100 Hz)
+    keep_points: bool = True  # filter.py keeps its clustered points between rounds; False: each round sees only new detections
+    idle_timeout_s: float = num(30.0, 0.0, 1000000.0)  # with no point left, wait this long (detectors sampling) before stopping
     initial_scan: bool = True
 
 
@@ -325,6 +333,7 @@ class Config:
 # explains them; the benchmark measures them.
 PAPER_OVERRIDES: dict[str, Any] = {
     "frontier.min_new_area_m2": 0.0,  # every frontier counts, however little it can reveal
+    "loop.sweep_min_area_per_m": 0.0,
     "frontier.drop_zero_area": True,  # the code's midpoint is None for a zero-area contour: dropped
     "frontier.snap_goal": False,  # the code's goal and distance are the contour's moment centroid
     "vlm.report_outcomes": False,  # the code sends no note of how a choice turned out

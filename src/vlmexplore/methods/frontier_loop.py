@@ -387,6 +387,18 @@ class FrontierLoop:
                 self.blacklist.add(f.goal)
             rec.event({"event": "sweep_unreachable", "goals": [list(f.goal) for f in far]})
             return None
+        if lcfg.sweep_min_area_per_m > 0 and self._area_cache[0] is grid:
+            # The end of the episode: a far frontier is only worth the drive when what it can
+            # reveal pays for the metres to get there (areas come from frontier.min_new_area_m2).
+            areas = self._area_cache[2]
+            worth = [i for i in order
+                     if areas.get((round(far[i].goal[0], 3), round(far[i].goal[1], 3)), math.inf)
+                     >= lcfg.sweep_min_area_per_m * max(1.0, dists[i])]
+            if not worth:
+                rec.event({"event": "sweep_not_worth", "goals": [list(far[i].goal) for i in order],
+                           "path_m": [dists[i] for i in order], "t": robot.now()})
+                return None
+            order = worth
         k = max(1, min(lcfg.sweep_candidates, self.cfg.frontier.max_frontiers))
         picked = [replace(far[i], index=j) for j, i in enumerate(order[:k])]
         rec.event({"event": "final_sweep", "candidates": len(far), "offered": len(picked), "t": robot.now()})
