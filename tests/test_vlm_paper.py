@@ -178,3 +178,13 @@ def test_paper_preset_episode_against_a_fake_server(tmp_path: Path, monkeypatch:
     events = [e["event"] for d in lines for e in d.get("events", [])]
     assert "new_chat" in events
     assert FAKE_KEY not in capsys.readouterr().out
+
+
+def test_every_paper_departure_has_a_row_in_parameters_md() -> None:
+    from vlmexplore.core.config import PAPER_OVERRIDES
+
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "PARAMETERS.md").read_text()
+    table = doc.split("## `default` versus `paper`", 1)[1].split("\n## ", 1)[0]
+    rows = {line.split("|")[1].strip().strip("`") for line in table.splitlines() if line.startswith("| `")}
+    assert set(PAPER_OVERRIDES) <= rows, sorted(set(PAPER_OVERRIDES) - rows)
+    assert rows <= set(PAPER_OVERRIDES), sorted(rows - set(PAPER_OVERRIDES))  # no row for a parameter that does not differ
