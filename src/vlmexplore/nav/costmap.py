@@ -1,8 +1,18 @@
-"""A move_base-like global costmap: obstacles inflated by the robot radius, unknown allowed."""
+"""A move_base-like global costmap: obstacles inflated by the robot radius, unknown allowed.
+
+Building one is cheap when a costmap of a nearly identical map was built just before (the usual
+case: each scan changes the map near the robot only): the cells that differ are found, and the
+distance transform, traversability and cost are recomputed only in a window around them, which
+gives the same arrays as a build from scratch. A second build for the very same read-only grid
+object (the simulator's map snapshots are read-only) returns the costmap already built.
+"""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+import weakref
+from dataclasses import dataclass, field
+from typing import Any
 
 import cv2
 import numpy as np
@@ -10,6 +20,8 @@ import numpy as np
 from vlmexplore.core.grid import OCCUPIED, UNKNOWN, OccupancyGrid
 
 HALF_DIAGONAL = 0.7072  # half a cell's diagonal, in cells
+PATCH_MAX_FRACTION = 0.25  # rebuild from scratch when more of the map than this changed
+_RECENT = 4  # costmaps kept for reuse (one per robot and parameter set in practice)
 
 
 @dataclass
@@ -17,9 +29,15 @@ class Costmap:
     """Traversability and cost for the robot's centre on an occupancy grid (row 0 = lowest y)."""
 
     grid: OccupancyGrid
-    clearance: np.ndarray  # float32 metres from each cell centre to the nearest occupied cell centre
+    # float32 metres from each cell centre to the nearest occupied cell centre, exact up to
+    # ``clearance_cap_m`` (twice the inflated radius plus two cells: all the costs depend on) and
+    # ``clearance_cap_m`` beyond it
+    clearance: np.ndarray
     traversable: np.ndarray  # bool: the robot's centre may be here
     cost: np.ndarray  # float64 per-cell traversal cost (inf where not traversable)
+    clearance_cap_m: float = math.inf
+    # searches already run on this costmap (the planner's cache; it lives as long as the costmap)
+    searches: dict[Any, Any] = field(default_factory=dict, repr=False, compare=False)
 
     @classmethod
     def build(
@@ -30,24 +48,15 @@ class Costmap:
         allow_unknown: bool = True,
         cost_near_wall: float = 2.0,
     ) -> Costmap:
-        occ = grid.data == OCCUPIED
-        src = np.where(occ, 0, 255).astype(np.uint8)
-        clearance = cv2.distanceTransform(src, cv2.DIST_L2, cv2.DIST_MASK_PRECISE).astype(np.float32)
-        clearance *= grid.resolution
-        # A cell is lethal when its centre may be nearer than the radius to an obstacle cell's
-        # boundary: centre-to-centre distance minus half a cell diagonal bounds the distance to the
-        # nearest point of that cell (so a path on traversable cells never touches a known wall).
-        radius = robot_radius_m + inflation_m
-        traversable = clearance - HALF_DIAGONAL * grid.resolution >= radius - 1e-6
-        if not allow_unknown:
-            traversable &= grid.data != UNKNOWN
-        cost = np.ones(grid.data.shape, dtype=np.float64)
-        if cost_near_wall > 0:
-            # Cheaper to stay central: linear penalty up to 2 x radius beyond the lethal zone.
-            band = np.clip(1.0 - (clearance - radius) / max(radius, 1e-3), 0.0, 1.0)
-            cost += cost_near_wall * band
-        cost[~traversable] = np.inf
-        return cls(grid=grid, clearance=clearance, traversable=traversable, cost=cost)
+        params = (float(robot_radius_m), float(inflation_m), bool(allow_unknown), float(cost_near_wall))
+        hit = _same_grid(grid, params)
+        if hit is not None:
+            return hit
+        cm = _patched(grid, params)
+        if cm is None:
+            cm = _from_scratch(grid, params)
+        _remember(grid, params, cm)
+        return cm
 
     def is_traversable_xy(self, x: float, y: float) -> bool:
         r, c = self.grid.world_to_cell(x, y)
@@ -73,3 +82,113 @@ class Costmap:
         if np.sqrt(d2[i]) * g.resolution > max_m:
             return None
         return int(rr[i]), int(cc[i])
+
+
+def _cap_m(grid: OccupancyGrid, params: tuple[float, float, bool, float]) -> float:
+    radius = params[0] + params[1]
+    return 2.0 * radius + 2.0 * grid.resolution
+
+
+def _fill(data: np.ndarray, clearance: np.ndarray, res: float, params: tuple[float, float, bool, float],
+          traversable: np.ndarray, cost: np.ndarray) -> None:
+    """Traversability and cost of cells from their clearance (metres) and map values, in place."""
+    robot_radius_m, inflation_m, allow_unknown, cost_near_wall = params
+    # A cell is lethal when its centre may be nearer than the radius to an obstacle cell's
+    # boundary: centre-to-centre distance minus half a cell diagonal bounds the distance to the
+    # nearest point of that cell (so a path on traversable cells never touches a known wall).
+    radius = robot_radius_m + inflation_m
+    np.greater_equal(clearance - np.float32(HALF_DIAGONAL * res), np.float32(radius - 1e-6), out=traversable)
+    if not allow_unknown:
+        traversable &= data != UNKNOWN
+    cost[...] = 1.0
+    if cost_near_wall > 0:
+        # Cheaper to stay central: linear penalty up to 2 x radius beyond the lethal zone.
+        band = np.clip(1.0 - (clearance - radius) / max(radius, 1e-3), 0.0, 1.0)  # float32, as always
+        cost += cost_near_wall * band
+    cost[~traversable] = np.inf
+
+
+def _clearance(occupied: np.ndarray, res: float, cap_m: float) -> np.ndarray:
+    src = np.where(occupied, 0, 255).astype(np.uint8)
+    dist = cv2.distanceTransform(src, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    # The exact distance is the root of a whole number of squared cells; OpenCV's value may be one
+    # float32 step off depending on where the cell lies in its vector loop, so it is rounded
+    # back to that number (a window and the whole map then give the same bits).
+    np.multiply(dist, dist, out=dist)
+    np.rint(dist, out=dist)
+    clearance = np.sqrt(dist)
+    clearance *= np.float32(res)
+    np.minimum(clearance, np.float32(cap_m), out=clearance)
+    return clearance
+
+
+def _from_scratch(grid: OccupancyGrid, params: tuple[float, float, bool, float]) -> Costmap:
+    cap = _cap_m(grid, params)
+    clearance = _clearance(grid.data == OCCUPIED, grid.resolution, cap)
+    traversable = np.empty(grid.data.shape, dtype=bool)
+    cost = np.empty(grid.data.shape, dtype=np.float64)
+    _fill(grid.data, clearance, grid.resolution, params, traversable, cost)
+    return Costmap(grid=grid, clearance=clearance, traversable=traversable, cost=cost, clearance_cap_m=cap)
+
+
+# -- reuse -----------------------------------------------------------------------------------
+# Recent builds: (weak reference to the grid, its data as built, parameters, costmap).
+_recent: list[tuple[weakref.ref[OccupancyGrid], np.ndarray, tuple[float, float, bool, float], Costmap]] = []
+
+
+def _same_grid(grid: OccupancyGrid, params: tuple[float, float, bool, float]) -> Costmap | None:
+    if grid.data.flags.writeable:  # a grid its owner may edit: never trust identity
+        return None
+    for ref, _, p, cm in _recent:
+        if ref() is grid and p == params:
+            return cm
+    return None
+
+
+def _remember(grid: OccupancyGrid, params: tuple[float, float, bool, float], cm: Costmap) -> None:
+    data = grid.data if not grid.data.flags.writeable else grid.data.copy()
+    try:
+        ref = weakref.ref(grid)
+    except TypeError:
+        return
+    _recent.insert(0, (ref, data, params, cm))
+    del _recent[_RECENT:]
+
+
+def _patched(grid: OccupancyGrid, params: tuple[float, float, bool, float]) -> Costmap | None:
+    """The costmap of ``grid`` made from the most recent build of a map of the same frame and
+    parameters, recomputed only around the cells that differ; None when there is none to start
+    from or too much changed."""
+    base = None
+    for _, data, p, cm in _recent:
+        g = cm.grid
+        if (p == params and data.shape == grid.data.shape and g.resolution == grid.resolution
+                and tuple(g.origin) == tuple(grid.origin)):
+            base = (data, cm)
+            break
+    if base is None:
+        return None
+    old_data, old = base
+    changed = np.flatnonzero(old_data != grid.data)
+    h, w = grid.data.shape
+    if changed.size > PATCH_MAX_FRACTION * h * w:
+        return None
+    clearance = old.clearance.copy()
+    traversable = old.traversable.copy()
+    cost = old.cost.copy()
+    if changed.size:
+        rows, cols = np.divmod(changed, w)
+        res = grid.resolution
+        cap = old.clearance_cap_m
+        # A cell's capped clearance depends on the obstacles within the cap only: cells farther
+        # than that from every changed cell keep their values; obstacles up to the cap beyond
+        # the window are included in the distance transform.
+        k = int(math.ceil(cap / res)) + 1
+        r0, r1 = max(0, int(rows.min()) - k), min(h, int(rows.max()) + k + 1)
+        c0, c1 = max(0, int(cols.min()) - k), min(w, int(cols.max()) + k + 1)
+        R0, R1, C0, C1 = max(0, r0 - k), min(h, r1 + k), max(0, c0 - k), min(w, c1 + k)
+        sub = _clearance(grid.data[R0:R1, C0:C1] == OCCUPIED, res, cap)
+        win = (slice(r0, r1), slice(c0, c1))
+        clearance[win] = sub[r0 - R0 : r1 - R0, c0 - C0 : c1 - C0]
+        _fill(grid.data[win], clearance[win], res, params, traversable[win], cost[win])
+    return Costmap(grid=grid, clearance=clearance, traversable=traversable, cost=cost, clearance_cap_m=old.clearance_cap_m)

@@ -1,13 +1,24 @@
 """Global planning on a costmap: shortest paths with scikit-image's MCP (Dijkstra on the grid).
 
-The search runs on a window around the known part of the map (plus a margin and the endpoints),
-which keeps plans cheap early in an episode when most of the grid is unknown.
+The search runs on a window around the start and the goals first, and on the window of the whole
+known map (plus a margin and the endpoints) only when some goal is not reachable in the first.
+Before each search the goals that the window does not connect to the start (8-connected
+components of the passable cells, a linear-time labelling) are set aside: Dijkstra then stops at
+the last goal it can reach instead of sweeping every reachable cell for a goal it never finds.
+The answer is the same as a search that waited for every goal.
+
+A search from one start on one costmap is kept on the costmap (``Costmap.searches``): a second
+question from the same start for goals the kept search already reached (the ``nearest``
+selector's path lengths right after the final sweep asked for them, a plan to one of them) is
+answered from it.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
+import cv2
 import numpy as np
 from skimage.graph import MCP_Geometric
 
@@ -17,6 +28,21 @@ from vlmexplore.nav.gridops import known_window
 
 ESCAPE_RADIUS_M = 0.5  # around a start inside the inflated zone, non-occupied cells are passable ...
 ESCAPE_COST = 20.0  # ... at this cost per cell
+KEEP_SEARCHES = 4  # searches kept per costmap
+
+
+@dataclass
+class _Search:
+    mcp: MCP_Geometric | None  # None when no goal was reachable (nothing was searched)
+    costs: np.ndarray  # accumulated cost from the start over the window (inf: not reached)
+    offset: tuple[int, int]  # the window's first row and column
+    done: frozenset[tuple[int, int]]  # goal cells whose cost is final (reached, or known unreachable)
+
+    def cost_at(self, cell: tuple[int, int]) -> float:
+        r, c = cell[0] - self.offset[0], cell[1] - self.offset[1]
+        if 0 <= r < self.costs.shape[0] and 0 <= c < self.costs.shape[1]:
+            return float(self.costs[r, c])
+        return math.inf
 
 
 class Planner:
@@ -40,12 +66,13 @@ class Planner:
             return r, c
         return self.cm.nearest_traversable(x, y, max_m=0.6)
 
-    def _search(
-        self, start: tuple[int, int], ends: list[tuple[int, int]], uniform: bool
-    ) -> tuple[MCP_Geometric, np.ndarray, tuple[int, int]]:
+    def _search(self, start: tuple[int, int], ends: list[tuple[int, int]], uniform: bool) -> _Search:
         """Dijkstra from ``start`` until every end is reached: first on a window around the start
-        and the ends (most goals are near), then, if some end was not reached, on the window of the
-        whole known map."""
+        and the ends (most goals are near), then, if some end cannot be reached there, on the
+        window of the whole known map."""
+        kept = self.cm.searches.get((start, uniform))
+        if kept is not None and kept.done.issuperset(ends):
+            return kept
         rs = [start[0]] + [r for r, _ in ends]
         cs = [start[1]] + [c for _, c in ends]
         span = max(max(rs) - min(rs), max(cs) - min(cs))
@@ -53,14 +80,21 @@ class Planner:
         h, w = self.cm.grid.data.shape
         local = (max(0, min(rs) - pad), min(h, max(rs) + pad + 1), max(0, min(cs) - pad), min(w, max(cs) + pad + 1))
         full = known_window(self.cm.grid, self.margin_m, [start, *ends]) or local
-        mcp, costs, off = self._search_in(local, start, ends, uniform)
-        if local != full and not all(np.isfinite(costs[r - off[0], c - off[1]]) for r, c in ends):
-            mcp, costs, off = self._search_in(full, start, ends, uniform)
-        return mcp, costs, off
+        found = None
+        if local != full:
+            cost = self._cost_in(local, start, uniform)
+            if len(self._connected(cost, local, start, ends)) == len(set(ends)):
+                found = self._run(cost, local, start, ends)
+        if found is None:
+            cost = self._cost_in(full, start, uniform)
+            found = self._run(cost, full, start, self._connected(cost, full, start, ends), known=ends)
+        self.cm.searches[(start, uniform)] = found
+        while len(self.cm.searches) > KEEP_SEARCHES:
+            self.cm.searches.pop(next(iter(self.cm.searches)))
+        return found
 
-    def _search_in(
-        self, win: tuple[int, int, int, int], start: tuple[int, int], ends: list[tuple[int, int]], uniform: bool
-    ) -> tuple[MCP_Geometric, np.ndarray, tuple[int, int]]:
+    def _cost_in(self, win: tuple[int, int, int, int], start: tuple[int, int], uniform: bool) -> np.ndarray:
+        """The per-cell cost over the window (uniform: 1 on passable cells), with the escape zone."""
         r0, r1, c0, c1 = win
         cost = self.cm.cost[r0:r1, c0:c1]
         if uniform:
@@ -80,10 +114,38 @@ class Planner:
             deeper = clr < self.cm.clearance[start] - 0.5 * self.cm.grid.resolution
             escape = disc & ~np.isfinite(sub) & ~occ & ~deeper
             sub[escape] = ESCAPE_COST
+        return np.asarray(cost)
+
+    @staticmethod
+    def _connected(cost: np.ndarray, win: tuple[int, int, int, int], start: tuple[int, int],
+                   ends: list[tuple[int, int]]) -> list[tuple[int, int]]:
+        """The ends in the window that the start's 8-connected component of passable cells holds
+        (exactly those a search of the window can reach)."""
+        r0, r1, c0, c1 = win
+        passable = np.isfinite(cost)
+        sr, sc = start[0] - r0, start[1] - c0
+        if not passable[sr, sc]:
+            return []
+        inside = [(r, c) for r, c in ends if r0 <= r < r1 and c0 <= c < c1 and passable[r - r0, c - c0]]
+        if not inside:
+            return []
+        _, labels = cv2.connectedComponents(passable.view(np.uint8), connectivity=8, ltype=cv2.CV_32S)
+        mine = labels[sr, sc]
+        return [e for e in inside if labels[e[0] - r0, e[1] - c0] == mine]
+
+    @staticmethod
+    def _run(cost: np.ndarray, win: tuple[int, int, int, int], start: tuple[int, int],
+             ends: list[tuple[int, int]], known: list[tuple[int, int]] | None = None) -> _Search:
+        """Dijkstra on the window until every one of ``ends`` (all reachable) is reached; ``known``
+        are further ends known to be unreachable here (their cost stays inf)."""
+        r0, _, c0, _ = win
+        done = frozenset(ends) | frozenset(known or ())
+        if not ends:
+            return _Search(None, np.full(cost.shape, np.inf), (r0, c0), done)
         mcp = MCP_Geometric(cost, fully_connected=True)
         local_ends = [(r - r0, c - c0) for r, c in ends]
         costs, _ = mcp.find_costs([(start[0] - r0, start[1] - c0)], local_ends, find_all_ends=True)
-        return mcp, costs, (r0, c0)
+        return _Search(mcp, np.asarray(costs), (r0, c0), done)
 
     def plan(
         self, start_xy: tuple[float, float], goal_cell: tuple[int, int]
@@ -94,10 +156,11 @@ class Planner:
             return None
         if start == goal_cell:
             return [self.cm.grid.cell_to_world(*goal_cell)]
-        mcp, costs, (r0, c0) = self._search(start, [goal_cell], uniform=False)
-        if not np.isfinite(costs[goal_cell[0] - r0, goal_cell[1] - c0]):
+        found = self._search(start, [goal_cell], uniform=False)
+        if found.mcp is None or not math.isfinite(found.cost_at(goal_cell)):
             return None
-        cells = np.asarray(mcp.traceback((goal_cell[0] - r0, goal_cell[1] - c0)), dtype=float)
+        r0, c0 = found.offset
+        cells = np.asarray(found.mcp.traceback((goal_cell[0] - r0, goal_cell[1] - c0)), dtype=float)
         cells[:, 0] += r0
         cells[:, 1] += c0
         return [tuple(p) for p in self.cm.grid.cells_to_world(cells).tolist()]  # type: ignore[misc]
@@ -112,12 +175,12 @@ class Planner:
         ends = [c for c in cells if c is not None]
         if not ends:
             return out
-        _, costs, (r0, c0) = self._search(start, ends, uniform=True)
+        found = self._search(start, ends, uniform=True)
         res = self.cm.grid.resolution
         for i, c in enumerate(cells):
             if c is not None:
-                v = costs[c[0] - r0, c[1] - c0]
-                out[i] = float(v) * res if np.isfinite(v) else math.inf
+                v = found.cost_at(c)
+                out[i] = v * res if math.isfinite(v) else math.inf
         return out
 
 

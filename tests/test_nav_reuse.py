@@ -1,0 +1,88 @@
+"""Costmaps patched from the previous build and planner searches kept on a costmap give the same
+answers as building and searching from scratch."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from skimage.graph import MCP_Geometric
+
+from vlmexplore.core.grid import OccupancyGrid
+from vlmexplore.nav import costmap as costmap_mod
+from vlmexplore.nav.costmap import Costmap
+from vlmexplore.nav.planner import Planner
+
+
+def _frozen(data: np.ndarray, res: float = 0.05) -> OccupancyGrid:
+    d = data.copy()
+    d.setflags(write=False)
+    return OccupancyGrid(d, res)
+
+
+def _room(h: int = 80, w: int = 120) -> np.ndarray:
+    d = np.full((h, w), -1, np.int8)
+    d[5:-5, 5:-5] = 0
+    d[5, 5:-5] = d[-6, 5:-5] = 100
+    d[5:-5, 5] = d[5:-5, -6] = 100
+    return d
+
+
+def test_patched_costmap_equals_a_build_from_scratch() -> None:
+    rng = np.random.default_rng(3)
+    d = _room()
+    params = (0.18, 0.05, True, 2.0)
+    Costmap.build(_frozen(d), *params)
+    for _ in range(12):
+        r, c = int(rng.integers(8, 70)), int(rng.integers(8, 110))
+        d[r : r + 3, c : c + int(rng.integers(1, 6))] = rng.choice([-1, 0, 100])
+        g = _frozen(d)
+        patched = Costmap.build(g, *params)
+        fresh = costmap_mod._from_scratch(g, params)
+        assert np.array_equal(patched.clearance, fresh.clearance)
+        assert np.array_equal(patched.traversable, fresh.traversable)
+        assert np.array_equal(patched.cost, fresh.cost)
+
+
+def test_same_read_only_grid_gives_the_same_costmap_and_an_editable_one_does_not() -> None:
+    g = _frozen(_room())
+    assert Costmap.build(g, 0.18) is Costmap.build(g, 0.18)
+    assert Costmap.build(g, 0.18) is not Costmap.build(g, 0.2)
+    editable = OccupancyGrid(_room(), 0.05)
+    first = Costmap.build(editable, 0.18)
+    editable.data[40, 20:100] = 100  # a wall drawn after the first build is seen by the second
+    second = Costmap.build(editable, 0.18)
+    assert first is not second
+    assert not second.traversable[40, 60] and first.traversable[40, 60]
+
+
+def test_unreachable_goal_does_not_change_the_lengths_to_the_others() -> None:
+    d = _room()
+    d[5:-5, 60] = 100  # a wall splits the room in two
+    g = _frozen(d)
+    cm = Costmap.build(g, 0.18, cost_near_wall=0.0)
+    pl = Planner(cm)
+    start = g.cell_to_world(40, 20)
+    near, far, beyond = g.cell_to_world(20, 30), g.cell_to_world(60, 50), g.cell_to_world(40, 100)
+    got = Planner(Costmap.build(_frozen(d), 0.18, cost_near_wall=0.0)).path_lengths(start, [near, beyond, far], 0.1)
+    alone = pl.path_lengths(start, [near, far], 0.1)
+    assert math.isinf(got[1])
+    assert got[0] == alone[0] and got[2] == alone[1]
+    # the same as one plain Dijkstra over the whole map
+    mcp = MCP_Geometric(np.where(cm.traversable, 1.0, np.inf), fully_connected=True)
+    costs, _ = mcp.find_costs([(40, 20)])
+    assert math.isclose(got[2], costs[60, 50] * 0.05, rel_tol=1e-12)
+
+
+def test_kept_search_answers_a_later_question_for_fewer_goals() -> None:
+    g = _frozen(_room())
+    cm = Costmap.build(g, 0.18)
+    start = g.cell_to_world(40, 20)
+    goals = [g.cell_to_world(20, 30), g.cell_to_world(60, 100), g.cell_to_world(40, 70)]
+    all3 = Planner(cm).path_lengths(start, goals, 0.1)
+    kept = dict(cm.searches)
+    again = Planner(cm).path_lengths(start, goals[1:], 0.1)
+    assert again == all3[1:]
+    assert cm.searches.keys() == kept.keys()
+    path = Planner(cm).plan(start, g.world_to_cell(*goals[1]))
+    assert path is not None and math.dist(path[-1], goals[1]) < 0.05
