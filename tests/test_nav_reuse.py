@@ -68,10 +68,29 @@ def test_unreachable_goal_does_not_change_the_lengths_to_the_others() -> None:
     alone = pl.path_lengths(start, [near, far], 0.1)
     assert math.isinf(got[1])
     assert got[0] == alone[0] and got[2] == alone[1]
-    # the same as one plain Dijkstra over the whole map
+    # the same as one plain Dijkstra over the whole map (whole-number weights: to 1e-6)
     mcp = MCP_Geometric(np.where(cm.traversable, 1.0, np.inf), fully_connected=True)
     costs, _ = mcp.find_costs([(40, 20)])
-    assert math.isclose(got[2], costs[60, 50] * 0.05, rel_tol=1e-12)
+    assert math.isclose(got[2], costs[60, 50] * 0.05, rel_tol=1e-6)
+
+
+def test_path_lengths_match_mcp_on_a_cluttered_map() -> None:
+    rng = np.random.default_rng(7)
+    d = _room(120, 160)
+    for _ in range(60):
+        r, c = int(rng.integers(8, 110)), int(rng.integers(8, 150))
+        d[r : r + int(rng.integers(1, 4)), c : c + int(rng.integers(1, 20))] = 100
+    g = _frozen(d)
+    cm = Costmap.build(g, 0.18, cost_near_wall=0.0)
+    free = np.argwhere(cm.traversable)
+    start = tuple(int(v) for v in free[len(free) // 2])
+    goals = [tuple(int(v) for v in free[i]) for i in rng.integers(0, len(free), 12)]
+    got = Planner(cm).path_lengths(g.cell_to_world(*start), [g.cell_to_world(*e) for e in goals], 0.01)
+    mcp = MCP_Geometric(np.where(cm.traversable, 1.0, np.inf), fully_connected=True)
+    costs, _ = mcp.find_costs([start])
+    for e, v in zip(goals, got, strict=True):
+        want = float(costs[e]) * 0.05
+        assert (math.isinf(v) and math.isinf(want)) or math.isclose(v, want, rel_tol=1e-6)
 
 
 def test_kept_search_answers_a_later_question_for_fewer_goals() -> None:

@@ -7,6 +7,13 @@ components of the passable cells, a linear-time labelling) are set aside: Dijkst
 the last goal it can reach instead of sweeping every reachable cell for a goal it never finds.
 The answer is the same as a search that waited for every goal.
 
+Path lengths (uniform costs from a start outside the inflated zone: every passable cell costs 1,
+a diagonal step sqrt(2)) are searched with libtcod's Dijkstra (``tcod.path``), about twice as fast
+as MCP on the same windows. It counts in whole numbers, so the diagonal weight is a convergent
+p/q of sqrt(2) (the largest whose sums cannot overflow 32 bits on the window; 3363/2378 up to
+600 000 passable cells): lengths agree with MCP's to 1e-7 of their value (a few micrometres).
+Plans, whose costs vary per cell, stay with MCP.
+
 A search from one start on one costmap is kept on the costmap (``Costmap.searches``): a second
 question from the same start for goals the kept search already reached (the ``nearest``
 selector's path lengths right after the final sweep asked for them, a plan to one of them) is
@@ -20,6 +27,7 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
+import tcod.path
 from skimage.graph import MCP_Geometric
 
 from vlmexplore.core.grid import OCCUPIED
@@ -29,6 +37,10 @@ from vlmexplore.nav.gridops import known_window
 ESCAPE_RADIUS_M = 0.5  # around a start inside the inflated zone, non-occupied cells are passable ...
 ESCAPE_COST = 20.0  # ... at this cost per cell
 KEEP_SEARCHES = 4  # searches kept per costmap
+# Convergents p/q of sqrt(2) (diagonal, cardinal step weights for whole-number path costs).
+SQRT2_CONVERGENTS = ((47321, 33461), (19601, 13860), (8119, 5741), (3363, 2378), (1393, 985), (577, 408),
+                     (239, 169), (99, 70))
+INT32_MAX = 2**31 - 1
 
 
 @dataclass
@@ -84,10 +96,11 @@ class Planner:
         if local != full:
             cost = self._cost_in(local, start, uniform)
             if len(self._connected(cost, local, start, ends)) == len(set(ends)):
-                found = self._run(cost, local, start, ends)
+                found = self._run(cost, local, start, ends, unit=uniform and bool(self.cm.traversable[start]))
         if found is None:
             cost = self._cost_in(full, start, uniform)
-            found = self._run(cost, full, start, self._connected(cost, full, start, ends), known=ends)
+            found = self._run(cost, full, start, self._connected(cost, full, start, ends), known=ends,
+                              unit=uniform and bool(self.cm.traversable[start]))
         self.cm.searches[(start, uniform)] = found
         while len(self.cm.searches) > KEEP_SEARCHES:
             self.cm.searches.pop(next(iter(self.cm.searches)))
@@ -135,13 +148,18 @@ class Planner:
 
     @staticmethod
     def _run(cost: np.ndarray, win: tuple[int, int, int, int], start: tuple[int, int],
-             ends: list[tuple[int, int]], known: list[tuple[int, int]] | None = None) -> _Search:
+             ends: list[tuple[int, int]], known: list[tuple[int, int]] | None = None, unit: bool = False) -> _Search:
         """Dijkstra on the window until every one of ``ends`` (all reachable) is reached; ``known``
-        are further ends known to be unreachable here (their cost stays inf)."""
+        are further ends known to be unreachable here (their cost stays inf). ``unit``: every
+        passable cell costs 1 (no traceback is needed: lengths only)."""
         r0, _, c0, _ = win
         done = frozenset(ends) | frozenset(known or ())
         if not ends:
             return _Search(None, np.full(cost.shape, np.inf), (r0, c0), done)
+        if unit:
+            costs = _unit_lengths(np.isfinite(cost), (start[0] - r0, start[1] - c0), [(r - r0, c - c0) for r, c in ends])
+            if costs is not None:
+                return _Search(None, costs, (r0, c0), done)
         mcp = MCP_Geometric(cost, fully_connected=True)
         local_ends = [(r - r0, c - c0) for r, c in ends]
         costs, _ = mcp.find_costs([(start[0] - r0, start[1] - c0)], local_ends, find_all_ends=True)
@@ -182,6 +200,29 @@ class Planner:
                 v = found.cost_at(c)
                 out[i] = v * res if math.isfinite(v) else math.inf
         return out
+
+
+def _unit_lengths(passable: np.ndarray, start: tuple[int, int], ends: list[tuple[int, int]]) -> np.ndarray | None:
+    """8-connected shortest path lengths (cells; diagonal sqrt(2)) from ``start`` over ``passable``
+    to each of ``ends`` (all reachable), by libtcod's Dijkstra, as an array with the ends' lengths
+    (inf elsewhere); None when the window is too large for whole-number costs."""
+    n = int(np.count_nonzero(passable))
+    # no path is longer than one diagonal step per passable cell
+    fits = [(d, c) for d, c in SQRT2_CONVERGENTS if n * d < INT32_MAX]
+    if not fits:
+        return None
+    diag, card = fits[0]
+    graph = tcod.path.SimpleGraph(cost=passable.view(np.int8), cardinal=card, diagonal=diag)
+    pf = tcod.path.Pathfinder(graph)
+    pf.add_root(start)
+    # nearest first: each resolve goes on from where the last stopped
+    for e in sorted(ends, key=lambda e: (e[0] - start[0]) ** 2 + (e[1] - start[1]) ** 2):
+        pf.resolve(e)
+    out = np.full(passable.shape, np.inf)
+    dist = pf.distance
+    for r, c in ends:
+        out[r, c] = float(dist[r, c]) / card
+    return out
 
 
 def path_length(path: list[tuple[float, float]]) -> float:
