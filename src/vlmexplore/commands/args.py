@@ -39,9 +39,10 @@ def add_config_args(p: argparse.ArgumentParser, seed_help: str | None = "random 
                        help="stop after driving this many metres (sets limits.max_distance_m)")
 
 
-def add_vlm_args(p: argparse.ArgumentParser) -> argparse._ArgumentGroup:
-    """The ``--vlm-*`` flags (for ``--selector vlm``); returns the group so a command may add to it."""
-    g = p.add_argument_group("VLM (with --selector vlm; docs/vlm.md)")
+def add_vlm_args(p: argparse.ArgumentParser, used_with: str = "--selector vlm") -> argparse._ArgumentGroup:
+    """The ``--vlm-*`` flags (for ``--selector vlm``, or what ``used_with`` says); returns the group
+    so a command may add to it."""
+    g = p.add_argument_group(f"VLM (only with {used_with}; docs/vlm.md)")
     g.add_argument("--vlm-provider", default=None, help="gemini, openai, anthropic or replay (vlm.provider)")
     g.add_argument("--vlm-model", default=None, help="model name (vlm.model; default: the provider's)")
     g.add_argument("--vlm-base-url", default=None,
@@ -53,6 +54,21 @@ def add_vlm_args(p: argparse.ArgumentParser) -> argparse._ArgumentGroup:
                    "episode with termination vlm_error (vlm.on_error; default: the preset's, "
                    "fallback in default, stop in paper)")
     return g
+
+
+VLM_FLAGS = ("vlm_provider", "vlm_model", "vlm_base_url", "vlm_replay", "vlm_on_error")
+
+
+def given_vlm_flags(args: argparse.Namespace) -> list[str]:
+    """The ``--vlm-*`` flags given on the command line (each is None unless given)."""
+    return ["--" + name.replace("_", "-") for name in VLM_FLAGS if getattr(args, name, None) not in (None, "", [])]
+
+
+def unused_vlm_flags(given: list[str], needs: str, uses: str, fix: str) -> str:
+    """The one-line error for ``--vlm-*`` flags given to a run without a VLM: ``given`` (the flags),
+    ``needs`` (what they go with), ``uses`` (what the run uses instead), ``fix`` (the way out)."""
+    verb = "applies" if len(given) == 1 else "apply"
+    return f"{', '.join(given)} only {verb} with {needs}, and {uses}: {fix}"
 
 
 def vlm_overrides(args: argparse.Namespace) -> list[str]:

@@ -6,9 +6,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from vlmexplore.commands.args import given_vlm_flags, unused_vlm_flags
 from vlmexplore.core.errors import UserError
-
-HELP = argparse.ArgumentDefaultsHelpFormatter
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -17,7 +16,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
         description="Decision points of rollout episodes, with each candidate's continuation distance, scored "
         "in metres of regret for any selector or VLM.")
     sub = p.add_subparsers(dest="decisions_command", metavar="ACTION")
-    m = sub.add_parser("make", help="run rollout episodes and write a decision set", formatter_class=HELP,
+    m = sub.add_parser("make", help="run rollout episodes and write a decision set",
                        description="Run the paper's loop with the privileged rollout reference on each world and "
                        "seed, keep every decision point exactly as a VLM would be asked it, and write a versioned set.")
     m.add_argument("--worlds", default="office,apartment", help="comma-separated worlds (catalogue names, files or sets)")
@@ -33,7 +32,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     m.add_argument("--force", action="store_true", help="replace --out if it exists")
     m.set_defaults(func=cmd_make)
 
-    s = sub.add_parser("score", help="score selectors or VLMs on a decision set", formatter_class=HELP,
+    s = sub.add_parser("score", help="score selectors or VLMs on a decision set",
                        description="Put every decision of SET to each contender, one chat per episode in order as "
                        "in a run, and write per-decision rows and a summary of the regret in metres. Off-policy: "
                        "the chat is told what the recorded robot did, which may differ from the contender's choice.")
@@ -91,6 +90,10 @@ def contenders_from(args: argparse.Namespace) -> list:  # type: ignore[type-arg]
     from vlmexplore.runner.registry import SELECTORS
 
     names = [n.strip() for item in (args.selector or ["nearest,random"]) for n in item.split(",") if n.strip()]
+    given = given_vlm_flags(args)
+    if given and "vlm" not in names:
+        raise UserError(unused_vlm_flags(given, "--selector vlm", f"this scores {', '.join(names)}",
+                                         "add vlm to --selector or drop them"))
     out = []
     base = list(args.overrides)
     for name in names:
@@ -119,12 +122,34 @@ def contenders_from(args: argparse.Namespace) -> list:  # type: ignore[type-arg]
     return out
 
 
+def check_providers(path: Path, contenders: list) -> None:  # type: ignore[type-arg]
+    """Every VLM contender's provider, checked before the first decision is scored
+    (:func:`vlmexplore.vlm.preflight.check`: an unreachable server, an unknown model or a refused
+    key is one line naming the flag); a replay's record is read when its episodes are."""
+    from vlmexplore.core.config import config_from_dict, set_value
+    from vlmexplore.decisions.fmt import read_set
+    from vlmexplore.vlm.preflight import check
+
+    vlm = [c for c in contenders if c.selector == "vlm" and not c.replay_dir]
+    if not vlm:
+        return
+    header = read_set(path).header
+    for c in vlm:
+        cfg = config_from_dict(header.get("config") or {})
+        cfg.vlm.replay_file = ""
+        for item in c.overrides:
+            key, _, value = item.partition("=")
+            set_value(cfg, key.strip(), value.strip())
+        check(cfg.vlm)
+
+
 def cmd_score(args: argparse.Namespace) -> int:
     from vlmexplore.decisions.fmt import builtin_set
     from vlmexplore.decisions.score import OFF_POLICY, score_set, table
 
     path = Path(args.set) if args.set else builtin_set()
     contenders = contenders_from(args)
+    check_providers(path, contenders)
     out = Path(args.out) if args.out else Path("runs") / "decisions-score"
     summary = score_set(path, contenders, out, fresh_chat=args.fresh_chat, seed=args.seed, progress=not args.quiet)
     print(table(summary["contenders"] + summary["references"]))

@@ -7,9 +7,16 @@ import os
 import sys
 from pathlib import Path
 
-from vlmexplore.commands.args import add_config_args, add_vlm_args, config_overrides
+from vlmexplore.commands.args import (
+    add_config_args,
+    add_vlm_args,
+    config_overrides,
+    given_vlm_flags,
+    unused_vlm_flags,
+)
 from vlmexplore.core.errors import UserError
 from vlmexplore.eval.executors import DEFAULT_RUNNER
+from vlmexplore.util.text import shorten
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -32,7 +39,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     add_config_args(b, seed_help=None,  # every episode; --seeds chooses the seeds
                     random_start_help="start each seed's episodes at a random safe pose chosen by the seed "
                     "(default: every episode starts at the world's start)")
-    add_vlm_args(b)
+    add_vlm_args(b, used_with="--methods vlm")
     b.add_argument("--executor", default="local", choices=("local", "ray"),
                    help="run the episodes in local processes, or on a Ray cluster")
     b.add_argument("--ray-address", default=None, help="Ray cluster address (default: $RAY_ADDRESS, else a local Ray)")
@@ -40,7 +47,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     b.add_argument("--no-report", action="store_true", help="skip results/table/plots/report")
     b.add_argument("--no-animation", action="store_true", help="report without the GIFs")
     b.add_argument("--embed", action="store_true", help="inline every image in report.html (one self-contained file)")
-    b.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    b.add_argument("-q", "--quiet", action="store_true", help="no progress bar or progress lines")
     b.add_argument("--runner", default=DEFAULT_RUNNER, help=argparse.SUPPRESS)
     b.set_defaults(func=_bench)
 
@@ -56,13 +63,20 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     r.add_argument("--force", action="store_true",
                    help="write into an --out folder that is not empty and holds no episodes or report")
     r.add_argument("--embed", action="store_true", help="inline every image in report.html")
+    r.add_argument("-q", "--quiet", action="store_true", help="no progress bar or progress lines")
     r.set_defaults(func=_report)
 
 
-def _write_report(root: Path, out: Path | None, animate: bool, embed: bool) -> Path:
+def _write_report(root: Path, out: Path | None, animate: bool, embed: bool, progress: bool = True) -> Path:
+    """The report, its steps shown as a bar on a terminal, else a line every few seconds."""
     from vlmexplore.eval.report import build_report
+    from vlmexplore.runner.progress import auto_ticker
 
-    made = build_report(root, out, animate=animate, embed=embed)
+    ticker = auto_ticker("report", enabled=progress)
+    try:
+        made = build_report(root, out, animate=animate, embed=embed, progress=ticker.set)
+    finally:
+        ticker.close()
     return Path(made["html"])
 
 
@@ -71,6 +85,10 @@ def _bench(args: argparse.Namespace) -> int:
 
     if args.workers is not None and args.workers < 1:
         raise UserError("--workers must be at least 1")
+    given = given_vlm_flags(args)
+    if given and "vlm" not in [m.strip() for m in args.methods.split(",")]:
+        raise UserError(unused_vlm_flags(given, "--methods vlm", f"--methods is {shorten(args.methods, 80)}",
+                                         "add vlm to --methods or drop them"))
     plan = plan_bench(
         args.worlds, args.methods, args.seeds, args.out, preset=args.preset, config_file=args.config_file,
         overrides=config_overrides(args), max_distance=args.max_distance, retry_failed=args.retry_failed, runner=args.runner,
@@ -83,7 +101,7 @@ def _bench(args: argparse.Namespace) -> int:
         print(f"failed: {line}", file=sys.stderr)
     tail = ""
     if not args.no_report:
-        html = _write_report(plan.out, None, animate=not args.no_animation, embed=args.embed)
+        html = _write_report(plan.out, None, animate=not args.no_animation, embed=args.embed, progress=not args.quiet)
         tail = f"; report: {html}"
     print(f"bench: {stats['total']} episodes ({stats['skipped']} already done, {stats['ok']} ok, "
           f"{stats['failed']} failed) in {stats['seconds']:.1f} s on {stats['workers']} workers{tail}")
@@ -98,6 +116,7 @@ def _report(args: argparse.Namespace) -> int:
         raise UserError(f"not a folder: {root}")
     # the report goes into DIR unless --out: DIR is the user's choice, --out must not hold their files
     check_out_dir(args.out or root, flag="--out" if args.out else "DIR", force=args.force or not args.out, kind="report")
-    html = _write_report(root, Path(args.out) if args.out else None, animate=not args.no_animation, embed=args.embed)
+    html = _write_report(root, Path(args.out) if args.out else None, animate=not args.no_animation, embed=args.embed,
+                         progress=not args.quiet)
     print(f"report: {html}")
     return 0

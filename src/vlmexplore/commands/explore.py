@@ -9,7 +9,14 @@ import argparse
 import sys
 from pathlib import Path
 
-from vlmexplore.commands.args import add_config_args, add_vlm_args, config_overrides
+from vlmexplore.commands.args import (
+    add_config_args,
+    add_vlm_args,
+    config_overrides,
+    given_vlm_flags,
+    unused_vlm_flags,
+)
+from vlmexplore.core.errors import UserError
 from vlmexplore.runner.outdir import check_out_dir, removed_on_user_error
 from vlmexplore.runner.registry import METHODS, SELECTORS
 from vlmexplore.runner.terminations import ERROR, INTERRUPTED, VLM_ERROR
@@ -19,7 +26,8 @@ def add_episode_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--world", default="office", help="catalogue name or map file (.yaml map_server, .json HouseExpo)")
     p.add_argument("--method", default="frontier", choices=sorted(METHODS),
                    help="exploration method (frontier = the paper's loop, which takes --selector)")
-    p.add_argument("--selector", default="nearest", choices=sorted(SELECTORS), help="frontier selector")
+    p.add_argument("--selector", default=None, choices=sorted(SELECTORS),
+                   help="how the paper's loop picks the next frontier (--method frontier only; default: nearest)")
     p.add_argument("--start", type=str, default=None, metavar="X,Y[,YAW]",
                    help="start pose in the world frame, metres and radians (default: the world's start, "
                    "as 'vlmexplore worlds show' prints it; see --random-start)")
@@ -27,10 +35,28 @@ def add_episode_args(p: argparse.ArgumentParser) -> None:
     add_vlm_args(p)
 
 
+def chosen_selector(method: str, selector: str | None, args: argparse.Namespace) -> str:
+    """The selector of an episode: ``--selector`` only goes with the paper's loop, and the
+    ``--vlm-*`` flags only with ``--selector vlm``; either mistake is one line, before anything runs
+    (else the run would quietly be another one than the user asked for)."""
+    if selector is not None and method != "frontier":
+        raise UserError(f"--selector {selector} is for the paper's loop (--method frontier); "
+                        f"--method {method} chooses its own goals: drop --selector")
+    chosen = selector or "nearest"
+    given = given_vlm_flags(args)
+    if given and method != "frontier":
+        raise UserError(unused_vlm_flags(given, "--selector vlm", f"--method {method} asks no VLM", "drop them"))
+    if given and chosen != "vlm":
+        raise UserError(unused_vlm_flags(given, "--selector vlm", f"this run uses --selector {chosen}",
+                                         "add --selector vlm or drop them"))
+    return chosen
+
+
 def cmd_explore(args: argparse.Namespace) -> int:
     from vlmexplore.runner.episode import EpisodeSpec, default_run_dir, run_episode, summary_line
     from vlmexplore.worlds.start import parse_start
 
+    args.selector = chosen_selector(args.method, args.selector, args)
     spec = EpisodeSpec(
         world=args.world, method=args.method, selector=args.selector, preset=args.preset, seed=args.seed,
         start=parse_start(args.start) if args.start else None, random_start=args.random_start,
@@ -51,7 +77,11 @@ def cmd_explore(args: argparse.Namespace) -> int:
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
-    p = sub.add_parser("explore", help="explore a world with the paper's loop or a baseline")
+    p = sub.add_parser(
+        "explore", help="explore a world with the paper's loop or a baseline",
+        description="Run one episode on a world and write its folder (result.json, trajectory.csv, map.png, ...). "
+        "The robot starts at the world's start, the pose 'vlmexplore worlds show WORLD' prints, unless --start "
+        "gives one or --random-start lets --seed choose one.")
     add_episode_args(p)
     p.add_argument("--out", default=None, help="episode folder (default: a new folder under runs/)")
     p.add_argument("--force", action="store_true",

@@ -179,7 +179,9 @@ def check_inputs(worlds: list[tuple[str, str]], methods: list[tuple[str, str, st
                  random_start: bool) -> None:
     """What every episode will need, resolved once before the first one: the config, each world
     (loaded, with its start pose checked unless the seeds choose starts), and the VLM provider when
-    a method asks for one. Raises the one-line UserError an episode would have failed with."""
+    a method asks for one (built and asked once, as :func:`vlmexplore.vlm.preflight.check` does
+    before an episode: an unreachable server, an unknown model or a refused key is found here, not
+    by every episode in turn). Raises the one-line UserError an episode would have failed with."""
     from vlmexplore.runner.episode import make_run_config
     from vlmexplore.worlds.catalogue import load_world
     from vlmexplore.worlds.resample import resample
@@ -191,9 +193,9 @@ def check_inputs(worlds: list[tuple[str, str]], methods: list[tuple[str, str, st
         if not random_start:
             resolve_start(resample(world, cfg.sim.grid_cell_m), None, cfg.sim.robot_radius_m)
     if any(selector == "vlm" for _, method, selector in methods if method == "frontier"):
-        from vlmexplore.vlm.providers import make_provider
+        from vlmexplore.vlm.preflight import check
 
-        make_provider(cfg.vlm).close()  # the name, the SDK, the key and the URL
+        check(cfg.vlm)  # the name, the SDK, the key, the URL; then one request: server, key and model
 
 
 @contextmanager
@@ -232,8 +234,13 @@ def bench_lock(root: Path) -> Iterator[None]:
 
 def run_bench(plan: BenchPlan, workers: int | None = None, executor: str = "local", ray_address: str | None = None,
               progress: bool = True) -> dict[str, Any]:
-    """Run a plan; returns counts and timings. The report is written by the caller."""
+    """Run a plan; returns counts and timings. The report is written by the caller.
+
+    ``progress``: a bar when stderr is a terminal, else a line every few seconds
+    (``bench: 3/12 episodes (2 already done), 3 ok, 0 failed; last ... (41 s)``)."""
     from tqdm import tqdm
+
+    from vlmexplore.runner.progress import LogTicker, is_terminal
 
     workers = workers or os.cpu_count() or 1
     t0 = time.perf_counter()
@@ -241,8 +248,17 @@ def run_bench(plan: BenchPlan, workers: int | None = None, executor: str = "loca
     failures: list[str] = []
     with bench_lock(plan.out):
         clean_partials(plan.out)
-        bar = tqdm(total=plan.total, initial=len(plan.skipped), unit="ep", disable=not progress,
+        tty = progress and is_terminal(sys.stderr)
+        bar = tqdm(total=plan.total, initial=len(plan.skipped), unit="ep", disable=not tty,
                    file=sys.stderr, dynamic_ncols=True, desc="bench")
+        lines = LogTicker("bench") if progress and not tty else None
+        done = [len(plan.skipped)]
+        last_text = [""]
+
+        def show() -> None:
+            if lines is not None:
+                lines.set(f"{done[0]}/{plan.total} episodes ({len(plan.skipped)} already done), "
+                          f"{counts['ok']} ok, {counts['failed']} failed on {workers} workers" + last_text[0])
 
         def on_done(task: Task, summary: Summary) -> None:
             if summary.get("state") == "duplicate":
@@ -252,12 +268,15 @@ def run_bench(plan: BenchPlan, workers: int | None = None, executor: str = "loca
             else:
                 counts["failed"] += 1
                 failures.append(f"{task.key}: {summary.get('error')}")
+            done[0] += 1
             bar.update(1)
             cov = summary.get("coverage")
-            bar.set_postfix_str(
-                f"ok {counts['ok']} failed {counts['failed']} last {task.key}"
-                + (f" {100 * cov:.0f}%" if isinstance(cov, (int, float)) else ""), refresh=False)
+            last = f"{task.key}" + (f" {100 * cov:.0f}%" if isinstance(cov, (int, float)) else "")
+            last_text[0] = f"; last {last}"
+            bar.set_postfix_str(f"ok {counts['ok']} failed {counts['failed']} last {last}", refresh=False)
+            show()
 
+        show()
         try:
             if executor == "local":
                 run_local(plan.tasks, workers, on_done)
@@ -267,6 +286,8 @@ def run_bench(plan: BenchPlan, workers: int | None = None, executor: str = "loca
                 raise BenchError(f"unknown executor {executor!r}; choose local or ray")
         finally:
             bar.close()
+            if lines is not None:
+                lines.close()
             clean_partials(plan.out)
     return {
         "total": plan.total, "skipped": len(plan.skipped), "ran": len(plan.tasks), **counts,

@@ -25,6 +25,7 @@ import re
 import shutil
 import statistics
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -279,12 +280,16 @@ figure{margin:12px 0}img{max-width:100%;border:1px solid #eee}figcaption{font-si
 
 
 def build_report(root: str | Path, out: str | Path | None = None, animate: bool = True, embed: bool = False,
-                 max_animations: int | None = None, max_strips: int = MAX_STRIPS) -> dict[str, Any]:
-    """Write results.csv, table.md, figures and report.html for every episode under ``root``."""
+                 max_animations: int | None = None, max_strips: int = MAX_STRIPS,
+                 progress: Callable[[str], None] | None = None) -> dict[str, Any]:
+    """Write results.csv, table.md, figures and report.html for every episode under ``root``;
+    ``progress(text)`` is told each step as it begins."""
+    step = progress or (lambda text: None)
     t0 = time.perf_counter()
     base = Path(root)
     dest = Path(out) if out is not None else base
     dest.mkdir(parents=True, exist_ok=True)
+    step("reading episodes")
     episodes = collect(base)
     if not episodes:
         raise EpisodeError(f"no episode folders (with result.json) under {base}")
@@ -306,11 +311,13 @@ def build_report(root: str | Path, out: str | Path | None = None, animate: bool 
     made: dict[str, Any] = {"results": dest / "results.csv", "table": dest / "table.md", "world_figures": {}}
     ok_rows = [r for r in rows if r["status"] == "ok"]
     if ok_rows:
+        step(f"Figures 5 and 6 of {len(episodes)} episodes")
         made["scatter"] = scatter_figure(rows, figs / "fig5_scatter.png")
         made["coverage"] = coverage_curves_figure(episodes, figs / "fig6_coverage.png")
     worlds = sorted({e.world for e in episodes})
     anims: list[Path] = []
-    for w in worlds:
+    for k, w in enumerate(worlds, 1):
+        step(f"{w} ({k}/{len(worlds)} worlds): paths, revisits, frontier strips")
         entry: dict[str, Path | None] = {
             "paths": paths_figure(w, episodes, figs / f"paths_{slug(w)}.png"),
             "revisits": revisits_figure(w, episodes, figs / f"revisits_{slug(w)}.png"),
@@ -324,10 +331,12 @@ def build_report(root: str | Path, out: str | Path | None = None, animate: bool 
             if methods:
                 shown = pick_episode([e for e in episodes if e.world == w and e.method == methods[0]])
                 if shown is not None:
+                    step(f"{w} ({k}/{len(worlds)} worlds): animation")
                     gif = animate_episode(shown, figs / f"anim_{slug(w)}__{slug(shown.method)}__seed{shown.seed}.gif")
                     if gif is not None:
                         anims.append(gif)
     made["animations"] = anims
+    step("report.html")
     html_path = dest / "report.html"
     body = [f"<h1>vlmexplore benchmark report</h1><p class='small'>{len(episodes)} episodes under "
             f"<code>{html.escape(str(base.resolve()))}</code>; {len(ok_rows)} ok, {len(rows) - len(ok_rows)} failed. "

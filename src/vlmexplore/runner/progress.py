@@ -1,12 +1,16 @@
-"""What a running episode shows: a progress bar on a terminal, a log line every few seconds elsewhere.
+"""What a running command shows: a progress bar on a terminal, a log line every few seconds elsewhere.
 
-The display only reads the robot (coverage, odometer, clock) and is throttled on wall time; it
-never changes what the episode does. The stop rule (:mod:`vlmexplore.runner.stop`) is separate.
+An episode's display only reads the robot (coverage, odometer, clock) and is throttled on wall
+time; it never changes what the episode does. The stop rule (:mod:`vlmexplore.runner.stop`) is
+separate. A longer job with steps of its own (a bench's episodes, the report's figures) shows its
+state with a :class:`Ticker` from :func:`auto_ticker`: a bar on a terminal, else a line
+``bench: 3/12 episodes ... (41 s)`` every few seconds, also while one step takes long.
 """
 
 from __future__ import annotations
 
 import sys
+import threading
 import time
 from typing import IO, Any, Protocol
 
@@ -64,14 +68,109 @@ class LogProgress:
         pass
 
 
+def is_terminal(stream: IO[str] | None = None) -> bool:
+    """Whether ``stream`` (stderr by default) is a terminal."""
+    stream = stream if stream is not None else sys.stderr
+    try:
+        return bool(stream.isatty())
+    except (AttributeError, ValueError):
+        return False
+
+
 def auto_progress(stream: IO[str] | None = None) -> Progress:
     """A bar when ``stream`` (stderr by default) is a terminal, progress lines otherwise."""
     stream = stream if stream is not None else sys.stderr
-    try:
-        tty = stream.isatty()
-    except (AttributeError, ValueError):
-        tty = False
-    return BarProgress(stream) if tty else LogProgress(stream)
+    return BarProgress(stream) if is_terminal(stream) else LogProgress(stream)
+
+
+class Ticker(Protocol):
+    """The state of a job made of steps, set as a short text (``3/12 episodes, 3 ok``)."""
+
+    def set(self, text: str) -> None: ...
+
+    def close(self) -> None: ...
+
+
+class LogTicker:
+    """``label: text (elapsed s)`` on ``file``: at once when the first text is set, then every
+    ``period_s`` of wall time from a background thread, so a step that takes minutes still shows
+    the job is alive. ``close()`` prints nothing more."""
+
+    def __init__(self, label: str, file: IO[str] | None = None, period_s: float = LOG_PERIOD_S) -> None:
+        self.label = label
+        self.file = file
+        self.period_s = period_s
+        self._text = ""
+        self._t0 = time.perf_counter()
+        self._last: float | None = None
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._beat, name=f"{label}-progress", daemon=True)
+        self._thread.start()
+
+    def set(self, text: str) -> None:
+        with self._lock:
+            self._text = text
+            due = self._last is None or time.perf_counter() - self._last >= self.period_s
+        if due:
+            self._emit()
+
+    def _emit(self) -> None:
+        with self._lock:
+            if not self._text:
+                return
+            self._last = now = time.perf_counter()
+            line = f"{self.label}: {self._text} ({now - self._t0:.0f} s)"
+        out = self.file if self.file is not None else sys.stderr
+        try:
+            print(line, file=out, flush=True)
+        except (OSError, ValueError):  # a closed or broken stream: progress is not worth a failure
+            pass
+
+    def _beat(self) -> None:
+        while not self._stop.wait(self.period_s / 4):
+            with self._lock:
+                due = self._last is not None and time.perf_counter() - self._last >= self.period_s
+            if due:
+                self._emit()
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join()
+
+
+class BarTicker:
+    """The text as a tqdm status line with the elapsed time (for a terminal)."""
+
+    def __init__(self, label: str, file: IO[str] | None = None) -> None:
+        from tqdm import tqdm
+
+        self.label = label
+        self.bar = tqdm(total=None, bar_format="{desc} [{elapsed}]", leave=False,
+                        file=file if file is not None else sys.stderr)
+
+    def set(self, text: str) -> None:
+        self.bar.set_description_str(f"{self.label}: {text}")
+
+    def close(self) -> None:
+        self.bar.close()
+
+
+class NoTicker:
+    """Shows nothing (``--quiet``)."""
+
+    def set(self, text: str) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
+
+
+def auto_ticker(label: str, enabled: bool = True, stream: IO[str] | None = None) -> Ticker:
+    """A :class:`BarTicker` on a terminal, a :class:`LogTicker` elsewhere, nothing when not ``enabled``."""
+    if not enabled:
+        return NoTicker()
+    return BarTicker(label, stream) if is_terminal(stream) else LogTicker(label, stream)
 
 
 class Display:

@@ -1,0 +1,88 @@
+"""The repository stands on its own: every path the documentation names exists in a clone, and no
+file speaks of how the project was built (machine paths, people, a tracker's numbers)."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+DOCS = sorted([ROOT / "README.md", ROOT / "CONTRIBUTING.md", *(ROOT / "docs").glob("*.md")])
+BENCHMARKS = sorted((ROOT / "benchmarks").glob("*.py"))
+
+# a repo-relative path: docs/x.md, src/..., benchmarks/x.py, tests/..., .ci/run (not part of a longer path)
+REPO_PATH = re.compile(r"(?<![\w/.~-])((?:docs|src|benchmarks|tests|\.ci)/[\w.*/<>-]*[\w/*>])")
+# the files a guide tells the reader to create (src/vlmexplore/selectors/myselector.py, tests/test_<area>_...)
+NEW_FILE = re.compile(r"(^my|<)")
+
+
+def named_paths(text: str) -> list[str]:
+    return sorted({m.group(1).rstrip(".") for m in REPO_PATH.finditer(text)})
+
+
+def resolves(path: str) -> bool:
+    name = path.rstrip("/").rsplit("/", 1)[-1]
+    if NEW_FILE.search(name):  # a file to be made: its folder must exist
+        return (ROOT / path.rstrip("/")).parent.is_dir()
+    if "*" in path:
+        return any(ROOT.glob(path))
+    return (ROOT / path).exists()
+
+
+def test_the_scanner_finds_paths_and_tells_a_missing_one() -> None:
+    text = "See docs/worlds.md, `src/vlmexplore/runner/`, run benchmarks/bench_sim.py; not runs/x or a/docs/y.md."
+    assert named_paths(text) == ["benchmarks/bench_sim.py", "docs/worlds.md", "src/vlmexplore/runner/"]
+    assert resolves("docs/worlds.md") and resolves("src/vlmexplore/selectors/myselector.py")
+    assert not resolves("docs/no-such-page.md") and not resolves("src/vlmexplore/nosuch/mything.py")
+
+
+@pytest.mark.parametrize("doc", [*DOCS, *BENCHMARKS], ids=lambda p: p.relative_to(ROOT).as_posix())
+def test_every_path_a_document_names_exists(doc: Path) -> None:
+    missing = [p for p in named_paths(doc.read_text(encoding="utf-8")) if not resolves(p)]
+    assert not missing, f"{doc.relative_to(ROOT)} names paths a clone does not have: {missing}"
+
+
+def test_the_documents_are_found() -> None:
+    names = {p.relative_to(ROOT).as_posix() for p in DOCS}
+    assert {"README.md", "CONTRIBUTING.md", "docs/worlds.md", "docs/evaluation.md"} <= names
+
+
+# words that would speak of how the work was organised; written in pieces so this file does not match
+_FORBIDDEN = [
+    ("a machine path", r"/" + r"work/|/" + r"tmp/fresh"),
+    ("the lead", r"\bthe " + r"lead\b"),
+    ("an issue number", r"\bissues? ?#?" + r"\d+\b|\(#" + r"\d+\)"),
+    ("who built it", r"\bengine" + r"ers?\b|\bcoordin" + r"ator\b|\bwork sess" + r"ions?\b"),
+]
+TEXT_SUFFIXES = {".py", ".md", ".txt", ".toml", ".yaml", ".yml", ".cfg", ".ini", ".sh", ""}
+SKIP_DIRS = {".git", ".venv", "venv", "build", "dist", "__pycache__", ".mypy_cache", ".ruff_cache", ".pytest_cache",
+             "runs", "node_modules"}
+
+
+def _project_files() -> list[Path]:
+    out = []
+    for top in ("README.md", "CONTRIBUTING.md", "NOTICE", "pyproject.toml", "docs", "src", "tests", "benchmarks", ".ci"):
+        base = ROOT / top
+        items = [base] if base.is_file() else base.rglob("*") if base.is_dir() else []
+        for p in items:
+            if p.is_file() and p.suffix in TEXT_SUFFIXES and not SKIP_DIRS & set(p.relative_to(ROOT).parts):
+                out.append(p)
+    return sorted(out)
+
+
+def test_no_file_speaks_of_how_it_was_built() -> None:
+    found = []
+    for path in _project_files():
+        if path == Path(__file__).resolve():
+            continue
+        try:
+            text = path.read_text(encoding="utf-8")
+        except UnicodeDecodeError:
+            continue
+        for what, pattern in _FORBIDDEN:
+            for m in re.finditer(pattern, text, flags=re.IGNORECASE):
+                line = text.count("\n", 0, m.start()) + 1
+                found.append(f"{path.relative_to(ROOT)}:{line}: {what} ({m.group(0)!r})")
+    assert not found, "\n".join(found[:20])
