@@ -196,12 +196,6 @@ class Renderer:
         self.flat_off = self.padded.flat_offsets(self.table.dr, self.table.dc)
         self.cos_t = np.cos(self.table.angles)
         self.sin_t = np.sin(self.table.angles)
-        p = self.padded.pad
-        hp, wp = self.padded.hp, self.padded.wp
-        inner = (slice(p, p + world.height), slice(p, p + world.width))
-        cells = np.full((hp, wp), OUT_OF_BOUNDS, dtype=np.uint8)
-        cells[inner] = world.cells
-        self.oob_flat = (cells == OUT_OF_BOUNDS).ravel()
         # A softened wall mask: its 0.5 level is a smooth surface through rasterised diagonals.
         soft = cv2.GaussianBlur(structural.astype(np.float32), (0, 0), 0.8, borderType=cv2.BORDER_REPLICATE)
         self.soft = np.pad(soft, 2, constant_values=1.0)
@@ -217,12 +211,13 @@ class Renderer:
         floor_index = np.array([mat.FLOOR_KINDS.index(k) for k in kinds], dtype=np.int16)
         ceil_index = np.array([mat.CEILING_KINDS.index(mat.ceiling_kind(k)) for k in kinds], dtype=np.int16)
         oob = world.cells == OUT_OF_BOUNDS
-        wall_mat = np.full((hp, wp), mat.WALL_KINDS.index(mat.VOID), dtype=np.int16)
-        wall_mat[inner] = np.where(oob, wall_mat[inner], wall_index[region_of])
-        self.wall_mat_flat = wall_mat.ravel()
-        region_pad = np.zeros((hp, wp), dtype=np.int32)
-        region_pad[inner] = region_of
-        self.region_flat = region_pad.ravel()
+        # Per cell (unpadded, flat; cells outside the grid are out of bounds): the wall material of
+        # the room a face looks into, its region (a colour where it has no room type), a door
+        # casing, out of bounds.
+        self.void_wall = mat.WALL_KINDS.index(mat.VOID)
+        self.wall_mat_flat = np.where(oob, self.void_wall, wall_index[region_of]).astype(np.int16).ravel()
+        self.region_flat = region_of.ravel()
+        self.oob_flat = oob.ravel()
         self.wall_pat, self.wall_pal = mat.wall_materials()
         n_rows = max(1, int(round(self.wall_h / mat.WALL_TEXEL_M)))  # the wall's texture rows, floor up
         self.wall_texel = self.wall_h / n_rows
@@ -233,9 +228,7 @@ class Renderer:
         self.map_y = np.empty((self.h, self.w), dtype=np.float32)
         self.n_wall = len(mat.WALL_KINDS)
         self.wall_pat_flat = self.wall_pat.ravel()
-        frame = np.zeros((hp, wp), dtype=bool)
-        frame[inner] = self._frame_cells(world, structural)
-        self.frame_flat = frame.ravel()
+        self.frame_flat = self._frame_cells(world, structural).ravel()
 
         # Floor and ceiling index images (row 0 at the lowest y, like the grid).
         span = max(world.width, 1) * self.res * max(world.height, 1) * self.res
@@ -330,12 +323,14 @@ class Renderer:
         ht = int(math.ceil(world.height * self.res / self.ts))
         rc = np.minimum(((np.arange(ht) + 0.5) * self.ts / self.res).astype(np.int64), world.height - 1)
         cc = np.minimum(((np.arange(wt) + 0.5) * self.ts / self.res).astype(np.int64), world.width - 1)
-        m = cell_mat[rc][:, cc].astype(np.int32)
+        m = cell_mat[rc][:, cc]
         period = patterns.shape[1]
-        pr = (np.arange(ht) % period).astype(np.int32)[:, None]
-        pc = (np.arange(wt) % period).astype(np.int32)[None, :]
-        slot = patterns.reshape(-1)[(m * period + pr) * period + pc]
-        return np.ascontiguousarray((m * 16 + slot).astype(np.uint8))
+        reps = (ht // period + 1, wt // period + 1)
+        out = np.zeros((ht, wt), dtype=np.uint8)
+        for k in np.unique(cell_mat).tolist():
+            tiled = np.tile(patterns[k], reps)[:ht, :wt] + np.uint8(16 * k)
+            np.copyto(out, tiled, where=m == k)
+        return out
 
     def _boxes(self, world: World) -> None:
         boxes = list(world.furniture)
@@ -413,6 +408,12 @@ class Renderer:
             cidx = self._warp(self.ceiling_img, self._homography(x, y, yaw, kc, 0, True), nc, self.void_ceiling)
             img[:nc] = np.take(self.ceil_lut, self.ceil_off + cidx)
 
+    def _inner(self, r: np.ndarray, c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Flat indices into the unpadded grid (clipped) and whether (r, c) lies inside it."""
+        h, w = self.world.height, self.world.width
+        inside = (r >= 0) & (r < h) & (c >= 0) & (c < w)
+        return np.clip(r, 0, h - 1) * w + np.clip(c, 0, w - 1), inside
+
     def _sample_soft(self, xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
         """Bilinear samples of the softened wall mask at grid points (cells; centres at +0.5)."""
         u = xs + 1.5  # 2 cells of padding, centre convention
@@ -474,14 +475,17 @@ class Renderer:
         z = np.maximum(dist * self.cos_rel, 1e-3)
 
         # Materials: the room on the viewer's side; out of bounds: void; a door casing beside openings.
-        oob = self.oob_flat[hit]
-        m = np.where(oob, self.n_wall - 1, self.wall_mat_flat[before]).astype(np.int64)
-        framed = self.frame_flat[hit] & ~oob
+        hit_in, hit_inside = self._inner(hr, hc)
+        br, bc = self.padded.unflat(before)
+        before_in, before_inside = self._inner(br, bc)
+        oob = ~hit_inside | self.oob_flat[hit_in]
+        m = np.where(oob | ~before_inside, self.void_wall, self.wall_mat_flat[before_in]).astype(np.int64)
+        framed = self.frame_flat[hit_in] & ~oob
         pal = self.wall_pal[m]  # (W, 16, 3)
         default = m == mat.WALL_KINDS.index("default")
         if default.any():
             pal = pal.copy()
-            pal[default, 0] = _colour_of(self.region_flat[before[default]])
+            pal[default, 0] = _colour_of(self.region_flat[before_in[default]])
         dark = (m == mat.WALL_KINDS.index(mat.DARK)) | oob
         shade = (0.78 + 0.22 * ny * ny).astype(np.float32)
         f = np.where(dark & ~oob, 1.0, self._fog(dist)).astype(np.float32)
