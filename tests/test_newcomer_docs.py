@@ -4,9 +4,13 @@ file speaks of how the project was built (machine paths, people, a tracker's num
 from __future__ import annotations
 
 import re
+import shlex
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+
+from vlmexplore.commands.main import build_parser
 
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = sorted([ROOT / "README.md", ROOT / "CONTRIBUTING.md", *(ROOT / "docs").glob("*.md")])
@@ -47,6 +51,49 @@ def test_every_path_a_document_names_exists(doc: Path) -> None:
 def test_the_documents_are_found() -> None:
     names = {p.relative_to(ROOT).as_posix() for p in DOCS}
     assert {"README.md", "CONTRIBUTING.md", "docs/worlds.md", "docs/evaluation.md"} <= names
+
+
+# --- every command the documents show is one the command line takes ---------------------------------
+
+CODE_BLOCK = re.compile(r"```(?:bash|sh|console)?\n(.*?)```", re.DOTALL)
+
+
+def shown_commands(text: str) -> Iterator[list[str]]:
+    """The arguments of every ``vlmexplore ...`` command in the text's code blocks (continued lines
+    joined, comments, ``VAR=value`` prefixes and ``&``/``&&``/``|`` chains handled); synopsis lines
+    (``[--json]``, ``a|b``) are left out."""
+    for block in CODE_BLOCK.findall(text):
+        for line in re.sub(r"\\\n\s*", " ", block).splitlines():
+            for part in re.split(r"\s(?:&&|&|\|\||;|\|)\s", line):
+                try:
+                    words = shlex.split(part, comments=True)
+                except ValueError:
+                    continue
+                while words and re.match(r"^[A-Z_]+=", words[0]):
+                    words.pop(0)
+                if words and words[0] == "vlmexplore" and not any("[" in w or "|" in w for w in words):
+                    yield words[1:]
+
+
+def test_the_command_finder_reads_a_block() -> None:
+    text = "```bash\nGEMINI_API_KEY=... vlmexplore explore --world office  # run\nvlmexplore report \\\n  out\n```"
+    assert list(shown_commands(text)) == [["explore", "--world", "office"], ["report", "out"]]
+
+
+@pytest.mark.parametrize("doc", DOCS, ids=lambda p: p.relative_to(ROOT).as_posix())
+def test_every_command_a_document_shows_parses(doc: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    for argv in shown_commands(doc.read_text(encoding="utf-8")):
+        try:
+            build_parser().parse_args(argv)
+        except SystemExit as exc:
+            assert not exc.code, f"{doc.relative_to(ROOT)}: `vlmexplore {' '.join(argv)}`: {capsys.readouterr().err}"
+
+
+def test_readme_says_where_an_episode_starts() -> None:
+    text = " ".join((ROOT / "README.md").read_text(encoding="utf-8").split())
+    assert "The robot starts at the world's start, the pose `vlmexplore worlds show office` prints" in text
+    assert "`--start X,Y[,YAW]` gives another one, and `--random-start` lets `--seed` choose a safe one" in text
+    assert "--random-start" in text.split("## Commands", 1)[1]  # the bench example varies the start
 
 
 # words that would speak of how the work was organised; written in pieces so this file does not match
