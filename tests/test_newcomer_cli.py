@@ -49,10 +49,9 @@ def _closed_port() -> int:
 
 def run_cli(*args: str, cwd: Path, timeout: float = 240) -> subprocess.CompletedProcess[str]:
     """The command in its own process, stdout and stderr pipes (not terminals), as in a log or CI."""
-    code = "import sys; from vlmexplore.commands.main import main; sys.exit(main())"
     env = {k: v for k, v in os.environ.items() if not k.startswith(("GOOGLE_", "GEMINI_", "OPENAI_", "ANTHROPIC_"))}
-    return subprocess.run([sys.executable, "-c", code, *args], cwd=cwd, capture_output=True, text=True,
-                          timeout=timeout, env=env, check=False)
+    return subprocess.run([sys.executable, "-m", "vlmexplore.commands.main", *args], cwd=cwd, capture_output=True,
+                          text=True, timeout=timeout, env=env, check=False)
 
 
 # --- a selector, or VLM flags, where the run has no use for them ------------------------------------
@@ -156,6 +155,7 @@ def test_decisions_score_refuses_vlm_flags_without_a_vlm(capsys: pytest.CaptureF
 # --- progress when stderr is not a terminal ---------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_bench_and_report_print_progress_lines_not_a_bar(tmp_path: Path) -> None:
     out = tmp_path / "bench"
     done = run_cli("bench", "--worlds", "tb3_sandbox", "--methods", "nearest,explore_lite", "--seeds", "1",
