@@ -105,3 +105,44 @@ def test_kept_search_answers_a_later_question_for_fewer_goals() -> None:
     assert cm.searches.keys() == kept.keys()
     path = Planner(cm).plan(start, g.world_to_cell(*goals[1]))
     assert path is not None and math.dist(path[-1], goals[1]) < 0.05
+
+
+def test_unit_lengths_and_reach_agree_with_the_whole_field() -> None:
+    from vlmexplore.nav.gridops import distance_field
+    from vlmexplore.nav.planner import unit_distance_field, unit_lengths, unit_reach
+
+    rng = np.random.default_rng(11)
+    ok = rng.random((90, 110)) > 0.25
+    start = (45, 55)
+    ok[start] = True
+    window = (10, 80, 5, 100)
+    want = distance_field(ok, start, 0.05, window)
+    field = unit_distance_field(ok, start, 0.05, window)
+    reach = unit_reach(ok, start, window)
+    assert np.array_equal(np.isfinite(want), np.isfinite(field))
+    assert np.array_equal(np.isfinite(want), np.isfinite(reach))
+    fin = np.isfinite(want)
+    assert np.allclose(field[fin], want[fin], rtol=1e-6, atol=0)
+    targets = [tuple(int(v) for v in t) for t in rng.integers(0, 90, (15, 2))]
+    got = unit_lengths(ok, start, targets, 0.05, reach, window)
+    for t, v in zip(targets, got, strict=True):
+        assert (math.isinf(v) and math.isinf(want[t])) or math.isclose(v, want[t], rel_tol=1e-6)
+
+
+def test_tour_plan_is_the_same_with_its_viewpoints_kept() -> None:
+    from vlmexplore.core.config import Config
+    from vlmexplore.core.ports import Pose
+    from vlmexplore.methods.tour import Tour
+
+    d = _room(100, 140)
+    d[40:60, 40:100] = -1  # an unknown block inside: frontiers around it
+    d[80:95, 100:130] = -1
+    g = _frozen(d)
+    pose = Pose(*g.cell_to_world(20, 20), 0.0)
+    tour = Tour(Config(), np.random.default_rng(0))
+    first = tour.plan(g, pose)
+    again = tour.plan(g, pose)
+    fresh = Tour(Config(), np.random.default_rng(0)).plan(g, pose)
+    assert first.order and [c.viewpoint for c in first.clusters] == [c.viewpoint for c in fresh.clusters]
+    assert [c.viewpoint for c in again.clusters] == [c.viewpoint for c in fresh.clusters]
+    assert again.order == fresh.order

@@ -30,7 +30,7 @@ from typing import Any
 
 import cv2
 import numpy as np
-from skimage.graph import MCP_Geometric
+import tcod.path
 
 from vlmexplore.core.config import Config, TourConfig
 from vlmexplore.core.grid import OccupancyGrid
@@ -38,11 +38,13 @@ from vlmexplore.core.ports import Frontier, Pose, Robot
 from vlmexplore.methods.base import spin
 from vlmexplore.nav.gridops import (
     blocked_mask,
+    clear_around,
     frontier_cells_free_side,
     known_window,
-    reachable_field,
     robot_cell,
+    traversable,
 )
+from vlmexplore.nav.planner import INT32_MAX, SQRT2_CONVERGENTS, unit_lengths, unit_reach
 from vlmexplore.nav.tsp import solve_open_tour, tour_cost
 from vlmexplore.runner.record import EpisodeRecorder, StopCheck
 from vlmexplore.util.angles import wrap_angle
@@ -229,6 +231,29 @@ class TourPlan:
     cost_s: float
 
 
+class _ViewInputs:
+    """What a cluster's viewpoint depends on (:func:`sample_viewpoints`): its cells and, around
+    them, the occupied, free, blocked and reachable cells within the rings and the view lines (a
+    box of ``ring_max_m`` plus the cluster's extent). A cluster whose key has not changed since
+    the last plan gets the same viewpoint again without sampling (viewpoints never depend on
+    where the robot is, only on whether it can reach them)."""
+
+    def __init__(self, grid: OccupancyGrid, dist: np.ndarray, blocked: np.ndarray, p: TourConfig) -> None:
+        d = grid.data
+        self.code = ((d == 100).view(np.uint8) | ((d == 0).view(np.uint8) << 1) | (blocked.view(np.uint8) << 2)
+                     | (np.isfinite(dist).view(np.uint8) << 3))
+        self.reach = int(math.ceil(p.ring_max_m / grid.resolution)) + 2
+
+    def key(self, cl: Cluster) -> bytes:
+        cells = np.ascontiguousarray(cl.cells, dtype=np.int64)
+        k = self.reach
+        h, w = self.code.shape
+        r0, r1 = max(0, int(cells[:, 0].min()) - k), min(h, int(cells[:, 0].max()) + k + 1)
+        c0, c1 = max(0, int(cells[:, 1].min()) - k), min(w, int(cells[:, 1].max()) + k + 1)
+        box = np.array([r0, r1, c0, c1, len(cells)], dtype=np.int64)
+        return box.tobytes() + cells.tobytes() + np.ascontiguousarray(self.code[r0:r1, c0:c1]).tobytes()
+
+
 class Tour:
     """FUEL-style global frontier tour on the 2D map."""
 
@@ -239,6 +264,8 @@ class Tour:
         self.p = cfg.tour
         self.ignored: np.ndarray | None = None
         self._cache: dict[tuple[tuple[int, int], tuple[int, int]], float] = {}
+        # viewpoints of the last plan's clusters, by everything their choice depends on
+        self._views: dict[bytes, tuple[Any, ...]] = {}
         self.replans = 0
 
     def _ignored_for(self, grid: OccupancyGrid) -> np.ndarray:
@@ -249,24 +276,39 @@ class Tour:
     def plan(self, grid: OccupancyGrid, pose: Pose) -> TourPlan:
         p = self.p
         radius = self.cfg.sim.robot_radius_m
-        ok, dist = reachable_field(grid, pose, radius, self.cfg.nav.allow_unknown)
+        # the robot's reachable cells (gridops.reachable_field's finite cells, from components);
+        # path lengths are searched below for the chosen viewpoints only
+        rc = robot_cell(grid, pose)
+        ok = clear_around(traversable(grid, radius, self.cfg.nav.allow_unknown), rc, radius / grid.resolution)
+        kw = known_window(grid)
+        dist = unit_reach(ok, rc, kw)
         blocked = blocked_mask(grid, radius)
         clusters = frontier_clusters(grid, self._ignored_for(grid), p.cluster_size_m, p.cluster_min_m)
         hfov = math.radians(self.cfg.sim.camera_hfov_deg)
         good: list[Cluster] = []
+        views = _ViewInputs(grid, dist, blocked, p)
+        kept: dict[bytes, tuple[Any, ...]] = {}
         for cl in clusters:
-            sample_viewpoints(grid, cl, dist, blocked, p, hfov)
+            key = views.key(cl)
+            hit = self._views.get(key)
+            if hit is None:
+                sample_viewpoints(grid, cl, dist, blocked, p, hfov)
+                hit = (cl.viewpoint, cl.view_rc, cl.yaw, cl.visible, cl.visible_cells)
+            else:
+                cl.viewpoint, cl.view_rc, cl.yaw, cl.visible, cl.visible_cells = hit
+            kept[key] = hit
             if cl.viewpoint is not None:
                 good.append(cl)
+        self._views = kept
         if not good:
             return TourPlan([], [], 0.0)
         n = len(good) + 1
         v, yd = self.cfg.sim.max_speed_mps, self.cfg.sim.max_yaw_rate_rps
         cost = np.zeros((n, n))
         yaws = [pose.yaw] + [cl.yaw for cl in good]
+        to_views = unit_lengths(ok, rc, [cl.view_rc for cl in good if cl.view_rc is not None], grid.resolution, dist, kw)
         for j, cl in enumerate(good, start=1):
-            assert cl.view_rc is not None
-            cost[0, j] = view_cost(float(dist[cl.view_rc]), pose.yaw, cl.yaw, v, yd)
+            cost[0, j] = view_cost(to_views[j - 1], pose.yaw, cl.yaw, v, yd)
         if n > 2:
             lengths = self._pairwise(ok, [cl.view_rc for cl in good if cl.view_rc is not None], grid.resolution,
                                      known_window(grid))
@@ -302,25 +344,39 @@ class Tour:
             coarse: np.ndarray = np.asarray(padded.reshape(hh, f, ww, f).any(axis=(1, 3)))
         else:
             coarse = np.asarray(ok)
-        costs = np.where(coarse, 1.0, np.inf)
         crc = [(r // f, c // f) for r, c in rcs]
         m = len(rcs)
         out = np.zeros((m, m))
-        mcp: MCP_Geometric | None = None  # built once, reused for every source
-        for i in range(m):
+        n_open = int(np.count_nonzero(coarse))
+        fits = [(d, k) for d, k in SQRT2_CONVERGENTS if n_open * d < INT32_MAX]
+        diag, card = fits[0] if fits else SQRT2_CONVERGENTS[-1]
+        open_cells = np.ascontiguousarray(coarse, dtype=bool)
+        graph = tcod.path.SimpleGraph(cost=open_cells.view(np.int8), cardinal=card, diagonal=diag)
+        _, comp = cv2.connectedComponents(open_cells.view(np.uint8), connectivity=8, ltype=cv2.CV_32S)
+        # Lengths are symmetric: a search from a viewpoint fills its row and column, so sources
+        # with the most missing pairs (new viewpoints) go first and the others mostly find theirs.
+        n_missing = [sum(1 for j in range(m) if j != i and (key_rcs[i], key_rcs[j]) not in self._cache) for i in range(m)]
+        for i in sorted(range(m), key=lambda i: -n_missing[i]):
             missing = [j for j in range(m) if j != i and (key_rcs[i], key_rcs[j]) not in self._cache]
             if missing:
                 d = np.full(len(missing), np.inf)
                 if coarse[crc[i]]:
-                    if mcp is None:
-                        mcp = MCP_Geometric(costs, fully_connected=True)
-                    ends = [crc[j] for j in missing if coarse[crc[j]]]
+                    ends = [crc[j] for j in missing if coarse[crc[j]] and comp[crc[j]] == comp[crc[i]]]
                     if ends:
-                        dist, _ = mcp.find_costs([crc[i]], ends, find_all_ends=True)
-                        d = np.array([float(dist[crc[j]]) * res * f if coarse[crc[j]] else np.inf for j in missing])
+                        # libtcod's Dijkstra (whole-number weights p/q of sqrt(2)), nearest end first
+                        pf = tcod.path.Pathfinder(graph)
+                        pf.add_root(crc[i])
+                        si, sj = crc[i]
+                        for e in sorted(set(ends), key=lambda e: (e[0] - si) ** 2 + (e[1] - sj) ** 2):
+                            pf.resolve(e)
+                        dist = pf.distance
+                        unreached = np.iinfo(dist.dtype).max
+                        d = np.array([float(dist[crc[j]]) / card * res * f
+                                      if coarse[crc[j]] and dist[crc[j]] != unreached else np.inf for j in missing])
                 for j, dj in zip(missing, d, strict=True):
                     self._cache[(key_rcs[i], key_rcs[j])] = float(dj)
                     self._cache[(key_rcs[j], key_rcs[i])] = float(dj)
+        for i in range(m):
             for j in range(m):
                 if j != i:
                     out[i, j] = self._cache[(key_rcs[i], key_rcs[j])]

@@ -111,6 +111,7 @@ def _fill(data: np.ndarray, clearance: np.ndarray, res: float, params: tuple[flo
 def _clearance(occupied: np.ndarray, res: float, cap_m: float) -> np.ndarray:
     src = np.where(occupied, 0, 255).astype(np.uint8)
     dist = cv2.distanceTransform(src, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    np.minimum(dist, np.float32(cap_m / res + 2.0), out=dist)  # no obstacle at all: a huge value
     # The exact distance is the root of a whole number of squared cells; OpenCV's value may be one
     # float32 step off depending on where the cell lies in its vector loop, so it is rounded
     # back to that number (a window and the whole map then give the same bits).

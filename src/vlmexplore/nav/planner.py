@@ -202,6 +202,81 @@ class Planner:
         return out
 
 
+def _grown(ok: np.ndarray, start_rc: tuple[int, int],
+           window: tuple[int, int, int, int] | None) -> tuple[int, int, int, int]:
+    h, w = ok.shape
+    r, c = start_rc
+    r0, r1, c0, c1 = window if window is not None else (0, h, 0, w)
+    return min(r0, r), max(r1, r + 1), min(c0, c), max(c1, c + 1)
+
+
+def unit_distance_field(ok: np.ndarray, start_rc: tuple[int, int], resolution: float,
+                        window: tuple[int, int, int, int] | None = None) -> np.ndarray:
+    """Shortest 8-connected path length (metres) from ``start_rc`` over True cells; inf elsewhere.
+
+    :func:`vlmexplore.nav.gridops.distance_field` by libtcod's Dijkstra (to 1e-7 of each length):
+    with ``window`` (r0, r1, c0, c1) the search stays inside it (grown to hold the start)."""
+    h, w = ok.shape
+    r, c = start_rc
+    out = np.full(ok.shape, np.inf)
+    if not (0 <= r < h and 0 <= c < w) or not ok[r, c]:
+        return out
+    r0, r1, c0, c1 = _grown(ok, start_rc, window)
+    sub = np.ascontiguousarray(ok[r0:r1, c0:c1], dtype=bool)
+    fits = [(d, k) for d, k in SQRT2_CONVERGENTS if int(np.count_nonzero(sub)) * d < INT32_MAX]
+    if not fits:
+        mcp = MCP_Geometric(np.where(sub, 1.0, np.inf), fully_connected=True)
+        local, _ = mcp.find_costs([(r - r0, c - c0)])
+        out[r0:r1, c0:c1] = np.asarray(local, dtype=float) * resolution
+    else:
+        diag, card = fits[0]
+        pf = tcod.path.Pathfinder(tcod.path.SimpleGraph(cost=sub.view(np.int8), cardinal=card, diagonal=diag))
+        pf.add_root((r - r0, c - c0))
+        pf.resolve()
+        dist = pf.distance
+        view = out[r0:r1, c0:c1]
+        reached = dist != np.iinfo(dist.dtype).max
+        view[reached] = dist[reached] / card * resolution
+    out[~ok] = np.inf
+    return out
+
+
+def unit_reach(ok: np.ndarray, start_rc: tuple[int, int],
+               window: tuple[int, int, int, int] | None = None) -> np.ndarray:
+    """0 where :func:`unit_distance_field` is finite, inf elsewhere (8-connected components: no search)."""
+    h, w = ok.shape
+    r, c = start_rc
+    out = np.full(ok.shape, np.inf)
+    if not (0 <= r < h and 0 <= c < w) or not ok[r, c]:
+        return out
+    r0, r1, c0, c1 = _grown(ok, start_rc, window)
+    sub = np.ascontiguousarray(ok[r0:r1, c0:c1], dtype=bool)
+    _, labels = cv2.connectedComponents(sub.view(np.uint8), connectivity=8, ltype=cv2.CV_32S)
+    view = out[r0:r1, c0:c1]
+    view[labels == labels[r - r0, c - c0]] = 0.0
+    return out
+
+
+def unit_lengths(ok: np.ndarray, start_rc: tuple[int, int], targets: list[tuple[int, int]], resolution: float,
+                 reach: np.ndarray, window: tuple[int, int, int, int] | None = None) -> list[float]:
+    """:func:`unit_distance_field` at ``targets`` only (``reach`` from :func:`unit_reach`): the
+    search stops at the last reachable target."""
+    out = [math.inf] * len(targets)
+    live = [t for t in targets if math.isfinite(reach[t])]
+    if not live:
+        return out
+    r0, r1, c0, c1 = _grown(ok, start_rc, window)
+    sub = np.ascontiguousarray(ok[r0:r1, c0:c1], dtype=bool)
+    costs = _unit_lengths(sub, (start_rc[0] - r0, start_rc[1] - c0), [(r - r0, c - c0) for r, c in live])
+    if costs is None:
+        field = unit_distance_field(ok, start_rc, resolution, window)
+        return [float(field[t]) for t in targets]
+    for i, t in enumerate(targets):
+        if math.isfinite(reach[t]):
+            out[i] = float(costs[t[0] - r0, t[1] - c0]) * resolution
+    return out
+
+
 def _unit_lengths(passable: np.ndarray, start: tuple[int, int], ends: list[tuple[int, int]]) -> np.ndarray | None:
     """8-connected shortest path lengths (cells; diagonal sqrt(2)) from ``start`` over ``passable``
     to each of ``ends`` (all reachable), by libtcod's Dijkstra, as an array with the ends' lengths
