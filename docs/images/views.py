@@ -24,6 +24,7 @@ from vlmexplore.sim.render import Renderer
 from vlmexplore.worlds.catalogue import load_world
 from vlmexplore.worlds.houseexpo import rasterise_houseexpo
 from vlmexplore.worlds.render import world_image
+from vlmexplore.worlds.start import clearance_map
 from vlmexplore.worlds.world import World
 
 # A small HouseExpo plan: a bedroom and a kitchen joined by a doorway, a hallway along them.
@@ -31,6 +32,7 @@ HOUSE_VERTS = [
     [0, 0], [4, 0], [4, 1.0], [4.1, 1.0], [4.1, 0], [8.1, 0], [8.1, 3], [4.1, 3], [4.1, 2.0],
     [4.0, 2.0], [4.0, 3], [0, 3],
 ]
+LOOK_AT = {"bedroom": ("bed", "headboard", 2.6), "living room": ("sofa", "sofa_back", 3.0)}
 HOUSE_ROOMS = [("Bedroom", (0.0, 0.0, 4.0, 3.0)), ("Kitchen", (4.1, 0.0, 8.1, 3.0))]
 
 
@@ -57,6 +59,25 @@ def door_view(world: World, room: int, inside: bool = True, back: float = 0.7) -
         x, y = mx + nx * back, my + ny * back
         return x, y, math.atan2(centre[1] - y, centre[0] - x)
     return mx - nx * back * 2, my - ny * back * 2, math.atan2(ny, nx)
+
+
+def facing(world: World, room: int, kind: str, back: str, dist: float) -> tuple[float, float, float]:
+    """A pose ``dist`` m in front of the first ``kind`` in the room (its ``back`` part behind it),
+    looking at it; nearer when that spot is too close to a wall."""
+    parts = [b for b in world.furniture if b.room == room]
+    item = next(b for b in parts if b.kind == kind)
+    rear = min((b for b in parts if b.kind == back), key=lambda b: abs(b.x0 - item.x0) + abs(b.y0 - item.y0))
+    cx, cy = (item.x0 + item.x1) / 2, (item.y0 + item.y1) / 2
+    dx, dy = cx - (rear.x0 + rear.x1) / 2, cy - (rear.y0 + rear.y1) / 2
+    norm = math.hypot(dx, dy)
+    dx, dy = dx / norm, dy / norm
+    clear = clearance_map(world)
+    for d in np.arange(dist, 0.5, -0.1):
+        x, y = cx + dx * d, cy + dy * d
+        r, c = world.world_to_cell(x, y)
+        if clear[r, c] >= 0.35:
+            return x, y, math.atan2(-dy, -dx)
+    raise SystemExit(f"{world.name}: no place to look at the {kind} from")
 
 
 def room_of(world: World, name: str, nth: int = 0, dark: bool | None = None) -> int:
@@ -127,7 +148,11 @@ def main() -> None:
     for text, spec, pose, name, nth, inside in shots:
         w, r = world(spec)
         if pose is None:
-            pose = door_view(w, room_of(w, name, nth, dark=text.startswith("unlit")), inside=inside)
+            rid = room_of(w, name, nth, dark=text.startswith("unlit"))
+            if name in LOOK_AT:
+                pose = facing(w, rid, *LOOK_AT[name])
+            else:
+                pose = door_view(w, rid, inside=inside)
         tiles.append(caption(half(r.render(*pose)), f"{text} ({spec})"))
     house = rasterise_houseexpo(np.asarray(HOUSE_VERTS, dtype=np.float64), HOUSE_ROOMS, name="houseexpo plan")
     r = Renderer(Geometry.build(house, cfg.robot_radius_m), cfg)

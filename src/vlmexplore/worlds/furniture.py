@@ -35,6 +35,7 @@ ZONE_SIDE = 6  # a door's keep-clear zone reaches 0.3 m past each jamb ...
 ZONE_DEPTH = 22  # ... and 1.1 m into the room
 CHECK_CLEARANCE = 6  # 0.30 m = robot radius 0.18 m + 0.12 m margin
 STEP = 2  # candidate positions every 10 cm
+CORNER_FIRST = 70  # chance in 100 that a piece against a wall goes into a free corner
 
 # rooms that are unlit more often (chance in 100); other rooms DARK_OTHER
 DARK_LIKELY = {"storage": 35, "closet": 35, "cleaning room": 35, "server room": 30, "laundry": 25}
@@ -344,25 +345,35 @@ class Room:
         return int(idx[0]) if first else int(idx[self.randint(0, idx.size - 1)])
 
     def against(self, t: Template, sides: str = "BTLR", first: bool = False, touch: bool = True) -> bool:
-        """Place ``t`` with its back to one of ``sides`` (tried in a random order)."""
+        """Place ``t`` with its back to one of ``sides`` (tried in a random order); most of the
+        time in a corner when one is free (a piece beside a corner leaves a nook that the camera
+        sees only from close by)."""
         order = list(sides)
         for i in range(len(order) - 1, 0, -1):  # Fisher-Yates with integer draws
             j = self.randint(0, i)
             order[i], order[j] = order[j], order[i]
+        cornered = self.chance(CORNER_FIRST)
         X0, Y0, X1, Y1 = self.I
         for side in order:
             w, h = _size(t, side)
             if side in "BT":
-                xs = np.arange(X0, X1 - w + 1, STEP)
+                xs = np.unique(np.append(np.arange(X0, X1 - w + 1, STEP), X1 - w))
+                xs = xs[xs >= X0]
                 gy = Y0 if side == "B" else Y1 - h
                 cand = np.stack([xs, np.full_like(xs, gy), xs + w, np.full_like(xs, gy + h)], axis=1)
+                at_corner = (xs == X0) | (xs + w == X1)
             else:
-                ys = np.arange(Y0, Y1 - h + 1, STEP)
+                ys = np.unique(np.append(np.arange(Y0, Y1 - h + 1, STEP), Y1 - h))
+                ys = ys[ys >= Y0]
                 gx = X0 if side == "L" else X1 - w
                 cand = np.stack([np.full_like(ys, gx), ys, np.full_like(ys, gx + w), ys + h], axis=1)
+                at_corner = (ys == Y0) | (ys + h == Y1)
             if cand.size == 0:
                 continue
-            k = self._choose(cand, self._valid(cand, False, touch and _solid(t)), first)
+            ok = self._valid(cand, False, touch and _solid(t))
+            k = self._choose(cand, ok & at_corner, first) if cornered else None
+            if k is None:
+                k = self._choose(cand, ok, first)
             if k is not None:
                 gx0, gy0 = int(cand[k, 0]), int(cand[k, 1])
                 self.groups.append(((gx0, gy0, gx0 + w, gy0 + h), _place(t, side, gx0, gy0), _solid(t)))
