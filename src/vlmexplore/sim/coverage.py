@@ -49,8 +49,8 @@ class CoverageTracker:
         self.nav_total = int(navigable.sum())
         self.nav_revealed = 0
         self._last_cell: tuple[int, int] | None = None
+        self._inner_sets: dict[int, np.ndarray] = {}  # shared with forks: it never changes
         self._shape = (h, w)
-        self._r = int(math.ceil(radius_m / self.res)) + 1
         # Distance (cells) from each cell centre to the nearest blocked cell centre.
         blocked = padded.blocked.reshape(padded.hp, padded.wp)[p : p + h, p : p + w]
         free = np.pad(~blocked, 1, constant_values=False).astype(np.uint8)
@@ -76,17 +76,29 @@ class CoverageTracker:
         # A walk sees its cells up to and including the first blocked one (the wall face).
         first = first_blocked(self.padded.blocked, off, None, base, start=j0)
         first = np.where(first < 0, off.shape[1] - 1, first)
-        cells = ragged_prefix(off, first + 1) + np.int32(base)
-        # Count the newly revealed navigable cells in the window around the pose.
-        R = self._r
-        p = self.padded.pad
-        win = (slice(r + p - R, r + p + R + 1), slice(c + p - R, c + p + R + 1))
-        rev2 = self._revealed.reshape(self.padded.hp, self.padded.wp)
-        nav2 = self._nav.reshape(self.padded.hp, self.padded.wp)
-        before = int(np.count_nonzero(rev2[win] & nav2[win]))
-        self._revealed[cells] = True
-        self.nav_revealed += int(np.count_nonzero(rev2[win] & nav2[win])) - before
+        b = np.int32(base)
+        if rows is None and j0 > 1:
+            # Every walk is open before entry j0: those entries are the precomputed set of
+            # distinct cells of all walks' first j0 entries; only the rest is gathered per walk.
+            cells = np.concatenate([self._inner(j0) + b, ragged_prefix(off, first + 1, skip=j0) + b])
+        else:
+            cells = ragged_prefix(off, first + 1) + b
+        # The newly revealed cells (each counted once) and among them the navigable ones.
+        new = cells[~np.take(self._revealed, cells)]
+        if new.size:
+            self._revealed[new] = True
+            new = new[np.take(self._nav, new)]
+            if new.size:
+                self.nav_revealed += int(np.unique(new).size)
         return True
+
+    def _inner(self, j: int) -> np.ndarray:
+        """The distinct flat offsets of every walk's first ``j`` entries (computed once per ``j``)."""
+        got = self._inner_sets.get(j)
+        if got is None:
+            got = np.unique(self.flat_off[:, :j])
+            self._inner_sets[j] = got
+        return got
 
     def fork(self) -> CoverageTracker:
         """An independent copy: the revealed mask is copied, the fixed tables shared."""

@@ -95,12 +95,10 @@ class DepthScanner:
         j0 = int(self.dist_cells[r0, c0]) - 1 if 0 <= r0 < h and 0 <= c0 < w else 0
         first = first_blocked(self.padded.blocked, self.flat_off, dirs, base, start=j0)
         first = np.where(first < 0, self.table.length - 1, first)  # cannot happen: the padding is blocked
-        m = int(first.max()) + 1
-        idx = self.flat_off[dirs, :m] + np.int32(base)  # (n, m): only as far as the longest beam
         rows = np.arange(dirs.size)
         te_first = self.table.t_enter[dirs, first].astype(np.float64)
         side = self.table.side[dirs, first]
-        hit_flat = idx[rows, first]
+        hit_flat = self.flat_off[dirs, first] + np.int32(base)
         hr, hc = self.padded.unflat(hit_flat)
         ca = np.cos(angles)
         sa = np.sin(angles)
@@ -117,12 +115,17 @@ class DepthScanner:
             ranges = np.minimum(ranges, self.reach_m)
         has_return &= ranges >= self.range_min
         ranges = np.where(has_return, ranges, np.inf)
-        # The cells each beam crossed (misses) and its end cell (hit), within the mapper's range.
+        # The cells each beam crossed (misses) and its end cell (hit), within the mapper's range:
+        # walks are read only as far as the farthest end (the mapper's range, not the camera's).
         map_ret = has_return & (ranges <= self.map_range_m + 1e-9)
+        # Walk entries that can lie within the mapper's reach: entry j is entered at a distance of
+        # at least j / sqrt(2) (a 4-connected walk), so none past sqrt(2) x the reach.
+        k = min(self.table.length, int(math.ceil(float(self.map_reach_cells.max()) * math.sqrt(2.0))) + 3)
         if noisy:
             r_centre = ranges / res + ((px - (c0 + 0.5)) * ca + (py - (r0 + 0.5)) * sa)
             lim = np.where(map_ret, r_centre, self.map_reach_cells)[:, None]
-            end = np.count_nonzero(self.table.t_enter[dirs, :m] < lim, axis=1) - 1
+            kk = max(k, int(first[map_ret].max()) + 1) if map_ret.any() else k
+            end = np.count_nonzero(self.table.t_enter[dirs, :kk] < lim, axis=1) - 1
             end = np.clip(np.minimum(end, first), 0, None)
             end = np.where(map_ret, end, end + 1)
             end = np.minimum(end, first)
@@ -131,8 +134,10 @@ class DepthScanner:
             nr = np.flatnonzero(~map_ret)
             if nr.size:  # beams without a return (in map range) clear the cells they enter within reach
                 reach = self.map_reach_cells[nr, None]
-                end_nr = np.count_nonzero(self.table.t_enter[dirs[nr], :m] < reach, axis=1)
+                end_nr = np.count_nonzero(self.table.t_enter[dirs[nr], :k] < reach, axis=1)
                 end[nr] = np.minimum(end_nr, first[nr])
+        m = int(end.max()) + 1
+        idx = self.flat_off[dirs, :m] + np.int32(base)  # (n, m): only as far as the farthest end
         miss_mask = self._cols[None, :m] < end[:, None]
         miss_idx = np.compress(miss_mask.ravel(), idx.ravel())
         hit_idx = idx[rows, end][map_ret]

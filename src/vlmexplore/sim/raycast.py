@@ -188,13 +188,13 @@ def first_blocked(blocked_flat: np.ndarray, flat_off: np.ndarray, dirs: np.ndarr
     return first
 
 
-def ragged_prefix(flat_off: np.ndarray, counts: np.ndarray) -> np.ndarray:
-    """Concatenation of ``flat_off[i, :counts[i]]`` over the rows (flat_off must be C-contiguous)."""
-    counts = counts.astype(np.int64)
+def ragged_prefix(flat_off: np.ndarray, counts: np.ndarray, skip: int = 0) -> np.ndarray:
+    """Concatenation of ``flat_off[i, skip:counts[i]]`` over the rows (flat_off must be C-contiguous)."""
+    counts = np.maximum(counts.astype(np.int64) - skip, 0)
     total = int(counts.sum())
     length = flat_off.shape[1]
     starts = np.cumsum(counts) - counts
-    pos = np.arange(total, dtype=np.int64) - np.repeat(starts - np.arange(counts.size) * length, counts)
+    pos = np.arange(total, dtype=np.int64) - np.repeat(starts - np.arange(counts.size) * length - skip, counts)
     return np.take(flat_off.ravel(), pos)
 
 
