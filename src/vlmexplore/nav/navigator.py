@@ -91,13 +91,15 @@ def path_blocked(grid: Any, path: list[tuple[float, float]], radius_m: float) ->
 
 
 def _segment_traversable(cm: Costmap, x0: float, y0: float, x1: float, y1: float) -> bool:
+    """Whether the points every half cell along the segment (the end included) lie on traversable cells."""
     g = cm.grid
     n = max(1, int(math.hypot(x1 - x0, y1 - y0) / (0.5 * g.resolution)))
-    for k in range(1, n + 1):
-        r, c = g.world_to_cell(x0 + (x1 - x0) * k / n, y0 + (y1 - y0) * k / n)
-        if not g.in_bounds(r, c) or not cm.traversable[r, c]:
-            return False
-    return True
+    k = np.arange(1, n + 1, dtype=np.float64)
+    cols = np.floor((x0 + (x1 - x0) * k / n - g.origin[0]) / g.resolution)
+    rows = np.floor((y0 + (y1 - y0) * k / n - g.origin[1]) / g.resolution)
+    if rows.min() < 0 or cols.min() < 0 or rows.max() >= g.height or cols.max() >= g.width:
+        return False
+    return bool(cm.traversable[rows.astype(np.intp), cols.astype(np.intp)].all())
 
 
 def _occupied_near(grid: Any, x: float, y: float, within_m: float) -> bool:

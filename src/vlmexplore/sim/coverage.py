@@ -49,7 +49,7 @@ class CoverageTracker:
         self.nav_total = int(navigable.sum())
         self.nav_revealed = 0
         self._last_cell: tuple[int, int] | None = None
-        self._inner_sets: dict[int, np.ndarray] = {}  # shared with forks: it never changes
+        self._inner_order: tuple[np.ndarray, np.ndarray] | None = None  # shared with forks: it never changes
         self._shape = (h, w)
         # Distance (cells) from each cell centre to the nearest blocked cell centre.
         blocked = padded.blocked.reshape(padded.hp, padded.wp)[p : p + h, p : p + w]
@@ -93,12 +93,17 @@ class CoverageTracker:
         return True
 
     def _inner(self, j: int) -> np.ndarray:
-        """The distinct flat offsets of every walk's first ``j`` entries (computed once per ``j``)."""
-        got = self._inner_sets.get(j)
-        if got is None:
-            got = np.unique(self.flat_off[:, :j])
-            self._inner_sets[j] = got
-        return got
+        """The distinct flat offsets of every walk's first ``j`` entries."""
+        if self._inner_order is None:
+            # Each distinct offset with the first entry (column) at which any walk holds it,
+            # ordered by that column: the first j entries of all walks are a prefix of it.
+            by_column = self.flat_off.T.ravel()
+            offsets, first = np.unique(by_column, return_index=True)
+            column = first // self.flat_off.shape[0]
+            order = np.argsort(column, kind="stable")
+            self._inner_order = (offsets[order], column[order])
+        offsets, column = self._inner_order
+        return offsets[: int(np.searchsorted(column, j))]
 
     def fork(self) -> CoverageTracker:
         """An independent copy: the revealed mask is copied, the fixed tables shared."""
