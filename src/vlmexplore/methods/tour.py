@@ -30,7 +30,6 @@ from typing import Any
 
 import cv2
 import numpy as np
-import tcod.path
 
 from vlmexplore.core.config import Config, TourConfig
 from vlmexplore.core.grid import OccupancyGrid
@@ -44,7 +43,7 @@ from vlmexplore.nav.gridops import (
     robot_cell,
     traversable,
 )
-from vlmexplore.nav.planner import INT32_MAX, SQRT2_CONVERGENTS, unit_lengths, unit_reach
+from vlmexplore.nav.planner import INT32_MAX, SQRT2_CONVERGENTS, unit_lengths, unit_pathfinder, unit_reach
 from vlmexplore.nav.tsp import solve_open_tour, tour_cost
 from vlmexplore.runner.record import EpisodeRecorder, StopCheck
 from vlmexplore.util.angles import wrap_angle
@@ -351,7 +350,6 @@ class Tour:
         fits = [(d, k) for d, k in SQRT2_CONVERGENTS if n_open * d < INT32_MAX]
         diag, card = fits[0] if fits else SQRT2_CONVERGENTS[-1]
         open_cells = np.ascontiguousarray(coarse, dtype=bool)
-        graph = tcod.path.SimpleGraph(cost=open_cells.view(np.int8), cardinal=card, diagonal=diag)
         _, comp = cv2.connectedComponents(open_cells.view(np.uint8), connectivity=8, ltype=cv2.CV_32S)
         # Lengths are symmetric: a search from a viewpoint fills its row and column, so sources
         # with the most missing pairs (new viewpoints) go first and the others mostly find theirs.
@@ -364,7 +362,7 @@ class Tour:
                     ends = [crc[j] for j in missing if coarse[crc[j]] and comp[crc[j]] == comp[crc[i]]]
                     if ends:
                         # libtcod's Dijkstra (whole-number weights p/q of sqrt(2)), nearest end first
-                        pf = tcod.path.Pathfinder(graph)
+                        pf = unit_pathfinder(open_cells, diag, card, len(set(ends)))
                         pf.add_root(crc[i])
                         si, sj = crc[i]
                         for e in sorted(set(ends), key=lambda e: (e[0] - si) ** 2 + (e[1] - sj) ** 2):

@@ -41,6 +41,7 @@ KEEP_SEARCHES = 4  # searches kept per costmap
 SQRT2_CONVERGENTS = ((47321, 33461), (19601, 13860), (8119, 5741), (3363, 2378), (1393, 985), (577, 408),
                      (239, 169), (99, 70))
 INT32_MAX = 2**31 - 1
+ASTAR_MAX_GOALS = 10  # libtcod A* for this many goals or fewer, Dijkstra for more (measured crossover)
 
 
 @dataclass
@@ -277,6 +278,18 @@ def unit_lengths(ok: np.ndarray, start_rc: tuple[int, int], targets: list[tuple[
     return out
 
 
+def unit_pathfinder(passable: np.ndarray, diag: int, card: int, n_goals: int) -> tcod.path.Pathfinder:
+    """A libtcod pathfinder over the True cells of ``passable`` (8-connected, whole-number step
+    weights ``card`` and ``diag``): A* toward each goal for up to ``ASTAR_MAX_GOALS`` goals, plain
+    Dijkstra beyond (A* rebuilds its frontier for every new goal). Both give exact lengths."""
+    cells = passable.view(np.int8)
+    if n_goals <= ASTAR_MAX_GOALS:
+        return tcod.path.Pathfinder(tcod.path.SimpleGraph(cost=cells, cardinal=card, diagonal=diag))
+    graph = tcod.path.CustomGraph(passable.shape)
+    graph.add_edges(edge_map=[[diag, card, diag], [card, 0, card], [diag, card, diag]], cost=cells)
+    return tcod.path.Pathfinder(graph)
+
+
 def _unit_lengths(passable: np.ndarray, start: tuple[int, int], ends: list[tuple[int, int]]) -> np.ndarray | None:
     """8-connected shortest path lengths (cells; diagonal sqrt(2)) from ``start`` over ``passable``
     to each of ``ends`` (all reachable), by libtcod's Dijkstra, as an array with the ends' lengths
@@ -287,8 +300,7 @@ def _unit_lengths(passable: np.ndarray, start: tuple[int, int], ends: list[tuple
     if not fits:
         return None
     diag, card = fits[0]
-    graph = tcod.path.SimpleGraph(cost=passable.view(np.int8), cardinal=card, diagonal=diag)
-    pf = tcod.path.Pathfinder(graph)
+    pf = unit_pathfinder(passable, diag, card, len(set(ends)))
     pf.add_root(start)
     # nearest first: each resolve goes on from where the last stopped
     for e in sorted(ends, key=lambda e: (e[0] - start[0]) ** 2 + (e[1] - start[1]) ** 2):
