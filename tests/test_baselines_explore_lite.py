@@ -2,12 +2,27 @@
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+
 import numpy as np
 import pytest
 
+from fakes.robot import ScriptedRobot
 from vlmexplore.core.config import ExploreLiteConfig, make_config
 from vlmexplore.core.grid import OccupancyGrid
-from vlmexplore.methods.explore_lite import ExploreLite, on_blacklist, search_frontiers
+from vlmexplore.core.ports import Pose
+from vlmexplore.methods.explore_lite import (
+    ExploreLite,
+    aim_point,
+    on_blacklist,
+    plannable_field,
+    search_frontiers,
+)
+from vlmexplore.nav.costmap import Costmap
+from vlmexplore.nav.gridops import reachable_goal, traversable
+from vlmexplore.nav.planner import Planner
+from vlmexplore.runner.record import EpisodeRecorder
 
 RES = 0.05
 
@@ -126,3 +141,94 @@ def test_parameters_from_config() -> None:
 
     with pytest.raises(UserError):
         ExploreLite(make_config("default", overrides=["method.explore_lite={no_such: 1}"]), np.random.default_rng(0))
+
+
+# -- defects fixed: each on a hand-made grid ------------------------------------------------------
+
+
+def room_with_door(door_cells: int = 16) -> tuple[OccupancyGrid, tuple[float, float]]:
+    """A known room (cols 1-38) whose right wall has a doorway of ``door_cells`` cells onto unknown."""
+    d = np.full((60, 80), -1, np.int8)
+    d[0:60, 0:40] = 100
+    d[1:59, 1:39] = 0
+    mid = 30
+    d[mid - door_cells // 2 : mid + door_cells // 2, 39] = 0  # the door opening is free ...
+    return grid(d), grid(d).cell_to_world(mid, 10)  # ... and the unknown room lies beyond it
+
+
+def test_defaults_search_the_slam_map_so_a_doorway_frontier_counts() -> None:
+    # explore.launch (min_frontier_size 0.75) reads the SLAM map; with the robot's inscribed radius
+    # taken off every obstacle, a 0.8 m doorway leaves a 0.45 m frontier that the size filter drops
+    g, robot = room_with_door(16)
+    cfg = ExploreLiteConfig()
+    assert cfg.inscribed_clearance is False
+    on_map = search_frontiers(g, robot, min_frontier_size=cfg.min_frontier_size, clearance_m=0.0)
+    assert len(on_map) == 1 and on_map[0].size * RES >= 0.75
+    assert search_frontiers(g, robot, min_frontier_size=cfg.min_frontier_size, clearance_m=0.18) == []
+
+
+def ring_map() -> tuple[OccupancyGrid, tuple[float, float]]:
+    """What the initial spin leaves in an open hall: a free disc around the robot in unknown space."""
+    d = np.full((100, 100), -1, np.int8)
+    yy, xx = np.mgrid[0:100, 0:100]
+    d[(yy - 50) ** 2 + (xx - 50) ** 2 <= 30**2] = 0
+    g = grid(d)
+    return g, g.cell_to_world(50, 50)
+
+
+def test_centroid_of_a_ring_frontier_is_moved_onto_the_frontier() -> None:
+    g, robot = ring_map()
+    fr = search_frontiers(g, robot, min_frontier_size=0.75, clearance_m=0.0, centroid_quirk=False)
+    assert len(fr) == 1
+    f = fr[0]
+    # the original's goal, the centroid, is where the robot already stands
+    assert np.hypot(f.centroid[0] - robot[0], f.centroid[1] - robot[1]) < 0.1
+    aim = aim_point(g, f)
+    r, c = g.world_to_cell(*aim)
+    assert g.data[r, c] == -1  # a frontier cell
+    assert np.hypot(aim[0] - robot[0], aim[1] - robot[1]) > 1.4
+
+
+def test_a_centroid_on_its_frontier_is_kept() -> None:
+    g = open_room_with_unknown_right()
+    f = search_frontiers(g, g.cell_to_world(20, 5), min_frontier_size=0.5, clearance_m=0.0, centroid_quirk=False)[0]
+    assert aim_point(g, f) == f.centroid
+
+
+def test_goals_come_from_the_planners_own_costmap() -> None:
+    # a 0.45 m gap: wide enough for the robot's 0.18 m radius, too narrow for the planner's 0.23 m
+    d = np.zeros((60, 100), np.int8)
+    d[:, 50:52] = 100
+    d[26:35, 50:52] = 0
+    g = grid(d)
+    cfg = make_config("default")
+    pose = Pose(*g.cell_to_world(30, 20), 0.0)
+    thin = traversable(g, cfg.sim.robot_radius_m)
+    assert thin[30, 51]  # the robot's own radius would pass ...
+    field = plannable_field(g, pose, cfg)
+    assert np.isfinite(field[30, 20]) and not np.isfinite(field[30, 80])  # ... the planner does not
+    goal = reachable_goal(g, field, g.cell_to_world(30, 80))
+    assert goal is not None and goal[0] < g.cell_to_world(30, 50)[0]
+    cm = Costmap.build(g, cfg.sim.robot_radius_m, cfg.nav.inflation_m, cfg.nav.allow_unknown, cfg.nav.cost_near_wall)
+    assert Planner(cm).plan((pose.x, pose.y), g.world_to_cell(*goal)) is not None
+
+
+def test_stall_report_says_why_an_episode_ended_stuck(tmp_path: Path) -> None:
+    # two frontiers in an open room; the scripted robot never reveals anything, and the runner's
+    # stall rule fires after a while: the episode ends `stuck` with a `stuck` event saying why
+    d = np.full((80, 200), 100, np.int8)
+    d[1:79, 1:199] = 0
+    d[10:70, 199] = -1
+    d[0, 14:50] = -1
+    g = grid(d)
+    robot = ScriptedRobot(g, start=Pose(*g.cell_to_world(40, 20), 0.0))
+    cfg = make_config("default", overrides=["loop.scan_turns=0"])
+    rec = EpisodeRecorder(out_dir=tmp_path)
+    rec.open()
+    stop = lambda: "stuck" if robot.now() > 20.0 else None  # noqa: E731
+    assert ExploreLite(cfg, np.random.default_rng(0)).run(robot, rec, stop) == "stuck"
+    rec.close()
+    lines = [json.loads(x) for x in (tmp_path / "decisions.jsonl").read_text().splitlines()]
+    stuck = [x for x in lines if x.get("event") == "stuck"]
+    assert len(stuck) == 1 and stuck[0]["method"] == "explore_lite"
+    assert "progress timeout" in stuck[0]["reason"] or "goal" in stuck[0]["reason"]

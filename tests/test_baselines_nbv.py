@@ -2,12 +2,29 @@
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+from typing import Any
+
 import numpy as np
 import pytest
 
+from fakes.robot import ScriptedRobot
+from vlmexplore.core.config import make_config
 from vlmexplore.core.grid import OccupancyGrid
-from vlmexplore.methods.nbv import discount, filter_points, mean_shift, opencv_frontier_points, revenues
+from vlmexplore.core.ports import Pose
+from vlmexplore.methods.nbv import (
+    Nbv,
+    RrtDetector,
+    discount,
+    filter_points,
+    mean_shift,
+    opencv_frontier_points,
+    revenues,
+    segment_check,
+)
 from vlmexplore.nav.gridops import unknown_area_at
+from vlmexplore.runner.record import EpisodeRecorder
 
 RES = 0.05
 
@@ -105,3 +122,110 @@ def test_curved_frontier_centroid_falls_off_and_snap_puts_it_back() -> None:
     # the original's moment centroid sits near the disc centre: no unknown around it, the filter drops it
     assert np.all(gain_plain < 0.2)
     assert np.all(gain_snap >= 0.2)
+
+
+# -- the RRT detectors, the kept points and the idle wait ------------------------------------------
+
+
+def ring() -> OccupancyGrid:
+    """A free disc of radius 1.5 m in unknown space: what the initial spin leaves in an open hall."""
+    d = np.full((100, 100), -1, np.int8)
+    yy, xx = np.mgrid[0:100, 0:100]
+    d[(yy - 50) ** 2 + (xx - 50) ** 2 <= 30**2] = 0
+    return OccupancyGrid(d, RES)
+
+
+def test_segment_check_is_obstacle_free_of_the_original() -> None:
+    d = np.full((40, 60), -1, np.int8)
+    d[:, :30] = 0
+    d[10, 0:20] = 100  # a wall across the lower left
+    g = OccupancyGrid(d, RES)
+    near = np.array([[0.5, 1.0], [0.5, 1.0], [0.5, 0.2], [0.5, 1.0]])
+    new = np.array([[1.0, 1.0], [2.5, 1.0], [0.5, 1.0], [-1.0, 1.0]])
+    status, end = segment_check(g, near, new)
+    assert status.tolist() == [1, -1, 0, 0]  # free; reaches unknown; crosses the wall; leaves the map
+    assert end[0].tolist() == [1.0, 1.0]
+    assert end[1][0] == pytest.approx(1.5, abs=1e-9) and end[1][1] == pytest.approx(1.0)  # the first unknown step
+
+
+def test_rrt_detectors_find_what_the_opencv_centroid_misses() -> None:
+    g = ring()
+    centre = g.cell_to_world(50, 50)
+    # the OpenCV detector alone: one centroid at the disc centre, which the filter drops
+    assert len(filter_points(g, opencv_frontier_points(g))) == 0
+    rng = np.random.default_rng(0)
+    bounds = (0.0, 5.0, 0.0, 5.0)
+    for det in (RrtDetector(centre, 15.0, local=False), RrtDetector(centre, 1.0, local=True)):
+        pts = det.run(g, rng, 300, bounds, centre)
+        assert len(pts) > 0
+        r = np.hypot(pts[:, 0] - centre[0], pts[:, 1] - centre[1])
+        assert np.all((r > 1.4) & (r < 1.65))  # on the disc's edge, the first unknown cell of a segment
+        assert len(filter_points(g, pts)) > 0  # and they have unknown around them
+
+
+def test_local_tree_restarts_at_the_robot_and_global_tree_grows() -> None:
+    g = ring()
+    centre = g.cell_to_world(50, 50)
+    robot = (centre[0] + 0.5, centre[1])
+    local = RrtDetector(centre, 1.0, local=True)
+    glob = RrtDetector(centre, 15.0, local=False)
+    rng = np.random.default_rng(1)
+    assert len(local.run(g, rng, 500, (0.0, 5.0, 0.0, 5.0), robot)) > 0
+    assert np.allclose(local.nodes[0], robot)  # restarted at the robot after its last detection
+    glob.run(g, rng, 500, (0.0, 5.0, 0.0, 5.0), robot)
+    assert np.allclose(glob.nodes[0], centre) and len(glob.nodes) > 1  # never reset
+
+
+def test_rrt_detectors_are_seeded() -> None:
+    g = ring()
+    centre = g.cell_to_world(50, 50)
+    runs = [RrtDetector(centre, 15.0, local=False).run(g, np.random.default_rng(7), 200, (0.0, 5.0, 0.0, 5.0), centre)
+            for _ in range(2)]
+    assert np.array_equal(runs[0], runs[1])
+
+
+def run_nbv(tmp_path: Path, overrides: list[str], grid: OccupancyGrid, until: float = 200.0) -> tuple[str, ScriptedRobot, list[dict[str, Any]]]:
+    robot = ScriptedRobot(grid, start=Pose(*grid.cell_to_world(50, 50), 0.0))
+    cfg = make_config("default", overrides=["loop.scan_turns=0", *overrides])
+    rec = EpisodeRecorder(out_dir=tmp_path)
+    rec.open()
+    stop = lambda: "max_time" if robot.now() > until else None  # noqa: E731
+    reason = Nbv(cfg, np.random.default_rng(0)).run(robot, rec, stop)
+    rec.close()
+    lines = [json.loads(x) for x in (tmp_path / "decisions.jsonl").read_text().splitlines()]
+    return reason, robot, lines
+
+
+def test_nbv_does_not_stop_at_its_first_scan(tmp_path: Path) -> None:
+    # OpenCV alone stops at once on the ring: no point passes the filter
+    reason, robot, lines = run_nbv(tmp_path / "opencv", ["nbv.rrt_detectors=false"], ring())
+    assert reason == "complete" and robot.navigations() == []
+    assert any(x.get("event") == "stop" for x in lines)
+    # with the RRT detectors beside it (the default), the robot drives to the disc's edge
+    reason, robot, lines = run_nbv(tmp_path / "rrt", [], ring())
+    assert robot.navigations()
+    x, y = robot.navigations()[0]
+    c = ring().cell_to_world(50, 50)
+    assert np.hypot(x - c[0], y - c[1]) > 1.0
+
+
+def test_filter_keeps_its_points_between_rounds() -> None:
+    g = ring()
+    c = g.cell_to_world(50, 50)
+    edge = np.array([[c[0] + 1.5, c[1]]])  # a point an earlier round detected on the edge
+    for keep, expect in ((True, 1), (False, 0)):
+        cfg = make_config("default", overrides=["nbv.rrt_detectors=false", f"nbv.keep_points={str(keep).lower()}"])
+        m = Nbv(cfg, np.random.default_rng(0))
+        m.points = edge.copy()
+        rnd = m._round(g, Pose(c[0], c[1], 0.0), busy=False, now=0.0)
+        assert len(rnd.centres) == expect
+
+
+def test_nbv_idles_before_it_stops(tmp_path: Path) -> None:
+    d = np.full((100, 100), 100, np.int8)
+    d[1:99, 1:99] = 0  # everything known: nothing to detect
+    reason, robot, lines = run_nbv(tmp_path, ["nbv.idle_timeout_s=12"], OccupancyGrid(d, RES))
+    assert reason == "complete" and robot.navigations() == []
+    assert 12.0 <= robot.now() < 14.0  # the detectors sampled for idle_timeout_s before the stop
+    stop = [x for x in lines if x.get("event") == "stop"]
+    assert stop and stop[0]["idle_s"] >= 12.0

@@ -28,6 +28,7 @@ timeout, ABORTED -> blacklist, and the stop when no frontier is left or all are 
 
 from __future__ import annotations
 
+import collections
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -37,11 +38,20 @@ import cv2
 import numpy as np
 
 from vlmexplore.core.config import Config
-from vlmexplore.core.grid import OccupancyGrid
+from vlmexplore.core.grid import OCCUPIED, OccupancyGrid
 from vlmexplore.core.ports import Frontier, NavResult, Pose, Robot
 from vlmexplore.methods.base import spin
-from vlmexplore.nav.gridops import inflate, nearest_true, reachable_field, reachable_goal
+from vlmexplore.nav.costmap import Costmap
+from vlmexplore.nav.gridops import (
+    clear_around,
+    inflate,
+    known_window,
+    nearest_true,
+    reachable_goal,
+    robot_cell,
+)
 from vlmexplore.runner.record import EpisodeRecorder, StopCheck
+from vlmexplore.runner.terminations import STUCK
 
 _SAME_GOAL_M = 0.01  # explore.cpp operator== on points
 
@@ -150,6 +160,90 @@ def on_blacklist(point: tuple[float, float], blacklist: list[tuple[float, float]
     return any(abs(point[0] - b[0]) < tolerance_m and abs(point[1] - b[1]) < tolerance_m for b in blacklist)
 
 
+def aim_point(grid: OccupancyGrid, f: LiteFrontier) -> tuple[float, float]:
+    """Where to send the robot for frontier ``f``: its centroid when the centroid is one of its
+    cells, else the frontier cell nearest the centroid.
+
+    The centroid of a curved frontier lies off it: in known free space on the concave side (the
+    ring the initial spin leaves around the robot puts it at the robot itself), or behind an
+    obstacle. A robot sent there sees nothing new, and explore_lite blacklists the frontier after
+    its progress timeout; the frontier cell nearest the centroid is where the frontier is."""
+    r, c = grid.world_to_cell(*f.centroid)
+    cells = np.floor((f.points - np.array(grid.origin[:2])) / grid.resolution).astype(np.int64)
+    if np.any((cells[:, 1] == r) & (cells[:, 0] == c)):
+        return f.centroid
+    d2 = (f.points[:, 0] - f.centroid[0]) ** 2 + (f.points[:, 1] - f.centroid[1]) ** 2
+    j = int(np.argmin(d2))
+    return float(f.points[j, 0]), float(f.points[j, 1])
+
+
+PLANNER_MARGIN_M = 1.5  # the planner searches the known part of the map and this margin (nav.planner)
+PLANNER_ESCAPE_M = 0.5  # a start inside the inflated zone leaves through free cells this close (nav.planner)
+
+
+def plannable_field(grid: OccupancyGrid, pose: Pose, cfg: Config) -> np.ndarray:
+    """0 where the navigation planner can take the robot from ``pose`` on ``grid``, inf elsewhere.
+
+    The cells are the planner's own: its costmap's traversable cells (the robot radius plus
+    ``nav.inflation_m``, unknown cells as ``nav.allow_unknown``), 8-connected to the robot inside
+    the planner's search window (the known part of the map and a margin), with the robot's
+    surroundings opened as the planner's escape from the inflated zone opens them. A goal taken
+    from this field is one the planner can plan to, as move_base can plan to the goals an original
+    sends on its own costmap; a field on a thinner robot gives goals the planner refuses.
+    """
+    cm = Costmap.build(grid, cfg.sim.robot_radius_m, cfg.nav.inflation_m, cfg.nav.allow_unknown, cfg.nav.cost_near_wall)
+    rc = robot_cell(grid, pose)
+    ok = cm.traversable
+    if not ok[rc]:
+        escape = clear_around(np.zeros_like(ok), rc, PLANNER_ESCAPE_M / grid.resolution) & (grid.data != OCCUPIED)
+        ok = ok | escape
+    field = np.full(ok.shape, np.inf)
+    r0, r1, c0, c1 = known_window(grid, PLANNER_MARGIN_M, [rc]) or (0, grid.height, 0, grid.width)
+    sub = ok[r0:r1, c0:c1]
+    _, labels = cv2.connectedComponents(sub.astype(np.uint8), connectivity=8)
+    k = labels[rc[0] - r0, rc[1] - c0]
+    if sub[rc[0] - r0, rc[1] - c0] and k > 0:
+        field[r0:r1, c0:c1][labels == k] = 0.0
+    return field
+
+
+@dataclass
+class _Goal:
+    t: float
+    target: tuple[float, float]
+    why: str
+
+
+class StallReport:
+    """What a baseline did lately, to say in ``decisions.jsonl`` why the runner's stall rule
+    (``limits.stall_s`` without new coverage) ended its episode as ``stuck``."""
+
+    def __init__(self, method: str, window_s: float) -> None:
+        self.method = method
+        self.window_s = window_s
+        self.goals: collections.deque[_Goal] = collections.deque(maxlen=5000)
+
+    def note(self, t: float, target: tuple[float, float], why: str) -> None:
+        self.goals.append(_Goal(t, target, why))
+
+    def write(self, rec: EpisodeRecorder, now: float, state: str) -> None:
+        """One ``stuck`` event: the decisions of the last stall window and ``state`` (what the
+        method was doing when the rule fired)."""
+        recent = [g for g in self.goals if g.t >= now - self.window_s]
+        targets = {(round(g.target[0] * 2) / 2, round(g.target[1] * 2) / 2) for g in recent}
+        switches = sum(g.why in ("replan_switch", "reassign_switch") for g in recent)
+        if not recent:
+            why = f"no new goal in the last {self.window_s:g} s: {state}"
+        elif switches * 2 >= len(recent):
+            why = (f"goal switching: {switches} of {len(recent)} goals in the last {self.window_s:g} s replaced the "
+                   f"goal being driven to, among {len(targets)} targets, and none added coverage; {state}")
+        else:
+            why = (f"{len(recent)} goals in the last {self.window_s:g} s (among {len(targets)} targets) were reached "
+                   f"or failed without adding coverage; {state}")
+        rec.event({"event": "stuck", "method": self.method, "reason": why, "window_s": self.window_s,
+                   "goals": len(recent), "switches": switches, "targets": len(targets)})
+
+
 @dataclass
 class _Plan:
     kind: str  # "done", "same", "new"
@@ -175,6 +269,14 @@ class ExploreLite:
         self.frame_origin = (0.0, 0.0)
         self.switches = 0
         self.plans = 0
+        self.stall = StallReport(self.name, cfg.limits.stall_s)
+        self.state = "starting"
+
+    def run(self, robot: Robot, rec: EpisodeRecorder, stop: StopCheck) -> str:
+        reason = self._run(robot, rec, stop)
+        if reason == STUCK:
+            self.stall.write(rec, robot.now(), self.state)
+        return reason
 
     # -- makePlan -------------------------------------------------------------------------
     def _search(self, robot: Robot) -> tuple[OccupancyGrid, Pose, list[LiteFrontier]]:
@@ -225,7 +327,7 @@ class ExploreLite:
         rec.event({"event": "blacklist", "method": self.name, "point": list(point), "reason": why})
 
     # -- the node ------------------------------------------------------------------------
-    def run(self, robot: Robot, rec: EpisodeRecorder, stop: StopCheck) -> str:
+    def _run(self, robot: Robot, rec: EpisodeRecorder, stop: StopCheck) -> str:
         start = robot.pose()
         self.frame_origin = (start.x, start.y)
         self.last_progress = robot.now()
@@ -246,6 +348,8 @@ class ExploreLite:
                 return "complete"
             if plan.kind == "same":
                 # nothing new to pursue: the robot idles until the next timer tick
+                self.state = (f"idle at the goal of the frontier at ({plan.target[0]:.2f}, {plan.target[1]:.2f}) "  # type: ignore[index]
+                              f"until its progress timeout ({self.p.progress_timeout:g} s) blacklists it")
                 robot.wait(period)
                 plan = self.make_plan(robot, rec)
                 continue
@@ -261,10 +365,9 @@ class ExploreLite:
         assert plan.target is not None and plan.frontier is not None
         grid = robot.occupancy()
         pose = robot.pose()
-        _, dist = reachable_field(grid, pose, self.cfg.sim.robot_radius_m, self.cfg.nav.allow_unknown,
-                                  lengths=False)
-        goal = reachable_goal(grid, dist, plan.target)
-        self._record(rec, pose, plan, goal, why)
+        aim = aim_point(grid, plan.frontier) if self.p.centroid_onto_frontier else plan.target
+        goal = reachable_goal(grid, plannable_field(grid, pose, self.cfg), aim)
+        self._record(rec, pose, plan, goal, why, robot.now())
         if goal is None:
             # move_base cannot plan to it: ABORTED
             self._add_blacklist(rec, plan.target, "aborted:no_path")
@@ -285,6 +388,7 @@ class ExploreLite:
             return False
 
         yaw = 0.0 if self.p.goal_yaw else None
+        self.state = f"driving to ({goal[0]:.2f}, {goal[1]:.2f}) for the frontier at ({plan.target[0]:.2f}, {plan.target[1]:.2f})"
         result = robot.navigate(goal[0], goal[1], yaw, monitor)
         if state["stop"] is not None:
             return result, plan, why, state["stop"]
@@ -297,7 +401,8 @@ class ExploreLite:
         # SUCCEEDED: makePlan immediately (the oneshot timer)
         return result, self.make_plan(robot, rec), "after_reached", None
 
-    def _record(self, rec: EpisodeRecorder, pose: Pose, plan: _Plan, goal: tuple[float, float] | None, why: str) -> None:
+    def _record(self, rec: EpisodeRecorder, pose: Pose, plan: _Plan, goal: tuple[float, float] | None, why: str,
+                now: float) -> None:
         shown = plan.frontiers[:10]
         rec.frontiers = [
             Frontier(index=i, goal=f.centroid, centroid=f.centroid, points=f.points, size=f.size, distance_m=f.min_distance)
@@ -305,6 +410,8 @@ class ExploreLite:
         ]
         rec.goal = goal
         rec.extra["explore_lite_goal_switches"] = self.switches
+        if plan.target is not None:
+            self.stall.note(now, plan.target, why)
         rec.decision(
             {
                 "method": self.name,

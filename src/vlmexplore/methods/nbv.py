@@ -38,11 +38,15 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from vlmexplore.core.config import Config
-from vlmexplore.core.grid import OccupancyGrid
+from vlmexplore.core.grid import OCCUPIED, UNKNOWN, OccupancyGrid
 from vlmexplore.core.ports import Frontier, Pose, Robot
 from vlmexplore.methods.base import spin
-from vlmexplore.nav.gridops import blocked_mask, reachable_field, reachable_goal, unknown_area_at
+from vlmexplore.methods.explore_lite import StallReport, plannable_field
+from vlmexplore.nav.gridops import blocked_mask, reachable_goal, unknown_area_at
 from vlmexplore.runner.record import EpisodeRecorder, StopCheck
+from vlmexplore.runner.terminations import STUCK
+
+RRT_CATCH_UP_S = 10.0  # the detectors sample at most this much robot time's worth in one round
 
 
 def grid_to_image(grid: OccupancyGrid) -> np.ndarray:
@@ -84,6 +88,141 @@ def opencv_frontier_points(
             cx, cy = int(q[k, 0]), int(q[k, 1])
         pts.append((cx * grid.resolution + grid.origin[0], cy * grid.resolution + grid.origin[1]))
     return np.asarray(pts, dtype=float).reshape(-1, 2)
+
+
+def segment_check(grid: OccupancyGrid, near: np.ndarray, new: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """rrt_exploration's ``ObstacleFree`` for each segment ``near[i] -> new[i]``: (status, end).
+
+    The walk steps one resolution at a time from ``near`` toward ``new`` and reads the map at each
+    step (outside the map counts as occupied, as ``gridValue`` in functions.py); it stops at the
+    first unknown cell. Status 1: every step free (``end`` = ``new``, a new tree node); -1: an
+    unknown cell reached with no occupied cell before it (``end`` = that step, a frontier point);
+    0: an occupied cell on the way."""
+    near = np.asarray(near, dtype=float).reshape(-1, 2)
+    new = np.asarray(new, dtype=float).reshape(-1, 2)
+    status = np.ones(len(near), np.int8)
+    end = new.copy()
+    if len(near) == 0:
+        return status, end
+    res = grid.resolution
+    delta = new - near
+    d = np.hypot(delta[:, 0], delta[:, 1])
+    steps = int(math.ceil(float(d.max()) / res)) if float(d.max()) > 0 else 0
+    if steps == 0:
+        return status, end
+    u = np.divide(delta, d[:, None], out=np.zeros_like(delta), where=d[:, None] > 0)
+    k = np.arange(1, steps + 1, dtype=float) * res
+    along = np.minimum(k[None, :], d[:, None])  # steps past ``new`` stay on it, as Steer() does
+    px = near[:, 0, None] + u[:, 0, None] * along
+    py = near[:, 1, None] + u[:, 1, None] * along
+    cols = np.floor((px - grid.origin[0]) / res).astype(np.int64)
+    rows = np.floor((py - grid.origin[1]) / res).astype(np.int64)
+    inside = (rows >= 0) & (rows < grid.height) & (cols >= 0) & (cols < grid.width)
+    val = np.full(px.shape, OCCUPIED, np.int16)
+    val[inside] = grid.data[rows[inside], cols[inside]]
+    unk = val == UNKNOWN
+    occ = val == OCCUPIED
+    has_unk = unk.any(axis=1)
+    first = np.argmax(unk, axis=1)
+    occ_before = np.cumsum(occ, axis=1)
+    idx = np.arange(len(near))
+    blocked_before = np.where(first > 0, occ_before[idx, np.maximum(first - 1, 0)] > 0, False)
+    status[:] = np.where(has_unk, np.where(blocked_before, 0, -1), np.where(occ.any(axis=1), 0, 1))
+    hit = has_unk & ~blocked_before
+    end[hit, 0] = px[idx[hit], first[hit]]
+    end[hit, 1] = py[idx[hit], first[hit]]
+    return status, end
+
+
+def steer(near: np.ndarray, target: np.ndarray, eta: float) -> np.ndarray:
+    """rrt_exploration's ``Steer``: ``target`` when within ``eta`` of ``near``, else the point
+    ``eta`` from ``near`` toward it."""
+    delta = target - near
+    d = np.hypot(delta[:, 0], delta[:, 1])
+    scale = np.where(d > eta, eta / np.maximum(d, 1e-12), 1.0)
+    out: np.ndarray = near + delta * scale[:, None]
+    return out
+
+
+class RrtDetector:
+    """One of rrt_exploration's RRT frontier detectors (``global_rrt_detector.cpp``,
+    ``local_rrt_detector.cpp``), as a seeded sampler.
+
+    Each iteration samples a point uniformly in ``bounds``, steers from its nearest tree node by at
+    most ``eta`` and walks that segment on the map (:func:`segment_check`): a free segment adds a
+    node, one that reaches unknown space first detects a frontier point there. The global tree is
+    never reset; the local one restarts at the robot after each detection. Iterations run in
+    batches against the tree as it was at the batch's start (the nodes a batch adds serve the next
+    batch); a local batch ends at its first detection, as the tree restarts there.
+    """
+
+    def __init__(self, root: tuple[float, float], eta: float, local: bool, batch: int = 50) -> None:
+        self.eta = eta
+        self.local = local
+        self.batch = max(1, batch)
+        self._frozen = np.asarray([root], dtype=float)
+        self._kd: cKDTree | None = cKDTree(self._frozen)
+        self._fresh: list[np.ndarray] = []
+
+    @property
+    def nodes(self) -> np.ndarray:
+        return np.vstack([self._frozen, *self._fresh]) if self._fresh else self._frozen
+
+    def reset(self, root: tuple[float, float]) -> None:
+        self._frozen = np.asarray([root], dtype=float)
+        self._kd = None
+        self._fresh = []
+
+    def _nearest(self, q: np.ndarray) -> np.ndarray:
+        if self._kd is None and len(self._frozen) > 64:
+            self._kd = cKDTree(self._frozen)
+        if self._kd is not None:
+            _, i = self._kd.query(q)
+            best = self._frozen[i]
+        else:
+            d2 = ((q[:, None, :] - self._frozen[None, :, :]) ** 2).sum(axis=2)
+            best = self._frozen[np.argmin(d2, axis=1)]
+        if self._fresh:
+            fresh = np.vstack(self._fresh)
+            d_best = ((q - best) ** 2).sum(axis=1)
+            d2 = ((q[:, None, :] - fresh[None, :, :]) ** 2).sum(axis=2)
+            j = np.argmin(d2, axis=1)
+            closer = d2[np.arange(len(q)), j] < d_best
+            best = np.where(closer[:, None], fresh[j], best)
+        return best
+
+    def _add(self, pts: np.ndarray) -> None:
+        if len(pts) == 0:
+            return
+        self._fresh.append(pts)
+        if sum(len(f) for f in self._fresh) >= 256:
+            self._frozen = self.nodes
+            self._fresh = []
+            self._kd = None
+
+    def run(self, grid: OccupancyGrid, rng: np.random.Generator, iterations: int, bounds: tuple[float, float, float, float],
+            robot_xy: tuple[float, float]) -> np.ndarray:
+        """``iterations`` RRT iterations on ``grid``; returns the frontier points detected, (N, 2)."""
+        x0, x1, y0, y1 = bounds
+        found: list[np.ndarray] = []
+        left = int(iterations)
+        while left > 0:
+            n = min(self.batch, left)
+            q = np.column_stack([rng.uniform(x0, x1, n), rng.uniform(y0, y1, n)])
+            near = self._nearest(q)
+            new = steer(near, q, self.eta)
+            status, end = segment_check(grid, near, new)
+            if self.local and (status == -1).any():
+                j = int(np.argmax(status == -1))
+                left -= j + 1  # the samples after the detection were drawn for the old tree: not used
+                self._add(end[:j][status[:j] == 1])
+                found.append(end[j : j + 1])
+                self.reset(robot_xy)
+                continue
+            left -= n
+            self._add(end[status == 1])
+            found.append(end[status == -1])
+        return np.vstack(found) if found else np.zeros((0, 2))
 
 
 def mean_shift(points: np.ndarray, bandwidth: float, max_iter: int = 300) -> np.ndarray:
@@ -216,15 +355,41 @@ class Nbv:
     def __init__(self, cfg: Config, rng: np.random.Generator, out_dir: Path | None = None) -> None:
         self.cfg = cfg
         self.p = cfg.nbv
+        self.rng = rng
         self.points = np.zeros((0, 2))
         self.blacklist: list[tuple[float, float]] = []
         self.assigned: tuple[float, float] | None = None
         self.switches = 0
+        self.detectors: list[RrtDetector] = []
+        self.sampled_at = 0.0
+        self.detected = {"opencv": 0, "global_rrt": 0, "local_rrt": 0}
+        self.stall = StallReport(self.name, cfg.limits.stall_s)
+        self.state = "starting"
 
-    def _round(self, grid: OccupancyGrid, pose: Pose, busy: bool) -> _Round:
+    def _detect(self, grid: OccupancyGrid, pose: Pose, now: float) -> np.ndarray:
+        """This round's new points: getfrontier.py's, and the RRT detectors' since the last round."""
         p = self.p
-        new = opencv_frontier_points(grid, p.obstacle_thickness_px, p.merge_thickness_px, p.snap_points)
-        pts = np.vstack([self.points, new]) if len(self.points) else new
+        found = [opencv_frontier_points(grid, p.obstacle_thickness_px, p.merge_thickness_px, p.snap_points)]
+        self.detected["opencv"] += len(found[0])
+        if p.rrt_detectors:
+            if not self.detectors:
+                root = (pose.x, pose.y)
+                self.detectors = [RrtDetector(root, p.rrt_global_eta, local=False), RrtDetector(root, p.rrt_local_eta, local=True)]
+            n = int(round(p.rrt_iterations_per_s * min(max(0.0, now - self.sampled_at), RRT_CATCH_UP_S)))
+            self.sampled_at = now
+            ox, oy = grid.origin[0], grid.origin[1]
+            bounds = (ox, ox + grid.width * grid.resolution, oy, oy + grid.height * grid.resolution)
+            for name, det in zip(("global_rrt", "local_rrt"), self.detectors, strict=True):
+                pts = det.run(grid, self.rng, n, bounds, (pose.x, pose.y))
+                self.detected[name] += len(pts)
+                found.append(pts)
+        return np.vstack(found)
+
+    def _round(self, grid: OccupancyGrid, pose: Pose, busy: bool, now: float) -> _Round:
+        p = self.p
+        new = self._detect(grid, pose, now)
+        stored = self.points if p.keep_points else np.zeros((0, 2))
+        pts = np.vstack([stored, new]) if len(stored) else new
         blocked = blocked_mask(grid, self.cfg.sim.robot_radius_m) if p.use_clearing_threshold else None
         centres = filter_points(grid, pts, bandwidth=p.bandwidth, info_radius=p.info_radius, min_gain_m2=p.min_gain_m2, blocked=blocked)
         if self.blacklist and len(centres):
@@ -255,21 +420,39 @@ class Nbv:
         rec.event({"event": "blacklist", "method": self.name, "point": list(point), "reason": why})
 
     def run(self, robot: Robot, rec: EpisodeRecorder, stop: StopCheck) -> str:
+        reason = self._run(robot, rec, stop)
+        rec.extra["nbv_detected_points"] = dict(self.detected)
+        if reason == STUCK:
+            self.stall.write(rec, robot.now(), self.state)
+        return reason
+
+    def _run(self, robot: Robot, rec: EpisodeRecorder, stop: StopCheck) -> str:
+        self.sampled_at = robot.now()  # the detectors sample from the start, the spin included
         if self.p.initial_scan:
             r = spin(robot, rec, self.cfg.loop.scan_turns, math.radians(self.cfg.loop.scan_step_deg), stop)
             if r is not None:
                 return r
         why = "idle"
+        idle_since: float | None = None
         while True:
             r = stop()
             if r is not None:
                 return r
             grid = robot.occupancy()
             pose = robot.pose()
-            rnd = self._round(grid, pose, busy=False)
+            now = robot.now()
+            rnd = self._round(grid, pose, busy=False, now=now)
             if rnd.best < 0:
-                rec.event({"event": "stop", "method": self.name, "reason": "no frontier point left", "blacklist": len(self.blacklist)})
-                return "complete"
+                idle_since = now if idle_since is None else idle_since
+                if not self.p.rrt_detectors or now - idle_since >= self.p.idle_timeout_s:
+                    rec.event({"event": "stop", "method": self.name, "reason": "no frontier point left",
+                               "idle_s": now - idle_since, "blacklist": len(self.blacklist), "detected": dict(self.detected)})
+                    return "complete"
+                # the assigner idles; the RRT detectors keep sampling
+                self.state = f"idle for {now - idle_since:.0f} s: no frontier point passed the filter"
+                robot.wait(self.p.reassign_period_s)
+                continue
+            idle_since = None
             target = (float(rnd.centres[rnd.best, 0]), float(rnd.centres[rnd.best, 1]))
             why, stopped = self._drive(robot, rec, stop, grid, pose, rnd, target, why)
             if stopped is not None:
@@ -283,11 +466,10 @@ class Nbv:
         Returns (the reason for the next decision, a stop reason or None)."""
         period = self.p.reassign_period_s
         while True:
-            _, dist = reachable_field(grid, pose, self.cfg.sim.robot_radius_m, self.cfg.nav.allow_unknown,
-                                  lengths=False)
-            goal = reachable_goal(grid, dist, target, prefer_free=False)
+            goal = reachable_goal(grid, plannable_field(grid, pose, self.cfg), target, prefer_free=False)
             self.assigned = target
             self._record(rec, pose, rnd, target, goal, why)
+            self.stall.note(robot.now(), target, why)
             if goal is None:
                 self._blacklist(rec, target, "no_path")
                 self.assigned = None
@@ -304,7 +486,7 @@ class Nbv:
                     state["next"] = robot.now() + period
                     g = robot.occupancy()
                     ps = robot.pose()
-                    rr = self._round(g, ps, busy=True)
+                    rr = self._round(g, ps, busy=True, now=robot.now())
                     if rr.best >= 0:
                         w = (float(rr.centres[rr.best, 0]), float(rr.centres[rr.best, 1]))
                         if math.hypot(w[0] - current[0], w[1] - current[1]) >= self.p.switch_tolerance_m:
@@ -312,6 +494,7 @@ class Nbv:
                             return True
                 return False
 
+            self.state = f"driving to ({goal[0]:.2f}, {goal[1]:.2f}) for the point at ({target[0]:.2f}, {target[1]:.2f})"
             result = robot.navigate(goal[0], goal[1], None, monitor)
             if state["stop"] is not None:
                 return why, state["stop"]
