@@ -6,7 +6,6 @@ import os
 
 import pytest
 
-from vlmexplore.core.errors import UserError
 from vlmexplore.util.files import check_regular_file, read_bytes_capped, read_text_capped, safe_yaml_load
 from vlmexplore.util.text import clip, shorten
 
@@ -35,7 +34,7 @@ def test_refuses_what_it_cannot_read_safely(tmp_path, kind, needle):
         p.write_bytes(b"a" * 1001)
     elif kind == "latin1":
         p.write_bytes(b"caf\xe9")
-    with pytest.raises(UserError, match="^map file") as info:
+    with pytest.raises(ValueError, match="^map file") as info:
         read_text_capped(p, 1000, "map file")
     assert needle in str(info.value) and "\n" not in str(info.value)
 
@@ -67,7 +66,7 @@ def test_yaml_values_and_empty_documents():
     ("a: " + "9" * 5000 + "\n", "too long"),
 ])
 def test_yaml_refuses_bombs_and_names_syntax_errors(text, needle):
-    with pytest.raises(UserError) as info:
+    with pytest.raises(ValueError) as info:
         safe_yaml_load(text, "map file 'm.yaml'")
     msg = str(info.value)
     assert msg.startswith("map file 'm.yaml'") and needle in msg and "\n" not in msg and len(msg) < 200

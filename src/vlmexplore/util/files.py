@@ -141,7 +141,10 @@ def safe_yaml_load(text: str, what: str, max_nodes: int = YAML_MAX_NODES,
         if node is None:
             return None
         _check_expansion(node, what, max_nodes, error)
-        return loader.construct_document(node)
+        try:
+            return loader.construct_document(node)
+        except ValueError:  # an integer beyond Python's 4300-digit conversion limit
+            raise error(f"{what} holds a number too long to read") from None
     except yaml.MarkedYAMLError as exc:
         mark = exc.problem_mark or exc.context_mark
         where = f" (line {mark.line + 1}, column {mark.column + 1})" if mark is not None else ""
@@ -151,7 +154,5 @@ def safe_yaml_load(text: str, what: str, max_nodes: int = YAML_MAX_NODES,
         raise error(f"{what} is not valid YAML: {shorten(str(exc) or 'error', 80)}") from None
     except RecursionError:
         raise error(f"{what} is nested too deeply") from None
-    except ValueError:  # an integer beyond Python's 4300-digit conversion limit
-        raise error(f"{what} holds a number too long to read") from None
     finally:
         loader.dispose()
