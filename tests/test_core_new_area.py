@@ -64,3 +64,24 @@ def test_walls_stop_sight_and_range_bounds_it() -> None:
     boxed[90, 90:110] = boxed[110, 90:110] = boxed[90:111, 90] = boxed[90:111, 110] = True
     inside = (19 * 19 - 10 * 10) * RES * RES  # the unknown ring inside the box, nothing beyond its walls
     assert visible_unknown_area(grid, boxed, (5.0, 5.0), 4.0) == pytest.approx(inside, rel=0.05)
+
+
+def test_a_long_frontier_whose_goal_is_blacklisted_gets_a_new_goal_a_short_one_is_dropped() -> None:
+    from vlmexplore.core.frontiers import RawFrontier, filter_frontiers
+    from vlmexplore.core.memory import Blacklist
+
+    def line(n: int) -> RawFrontier:
+        pts = np.stack([np.full(n, 2.0), np.arange(n) * RES], axis=1)
+        c = (2.0, float(pts[n // 2, 1]))
+        return RawFrontier(goal=c, centroid=c, points=pts, size=n)
+
+    long_f, short_f = line(60), line(24)
+    bl = Blacklist(0.5, "radius")
+    bl.add(long_f.goal)
+    assert filter_frontiers([long_f], 0.0, 0.0, 10.0, 5, bl.contains) == []
+    out = filter_frontiers([long_f], 0.0, 0.0, 10.0, 5, bl.contains, retarget_min_points=20)
+    assert len(out) == 1 and not bl.contains(out[0].goal)
+    assert np.hypot(out[0].goal[0] - long_f.goal[0], out[0].goal[1] - long_f.goal[1]) == pytest.approx(0.5, abs=RES + 1e-9)
+    bl2 = Blacklist(0.5, "radius")
+    bl2.add(short_f.goal)  # 24 points, 20 of them within 0.5 m of its goal: nothing left worth keeping
+    assert filter_frontiers([short_f], 0.0, 0.0, 10.0, 5, bl2.contains, retarget_min_points=20) == []

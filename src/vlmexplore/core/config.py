@@ -130,6 +130,7 @@ class FrontierConfig:
     snap_goal: bool = True  # move the moment centroid onto the nearest frontier point
     min_new_area_m2: float = num(1.0, 0.0, 1000.0, zero_ok=True)  # skip frontiers whose goal sees less unknown than this (0 = off; paper: off)
     new_area_range_m: float = num(5.0, 0.5, 30.0)  # sensor range of that estimate (the mapper's range)
+    retarget_blacklisted: bool = True  # a long frontier whose goal is blacklisted gets a new goal on its points outside the blacklist (paper: the frontier is lost)
     drop_zero_area: bool = False  # drop contours of zero moment area, i.e. one-cell-thick lines (paper code: true)
     distance_to: DistanceTo = "goal"  # the radius test and order measure to the "goal" (paper) or the frontier's "nearest_point"
 
@@ -334,6 +335,7 @@ class Config:
 PAPER_OVERRIDES: dict[str, Any] = {
     "frontier.min_new_area_m2": 0.0,  # every frontier counts, however little it can reveal
     "loop.sweep_min_area_per_m": 0.0,
+    "frontier.retarget_blacklisted": False,  # the code drops a frontier whose midpoint is blacklisted
     "frontier.drop_zero_area": True,  # the code's midpoint is None for a zero-area contour: dropped
     "frontier.snap_goal": False,  # the code's goal and distance are the contour's moment centroid
     "vlm.report_outcomes": False,  # the code sends no note of how a choice turned out

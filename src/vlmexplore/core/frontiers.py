@@ -87,33 +87,53 @@ def filter_frontiers(
     max_frontiers: int = 5,
     is_blacklisted: Callable[[tuple[float, float]], bool] | None = None,
     distance_to: str = "goal",
+    retarget_min_points: int = 0,
+    is_worthless: Callable[[tuple[float, float]], bool] | None = None,
 ) -> list[Frontier]:
     """Frontiers within ``max_distance_m`` of (x, y), nearest first, minus blacklisted, at most N.
 
     ``distance_to="goal"`` measures to the goal point (the paper's code: its centroid);
     ``"nearest_point"`` to the nearest point of the frontier, so a frontier that starts at a door
     next to the robot counts as near even when its middle lies beyond the radius.
+    ``retarget_min_points`` > 0: a frontier whose goal is blacklisted keeps its place when more
+    than that many of its points lie outside the blacklist; its goal becomes the one of them
+    nearest its centroid (a long frontier whose goal failed is not lost with it). ``is_worthless``
+    drops frontiers by their final goal (e.g. one that can reveal almost nothing).
     The returned frontiers are numbered 0..n-1 in that order (the numbers the selector sees).
     """
     if distance_to not in ("goal", "nearest_point"):
         raise ValueError(f"distance_to must be 'goal' or 'nearest_point', got {distance_to!r}")
-    scored = []
-    for f in frontiers:
+
+    def dist(f: RawFrontier, goal: tuple[float, float]) -> float:
         if distance_to == "goal":
-            d = math.hypot(f.goal[0] - x, f.goal[1] - y)
-        else:
-            d = float(np.sqrt(((f.points[:, 0] - x) ** 2 + (f.points[:, 1] - y) ** 2).min()))
-        if d <= max_distance_m:
-            scored.append((d, f))
+            return math.hypot(goal[0] - x, goal[1] - y)
+        return float(np.sqrt(((f.points[:, 0] - x) ** 2 + (f.points[:, 1] - y) ** 2).min()))
+
+    scored = [(d, f) for f in frontiers if (d := dist(f, f.goal)) <= max_distance_m]
     scored.sort(key=lambda t: t[0])
-    out: list[Frontier] = []
+    kept: list[tuple[float, RawFrontier, tuple[float, float]]] = []
     for d, f in scored:
-        if is_blacklisted is not None and is_blacklisted(f.goal):
+        goal = f.goal
+        if is_blacklisted is not None and is_blacklisted(goal):
+            if retarget_min_points <= 0:
+                continue
+            free = [i for i, pt in enumerate(f.points) if not is_blacklisted((float(pt[0]), float(pt[1])))]
+            if len(free) <= retarget_min_points:
+                continue
+            pts = f.points[free]
+            k = int(np.argmin((pts[:, 0] - f.centroid[0]) ** 2 + (pts[:, 1] - f.centroid[1]) ** 2))
+            goal = (float(pts[k, 0]), float(pts[k, 1]))
+            d = dist(f, goal)
+            if d > max_distance_m:
+                continue
+        if is_worthless is not None and is_worthless(goal):
             continue
-        out.append(Frontier(index=len(out), goal=f.goal, centroid=f.centroid, points=f.points, size=f.size, distance_m=d))
-        if len(out) >= max_frontiers:
+        kept.append((d, f, goal))
+        if retarget_min_points <= 0 and len(kept) >= max_frontiers:
             break
-    return out
+    kept.sort(key=lambda t: t[0])
+    return [Frontier(index=i, goal=goal, centroid=f.centroid, points=f.points, size=f.size, distance_m=d)
+            for i, (d, f, goal) in enumerate(kept[:max_frontiers])]
 
 
 def find_frontiers(
@@ -123,11 +143,14 @@ def find_frontiers(
     cfg: FrontierConfig,
     is_blacklisted: Callable[[tuple[float, float]], bool] | None = None,
     max_distance_m: float | None = None,
+    is_worthless: Callable[[tuple[float, float]], bool] | None = None,
 ) -> tuple[list[Frontier], list[RawFrontier]]:
     """Detect and filter; returns (candidates, all detected frontiers)."""
     raw = detect_frontiers(grid, cfg.min_contour_points, cfg.snap_goal, cfg.drop_zero_area)
     radius = cfg.max_distance_m if max_distance_m is None else max_distance_m
-    return filter_frontiers(raw, x, y, radius, cfg.max_frontiers, is_blacklisted, cfg.distance_to), raw
+    retarget = cfg.min_contour_points if cfg.retarget_blacklisted else 0
+    return filter_frontiers(raw, x, y, radius, cfg.max_frontiers, is_blacklisted, cfg.distance_to,
+                            retarget, is_worthless), raw
 
 
 def visible_unknown_area(grid: OccupancyGrid, walls: np.ndarray, goal: tuple[float, float], range_m: float,

@@ -144,24 +144,23 @@ class FrontierLoop:
         fcfg = self.cfg.frontier
         if limit is not None:
             fcfg = replace(fcfg, max_frontiers=limit)
-        cands, raw = find_frontiers(grid, x, y, fcfg, self._excluded(grid), max_distance_m=radius)
+        cands, raw = find_frontiers(grid, x, y, fcfg, self.blacklist.contains, max_distance_m=radius,
+                                    is_worthless=self._worthless(grid))
         self._all_frontiers = raw  # every frontier of this map (radius and blacklist do not change it)
         return cands, raw
 
-    def _excluded(self, grid: OccupancyGrid) -> Callable[[tuple[float, float]], bool]:
-        """Blacklisted goals, and (``frontier.min_new_area_m2`` > 0) goals whose frontier can reveal
-        almost nothing: a sliver, or an opening through a gap narrower than the robot."""
+    def _worthless(self, grid: OccupancyGrid) -> Callable[[tuple[float, float]], bool] | None:
+        """With ``frontier.min_new_area_m2`` > 0: goals whose frontier can reveal almost nothing
+        (a sliver, or an opening through a gap narrower than the robot)."""
         fcfg = self.cfg.frontier
         if fcfg.min_new_area_m2 <= 0:
-            return self.blacklist.contains
+            return None
         if self._area_cache[0] is not grid:
             walls = inflate(grid.data == OCCUPIED, self.cfg.sim.robot_radius_m / grid.resolution)
             self._area_cache = (grid, walls, {})
         _, walls, areas = self._area_cache
 
-        def excluded(goal: tuple[float, float]) -> bool:
-            if self.blacklist.contains(goal):
-                return True
+        def worthless(goal: tuple[float, float]) -> bool:
             key = (round(goal[0], 3), round(goal[1], 3))
             if key not in areas:
                 areas[key] = visible_unknown_area(grid, walls, goal, fcfg.new_area_range_m,
@@ -170,7 +169,7 @@ class FrontierLoop:
                     self.skipped_small += 1
             return areas[key] < fcfg.min_new_area_m2
 
-        return excluded
+        return worthless
 
     def _frontiers(self, grid: OccupancyGrid, x: float, y: float, radius: float | None = None,
                    limit: int | None = None) -> list[Frontier]:
