@@ -108,10 +108,15 @@ def search_frontiers(
     n, lab = cv2.connectedComponents(fcell.astype(np.uint8), connectivity=8)
     ref = grid.cell_to_world(*pos)
     out: list[LiteFrontier] = []
+    # every label's cells in row-major order (as np.argwhere(lab == k)), grouped once
+    fr, fc = np.nonzero(lab)
+    order = np.argsort(lab[fr, fc], kind="stable")
+    by_label = np.stack([fr[order], fc[order]], axis=1)
+    bounds = np.searchsorted(lab[fr, fc][order], np.arange(n + 1))
     for k in np.unique(lab[contact]):
         if k == 0:
             continue
-        cells = np.argwhere(lab == k)
+        cells = by_label[bounds[k] : bounds[k + 1]]
         size = len(cells)
         if size * res < min_frontier_size:
             continue
