@@ -15,8 +15,8 @@ real maps, plus a fixed set of generated buildings) and every method it runs one
   machine than the wall-clock figure);
 
 then medians per method (and code tree). With ``--baseline-src`` each episode also runs with the
-package found in that folder (for example a ``git worktree`` of an older commit: ``--baseline-src
-/tmp/base/src``), interleaved with the current code so both see the same machine load, and the
+package found in that folder (for example ``git worktree add ../old COMMIT`` and ``--baseline-src
+../old/src``), interleaved with the current code so both see the same machine load, and the
 table shows the two rows next to each other (``base`` and ``new``).
 
 A method is a selector of the paper's loop (nearest, gain, random) or a whole method
