@@ -153,6 +153,8 @@ def _remember(grid: OccupancyGrid, params: tuple[float, float, bool, float], cm:
     except TypeError:
         return
     _recent.insert(0, (ref, data, params, cm))
+    for old in _recent[_RECENT:]:
+        old[3].searches.clear()  # a costmap still in use only loses its kept searches (memory)
     del _recent[_RECENT:]
 
 

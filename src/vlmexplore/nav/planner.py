@@ -36,7 +36,7 @@ from vlmexplore.nav.gridops import known_window
 
 ESCAPE_RADIUS_M = 0.5  # around a start inside the inflated zone, non-occupied cells are passable ...
 ESCAPE_COST = 20.0  # ... at this cost per cell
-KEEP_SEARCHES = 4  # searches kept per costmap
+KEEP_SEARCHES = 2  # searches kept per costmap (a uniform one and a plan, in practice)
 # Convergents p/q of sqrt(2) (diagonal, cardinal step weights for whole-number path costs).
 SQRT2_CONVERGENTS = ((47321, 33461), (19601, 13860), (8119, 5741), (3363, 2378), (1393, 985), (577, 408),
                      (239, 169), (99, 70))
