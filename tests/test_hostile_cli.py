@@ -16,28 +16,10 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from vlmexplore.commands.main import build_parser, main
+from fakes.cli import cli, one_line_error
+from vlmexplore.commands.main import build_parser
 from vlmexplore.core.errors import UserError
 from vlmexplore.eval.bench import bench_lock
-
-
-def cli(capsys: pytest.CaptureFixture[str], *args: str) -> tuple[int, str, str]:
-    try:
-        rc = main(list(args))
-    except SystemExit as exc:  # argparse's own exits (usage errors, --help)
-        rc = int(exc.code or 0)
-    out, err = capsys.readouterr()
-    return rc, out, err
-
-
-def one_line_error(capsys: pytest.CaptureFixture[str], *args: str) -> str:
-    rc, _, err = cli(capsys, *args)
-    assert "Traceback" not in err, err[-2000:]
-    lines = err.strip().splitlines()
-    assert rc == 2, (rc, err[-2000:])
-    assert len(lines) == 1, lines[:5]
-    return lines[0]
-
 
 # --- names: the nearest one is suggested ----------------------------------------------------------
 

@@ -15,30 +15,13 @@ from pathlib import Path
 
 import pytest
 
+from fakes.cli import cli, one_line_error
 from fakes.servers import FakeVlmServer
 from fakes.vlmctx import FAKE_KEY
-from vlmexplore.commands.main import build_parser, main
+from vlmexplore.commands.main import build_parser
 from vlmexplore.runner.progress import LogTicker
 
 QUICK = ["--world", "tb3_sandbox", "--max-distance", "1", "--quiet"]
-
-
-def cli(capsys: pytest.CaptureFixture[str], *args: str) -> tuple[int, str, str]:
-    try:
-        rc = main(list(args))
-    except SystemExit as exc:  # argparse's own exits (usage errors, --help)
-        rc = int(exc.code or 0)
-    out, err = capsys.readouterr()
-    return rc, out, err
-
-
-def one_line_error(capsys: pytest.CaptureFixture[str], *args: str) -> str:
-    rc, _, err = cli(capsys, *args)
-    assert "Traceback" not in err, err[-2000:]
-    lines = err.strip().splitlines()
-    assert rc == 2, (rc, err[-2000:])
-    assert len(lines) == 1, lines[:5]
-    return lines[0]
 
 
 def _closed_port() -> int:
