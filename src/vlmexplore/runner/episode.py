@@ -240,10 +240,19 @@ def write_outputs(writer: EpisodeWriter, spec: EpisodeSpec, cfg: Config, world: 
 def summary_line(result: dict[str, Any]) -> str:
     line = (
         f"{result['termination']}: coverage {100 * result['coverage']:.1f}% after {result['distance_m']:.1f} m, "
-        f"{result['decisions']} decisions, {result['sim_time_s']:.0f} s simulated in {result['wall_time_s']:.1f} s "
-        f"({result['realtime_factor'] or 0:.0f}x real time)"
+        f"{result['decisions']} decisions{goals_summary(result.get('goals'))}, {result['sim_time_s']:.0f} s simulated "
+        f"in {result['wall_time_s']:.1f} s ({result['realtime_factor'] or 0:.0f}x real time)"
     )
     return line + vlm_summary(result.get("vlm"))
+
+
+def goals_summary(goals: dict[str, int] | None) -> str:
+    """`` (the selector chose 12 of 20 goals)`` for the paper's loop, "" otherwise."""
+    if not goals:
+        return ""
+    total = sum(goals.values())
+    chosen = goals.get("decision_point", 0) + goals.get("sweep_decision", 0)
+    return f" (the selector chose {chosen} of {total} goals)" if total else ""
 
 
 def vlm_summary(vlm: dict[str, Any] | None) -> str:
