@@ -18,10 +18,10 @@ from external import external_world
     [
         ("explore_lite", [], 0.85),
         ("tour", [], 0.85),
-        # the faithful nbv may stop at once on this map: the OpenCV moment centroids of curved
+        ("nbv", [], 0.85),
+        # the OpenCV detector alone may stop at once on this map: the moment centroids of curved
         # frontiers fall in known free space and the filter drops them (docs/baselines.md)
-        ("nbv", [], 0.0),
-        ("nbv", ["--set", "method.snap_points=true"], 0.5),
+        ("nbv", ["--set", "nbv.rrt_detectors=false"], 0.0),
     ],
 )
 def test_method_ends_a_real_world(method: str, extra: list[str], min_coverage: float, tmp_path: Path) -> None:
@@ -45,3 +45,23 @@ def test_method_ends_a_real_world(method: str, extra: list[str], min_coverage: f
         assert decisions
     assert any(x.get("event") == "stop" for x in lines)  # the method's own stopping rule fired
     assert (out / "map.png").stat().st_size > 1000
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    ("method", "world", "seed"),
+    [
+        # the SLAM map and the planner's own goals: 80 % (`stuck`, goal switching) before
+        ("explore_lite", "generated:large:2002:10x26", 0),
+        # the RRT detectors beside the OpenCV one: 75 % after 52 m (no point left) before
+        ("nbv", "generated:large:2022:15x10", 1),
+    ],
+)
+def test_baseline_explores_a_generated_building(method: str, world: str, seed: int, tmp_path: Path) -> None:
+    from vlmexplore.runner.episode import EpisodeSpec, run_episode
+
+    result = run_episode(EpisodeSpec(world=world, method=method, seed=seed), tmp_path)
+    assert result["termination"] == "no_frontiers", result["termination"]
+    assert result["coverage"] >= 0.9
+    lines = [json.loads(x) for x in (tmp_path / "decisions.jsonl").read_text().splitlines()]
+    assert any(x.get("event") == "stop" and x.get("method") == method for x in lines)
