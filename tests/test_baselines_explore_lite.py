@@ -232,3 +232,17 @@ def test_stall_report_says_why_an_episode_ended_stuck(tmp_path: Path) -> None:
     stuck = [x for x in lines if x.get("event") == "stuck"]
     assert len(stuck) == 1 and stuck[0]["method"] == "explore_lite"
     assert "progress timeout" in stuck[0]["reason"] or "goal" in stuck[0]["reason"]
+
+
+def test_the_aim_is_kept_while_the_centroid_drifts() -> None:
+    # on a ring every frontier cell is about as near the centroid: without the previous aim a drift
+    # of a few centimetres could swap the aim to the far side and turn the robot round
+    g, robot = ring_map()
+    f = search_frontiers(g, robot, min_frontier_size=0.75, clearance_m=0.0, centroid_quirk=False)[0]
+    first = aim_point(g, f)
+    opposite = (2 * robot[0] - first[0], 2 * robot[1] - first[1])
+    kept = aim_point(g, f, previous=opposite, keep_m=0.25)
+    assert np.hypot(kept[0] - opposite[0], kept[1] - opposite[1]) <= 0.25
+    assert np.hypot(kept[0] - first[0], kept[1] - first[1]) > 2.5
+    # a previous aim far from every cell of this frontier is ignored
+    assert aim_point(g, f, previous=robot, keep_m=0.25) == first

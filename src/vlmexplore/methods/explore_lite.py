@@ -165,18 +165,29 @@ def on_blacklist(point: tuple[float, float], blacklist: list[tuple[float, float]
     return any(abs(point[0] - b[0]) < tolerance_m and abs(point[1] - b[1]) < tolerance_m for b in blacklist)
 
 
-def aim_point(grid: OccupancyGrid, f: LiteFrontier) -> tuple[float, float]:
+def aim_point(grid: OccupancyGrid, f: LiteFrontier, previous: tuple[float, float] | None = None,
+              keep_m: float = 0.25) -> tuple[float, float]:
     """Where to send the robot for frontier ``f``: its centroid when the centroid is one of its
     cells, else the frontier cell nearest the centroid.
 
     The centroid of a curved frontier lies off it: in known free space on the concave side (the
     ring the initial spin leaves around the robot puts it at the robot itself), or behind an
     obstacle. A robot sent there sees nothing new, and explore_lite blacklists the frontier after
-    its progress timeout; the frontier cell nearest the centroid is where the frontier is."""
+    its progress timeout; the frontier cell nearest the centroid is where the frontier is.
+
+    ``previous`` (the point the robot is being sent to) is kept, as the frontier cell nearest it,
+    while the frontier still has a cell within ``keep_m`` of it: a centroid that moves by a few
+    centimetres as the map grows would otherwise swap between two cells about as near it, on
+    opposite sides of a curved frontier, and turn the robot round at every planner tick."""
     r, c = grid.world_to_cell(*f.centroid)
     cells = np.floor((f.points - np.array(grid.origin[:2])) / grid.resolution).astype(np.int64)
     if np.any((cells[:, 1] == r) & (cells[:, 0] == c)):
         return f.centroid
+    if previous is not None:
+        d2 = (f.points[:, 0] - previous[0]) ** 2 + (f.points[:, 1] - previous[1]) ** 2
+        j = int(np.argmin(d2))
+        if d2[j] <= keep_m * keep_m:
+            return float(f.points[j, 0]), float(f.points[j, 1])
     d2 = (f.points[:, 0] - f.centroid[0]) ** 2 + (f.points[:, 1] - f.centroid[1]) ** 2
     j = int(np.argmin(d2))
     return float(f.points[j, 0]), float(f.points[j, 1])
@@ -276,6 +287,7 @@ class ExploreLite:
         self.plans = 0
         self.stall = StallReport(self.name, cfg.limits.stall_s)
         self.state = "starting"
+        self.aim: tuple[float, float] | None = None
 
     def run(self, robot: Robot, rec: EpisodeRecorder, stop: StopCheck) -> str:
         reason = self._run(robot, rec, stop)
@@ -370,7 +382,12 @@ class ExploreLite:
         assert plan.target is not None and plan.frontier is not None
         grid = robot.occupancy()
         pose = robot.pose()
-        aim = aim_point(grid, plan.frontier) if self.p.centroid_onto_frontier else plan.target
+        if self.p.centroid_onto_frontier:
+            keep = self.p.blacklist_tolerance_cells * grid.resolution
+            aim = aim_point(grid, plan.frontier, self.aim if why == "replan_switch" else None, keep)
+        else:
+            aim = plan.target
+        self.aim = aim
         goal = reachable_goal(grid, plannable_field(grid, pose, self.cfg), aim)
         self._record(rec, pose, plan, goal, why, robot.now())
         if goal is None:

@@ -28,6 +28,7 @@ frontier point is left.
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -160,45 +161,58 @@ class RrtDetector:
         self.eta = eta
         self.local = local
         self.batch = max(1, batch)
-        self._frozen = np.asarray([root], dtype=float)
-        self._kd: cKDTree | None = cKDTree(self._frozen)
-        self._fresh: list[np.ndarray] = []
+        self.reset(root)
 
     @property
     def nodes(self) -> np.ndarray:
-        return np.vstack([self._frozen, *self._fresh]) if self._fresh else self._frozen
+        return self._nodes[: self._n]
 
     def reset(self, root: tuple[float, float]) -> None:
-        self._frozen = np.asarray([root], dtype=float)
-        self._kd = None
-        self._fresh = []
+        self._nodes = np.zeros((64, 2))
+        self._nodes[0] = root
+        self._n = 1
+        # k-d trees over consecutive runs of nodes, halving in size (a logarithmic method: each
+        # node is re-indexed O(log n) times); the nodes after the last run are searched directly
+        self._levels: list[tuple[cKDTree, int, int]] = []
+        self._indexed = 0
+
+    def _index(self) -> None:
+        if self._n - self._indexed <= 256:
+            return
+        self._levels.append((cKDTree(self._nodes[self._indexed : self._n]), self._indexed, self._n))
+        self._indexed = self._n
+        while len(self._levels) >= 2 and self._levels[-2][2] - self._levels[-2][1] <= 2 * (self._levels[-1][2] - self._levels[-1][1]):
+            _, a, _ = self._levels[-2]
+            _, _, b = self._levels.pop()
+            self._levels[-1] = (cKDTree(self._nodes[a:b]), a, b)
 
     def _nearest(self, q: np.ndarray) -> np.ndarray:
-        if self._kd is None and len(self._frozen) > 64:
-            self._kd = cKDTree(self._frozen)
-        if self._kd is not None:
-            _, i = self._kd.query(q)
-            best = self._frozen[i]
-        else:
-            d2 = ((q[:, None, :] - self._frozen[None, :, :]) ** 2).sum(axis=2)
-            best = self._frozen[np.argmin(d2, axis=1)]
-        if self._fresh:
-            fresh = np.vstack(self._fresh)
-            d_best = ((q - best) ** 2).sum(axis=1)
+        self._index()
+        best = np.zeros_like(q)
+        d_best = np.full(len(q), np.inf)
+        for kd, a, _ in self._levels:
+            d, i = kd.query(q)
+            closer = d * d < d_best
+            best[closer] = self._nodes[a + i[closer]]
+            d_best[closer] = d[closer] ** 2
+        fresh = self._nodes[self._indexed : self._n]
+        if len(fresh):
             d2 = ((q[:, None, :] - fresh[None, :, :]) ** 2).sum(axis=2)
             j = np.argmin(d2, axis=1)
-            closer = d2[np.arange(len(q)), j] < d_best
-            best = np.where(closer[:, None], fresh[j], best)
+            dj = d2[np.arange(len(q)), j]
+            closer = dj < d_best
+            best[closer] = fresh[j[closer]]
         return best
 
     def _add(self, pts: np.ndarray) -> None:
         if len(pts) == 0:
             return
-        self._fresh.append(pts)
-        if sum(len(f) for f in self._fresh) >= 256:
-            self._frozen = self.nodes
-            self._fresh = []
-            self._kd = None
+        if self._n + len(pts) > len(self._nodes):
+            grown = np.zeros((max(2 * len(self._nodes), self._n + len(pts)), 2))
+            grown[: self._n] = self._nodes[: self._n]
+            self._nodes = grown
+        self._nodes[self._n : self._n + len(pts)] = pts
+        self._n += len(pts)
 
     def run(self, grid: OccupancyGrid, rng: np.random.Generator, iterations: int, bounds: tuple[float, float, float, float],
             robot_xy: tuple[float, float]) -> np.ndarray:
@@ -234,24 +248,32 @@ def mean_shift(points: np.ndarray, bandwidth: float, max_iter: int = 300) -> np.
     if len(pts) <= 1:
         return pts.copy()
     tree = cKDTree(pts)
-    found: dict[tuple[float, float], int] = {}
     stop_thresh = 1e-3 * bandwidth
-    for seed in pts:
-        c = seed.copy()
-        n = 0
-        for _ in range(max_iter):
-            idx = tree.query_ball_point(c, bandwidth)
-            if not idx:
-                break
-            new = pts[idx].mean(axis=0)
-            n = len(idx)
-            if np.linalg.norm(new - c) < stop_thresh:
-                c = new
-                break
-            c = new
-        if n:
-            key = (float(c[0]), float(c[1]))
-            found[key] = max(found.get(key, 0), n)
+    c = pts.copy()
+    n = np.zeros(len(pts), np.int64)
+    active = np.ones(len(pts), bool)
+    for _ in range(max_iter):  # every seed at once; a seed stops moving once its shift is tiny
+        idx = np.flatnonzero(active)
+        if len(idx) == 0:
+            break
+        near = tree.query_ball_point(c[idx], bandwidth)
+        lens = np.fromiter((len(x) for x in near), np.int64, len(idx))
+        empty = lens == 0
+        active[idx[empty]] = False
+        idx, lens = idx[~empty], lens[~empty]
+        if len(idx) == 0:
+            break
+        flat = np.fromiter(itertools.chain.from_iterable(x for x in near if x), np.int64, int(lens.sum()))
+        starts = np.concatenate([[0], np.cumsum(lens)[:-1]])
+        new = np.add.reduceat(pts[flat], starts, axis=0) / lens[:, None]
+        shift = np.hypot(new[:, 0] - c[idx, 0], new[:, 1] - c[idx, 1])
+        c[idx] = new
+        n[idx] = lens
+        active[idx[shift < stop_thresh]] = False
+    found: dict[tuple[float, float], int] = {}
+    for (x, y), k in zip(c.tolist(), n.tolist(), strict=True):
+        if k:
+            found[(x, y)] = max(found.get((x, y), 0), k)
     if not found:
         return np.zeros((0, 2))
     ranked = sorted(found.items(), key=lambda kv: (-kv[1], kv[0]))
