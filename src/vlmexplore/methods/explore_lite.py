@@ -4,9 +4,10 @@ Follows ``explore/src/frontier_search.cpp`` and ``explore/src/explore.cpp`` (ROS
 values of its shipped ``explore.launch``); docs/baselines.md lists each rule and each departure.
 
 Frontier search (:func:`search_frontiers`):
-- the costmap's FREE cells are our free cells outside the robot's inscribed radius of an obstacle
-  (move_base's inflation layer marks those cells INSCRIBED, also unknown ones, so they are neither
-  FREE nor NO_INFORMATION);
+- FREE cells are the free cells of the robot's map: explore.launch reads the SLAM map
+  (``costmap_topic: map``). With ``inscribed_clearance`` the cells within the robot's inscribed
+  radius of an obstacle are neither FREE nor NO_INFORMATION, as on a move_base costmap
+  (explore_costmap.launch);
 - BFS from the robot cell (or the nearest FREE cell when it is not FREE) over 4-neighbours with the
   "descending" rule; from a FREE start that is the 4-connected FREE component;
 - a frontier cell is an UNKNOWN cell with a 4-neighbour FREE cell (the unknown side of the
@@ -22,8 +23,13 @@ robot started).
 
 Orchestration (:class:`ExploreLite`): ``makePlan`` at ``planner_frequency`` through the navigate
 monitor (a new best goal cancels the current one and is sent), the goal is the best
-non-blacklisted centroid (made reachable, see docs), the ±5-cell blacklist box, the progress
-timeout, ABORTED -> blacklist, and the stop when no frontier is left or all are blacklisted.
+non-blacklisted centroid, the ±5-cell blacklist box, the progress timeout, ABORTED -> blacklist,
+and the stop when no frontier is left or all are blacklisted.
+
+Departures, named options: the robot is sent to the frontier cell nearest the centroid when the
+centroid is off its frontier (:func:`aim_point`), and to the known free cell nearest that point
+which the planner can reach (:func:`plannable_field`). When the runner's stall rule ends an
+episode, a ``stuck`` event says what the method was doing (:class:`StallReport`).
 """
 
 from __future__ import annotations

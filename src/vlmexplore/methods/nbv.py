@@ -1,18 +1,22 @@
 """``nbv``: rrt_exploration's "OpenCV + NBV" (hasauino/rrt_exploration), the paper's NBV baseline.
 
-Three nodes of the original, as one strategy:
+Four nodes of the original, as one strategy:
 - ``scripts/getfrontier.py`` (:func:`opencv_frontier_points`): the map as an image (occupied 0,
   free 255, unknown 205), ``Canny(img, 0, 255)``, obstacle contours drawn with thickness 5 as a
   dilation mask, inverted and ANDed with the edges, the contours redrawn with thickness 2 to merge
   fragments, and each contour's moment centroid becomes one world point (``c * res + origin``, no
   half-cell offset, as the original). No size filter.
+- ``src/global_rrt_detector.cpp`` and ``src/local_rrt_detector.cpp`` (:class:`RrtDetector`,
+  ``rrt_detectors``): RRTs whose extensions stop at the first unknown cell, which is a frontier
+  point (``ObstacleFree`` in ``src/functions.cpp``, :func:`segment_check`); the global tree is
+  never reset, the local one restarts at the robot after each detection. Seeded by the episode.
 - ``scripts/filter.py`` (:func:`filter_points`): the stored points plus the new detections are
   clustered by mean shift with a flat kernel (bandwidth 0.3 m; sklearn's ``MeanShift`` is not a
   dependency, :func:`mean_shift` implements the same flat-kernel iteration and the same
   merging of centres closer than the bandwidth). A centre is dropped when it lies where the
   costmap is above its clearing threshold (we use: within the robot's radius of an obstacle) or
-  when its information gain at ``info_radius * 0.5`` is below 0.2 m^2. The kept centres are the
-  stored points of the next round.
+  when its information gain at ``info_radius * 0.5`` is below 0.2 m^2. The clustered points are
+  the stored points of the next round (``keep_points``).
 - ``scripts/assigner.py`` (:func:`revenues`): ``info_multiplier * IG - ||robot - centroid||``, IG the
   unknown area (m^2) within ``info_radius``, multiplied by ``hysteresis_gain`` within
   ``hysteresis_radius`` of the robot; ``discount`` removes the unknown cells shared with the
@@ -21,9 +25,10 @@ Three nodes of the original, as one strategy:
 
 Departures (docs/baselines.md): the assigner re-evaluates every ``reassign_period_s`` (the map's
 update period) instead of at 100 Hz, a winner within ``switch_tolerance_m`` of the current goal
-does not resend it, and points within ``blacklist_radius_m`` of a reached or failed goal are
-dropped (the original has no stopping rule and would re-pick them forever). It stops when no
-frontier point is left.
+does not resend it, points within ``blacklist_radius_m`` of a reached or failed goal are
+dropped (the original has no stopping rule and would re-pick them forever), and goals come from
+the planner's own costmap. It stops when no frontier point has passed the filter for
+``idle_timeout_s`` (the original's assigner idles for ever).
 """
 
 from __future__ import annotations
