@@ -51,9 +51,9 @@ def test_method_ends_a_real_world(method: str, extra: list[str], min_coverage: f
 @pytest.mark.parametrize(
     ("method", "world", "seed"),
     [
-        # the SLAM map and the planner's own goals: 80 % (`stuck`, goal switching) before
-        ("explore_lite", "generated:large:2002:10x26", 0),
-        # the RRT detectors beside the OpenCV one: 75 % after 52 m (no point left) before
+        # on the SLAM map its doorway frontiers pass the size filter: 87 % ("no frontier left") before
+        ("explore_lite", "generated:office:2030:20x13", 6),
+        # the RRT detectors beside the OpenCV one: 75 % after 35 m ("no frontier point left") before
         ("nbv", "generated:large:2022:15x10", 1),
     ],
 )
