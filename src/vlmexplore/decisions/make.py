@@ -25,18 +25,10 @@ from vlmexplore.core.ports import Choice, DecisionContext, DecisionRecord
 from vlmexplore.decisions.fmt import FORMAT, MANIFEST, README, VERSION
 from vlmexplore.util.atomic import atomic_write
 from vlmexplore.util.jsonsafe import jsonable
+from vlmexplore.vlm.prompt import prompt_pngs
+from vlmexplore.worlds.label import world_label
 
 CAPTURE_DIR = "decision_set"  # inside an episode folder
-
-
-def decision_pngs(ctx: DecisionContext, cfg: Config, images: list[np.ndarray]) -> tuple[bytes, list[bytes]]:
-    """The map and frontier images as the ``vlm`` selector encodes them for a request."""
-    from vlmexplore.draw.annotate import prompt_map
-    from vlmexplore.vlm.prompt import to_png
-
-    v = cfg.vlm
-    map_png = to_png(prompt_map(ctx, v), v.map_image_px if v.map_scale == "fit" else None)
-    return map_png, [to_png(img, v.frontier_image_px) for img in images]
 
 
 def _encode(png: bytes, fmt: str) -> tuple[bytes, str]:
@@ -71,7 +63,7 @@ class DecisionCapture:
         """Capture the prompt parts (the robot turns toward each frontier, as in a VLM run)."""
         n = len(ctx.frontiers)
         images = [ctx.capture(i) for i in range(n)]
-        map_png, pngs = decision_pngs(ctx, self.cfg, images)
+        map_png, pngs = prompt_pngs(ctx, self.cfg.vlm, images)
         did = f"{len(self.rows):04d}"
         d = self.folder / "d" / did
         d.mkdir(parents=True, exist_ok=True)
@@ -121,12 +113,7 @@ class DecisionCapture:
 
 
 def episode_name(world: str, seed: int) -> str:
-    path = Path(world)
-    if path.suffix in (".yaml", ".yml", ".json"):
-        label = path.parent.name if path.stem == "map" else path.stem
-    else:
-        label = world
-    return f"{label.replace(':', '_')}-s{seed}"
+    return f"{world_label(world)}-s{seed}"
 
 
 def make_set(worlds: list[str], seeds: list[int], out: Path, preset: str = "default", overrides: list[str] | None = None,

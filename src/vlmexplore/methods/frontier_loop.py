@@ -53,12 +53,10 @@ from vlmexplore.core.ports import (
 from vlmexplore.nav.costmap import Costmap
 from vlmexplore.nav.gridops import inflate
 from vlmexplore.nav.planner import Planner
-from vlmexplore.runner.record import EpisodeRecorder, StopCheck, frontier_summary
+from vlmexplore.runner.record import GOAL_KINDS, SELECTOR_KINDS, EpisodeRecorder, StopCheck, frontier_summary
 
 log = logging.getLogger(__name__)
 
-GOAL_KINDS = ("decision_point", "sweep_decision", "single", "sweep", "backtrack")
-SELECTOR_KINDS = ("decision_point", "sweep_decision")
 
 
 def facing_unknown_yaw(grid: OccupancyGrid, f: Frontier, probe_m: float = 0.2) -> float | None:

@@ -29,7 +29,7 @@ from vlmexplore.core.config import Config, make_config
 from vlmexplore.core.errors import EpisodeStop, UserError
 from vlmexplore.core.ports import Pose, Robot, Selector
 from vlmexplore.runner.progress import Display, Progress, auto_progress
-from vlmexplore.runner.record import EpisodeRecorder, StopCheck
+from vlmexplore.runner.record import SELECTOR_KINDS, EpisodeRecorder, StopCheck
 from vlmexplore.runner.registry import METHODS, SELECTORS, method_factory, selector_factory
 from vlmexplore.runner.stop import StopRule
 from vlmexplore.runner.terminations import ERROR, INTERRUPTED, method_termination
@@ -251,7 +251,7 @@ def goals_summary(goals: dict[str, int] | None) -> str:
     if not goals:
         return ""
     total = sum(goals.values())
-    chosen = goals.get("decision_point", 0) + goals.get("sweep_decision", 0)
+    chosen = sum(goals.get(k, 0) for k in SELECTOR_KINDS)
     return f" (the selector chose {chosen} of {total} goals)" if total else ""
 
 

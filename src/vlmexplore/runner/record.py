@@ -17,6 +17,10 @@ from vlmexplore.core.ports import Frontier
 from vlmexplore.util.jsonsafe import jsonable
 from vlmexplore.util.redact import env_secrets, redact
 
+# How a goal of the paper's loop was chosen (result.json "goals"); the first two are the selector's.
+GOAL_KINDS = ("decision_point", "sweep_decision", "single", "sweep", "backtrack")
+SELECTOR_KINDS = ("decision_point", "sweep_decision")
+
 # A StopCheck returns a termination reason ("max_distance", "max_time", "interrupted", ...) or None.
 StopCheck = Callable[[], str | None]
 

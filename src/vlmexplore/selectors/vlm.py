@@ -43,13 +43,12 @@ import numpy as np
 
 from vlmexplore.core.config import Config
 from vlmexplore.core.ports import Choice, DecisionContext, DecisionRecord, Selector
-from vlmexplore.draw.annotate import prompt_map
 from vlmexplore.draw.strip import save_strip
 from vlmexplore.util.redact import redact
 from vlmexplore.vlm.chat import EmptyReply, TextPart, VlmError
 from vlmexplore.vlm.parse import PARSERS, parse
 from vlmexplore.vlm.preflight import check
-from vlmexplore.vlm.prompt import corrective_text, decision_parts, load_prompt, to_png
+from vlmexplore.vlm.prompt import corrective_text, decision_parts, load_prompt, prompt_pngs
 from vlmexplore.vlm.providers import Provider, make_provider
 from vlmexplore.vlm.providers.base import ProviderSetupError
 from vlmexplore.vlm.session import ChatSession
@@ -168,9 +167,7 @@ class VlmSelector:
         if self.session.disabled:
             choice.events.append({"event": "provider_disabled", "message": self.session.disabled})
             return self._fallback(ctx, "provider_disabled", choice)
-        map_rgb = prompt_map(ctx, self.vcfg)
-        map_png = to_png(map_rgb, self.vcfg.map_image_px if self.vcfg.map_scale == "fit" else None)
-        images = [to_png(ctx.capture(i), self.vcfg.frontier_image_px) for i in range(n)]
+        map_png, images = prompt_pngs(ctx, self.vcfg, [ctx.capture(i) for i in range(n)])
         parts = decision_parts(self.prompt, map_png, images)
 
         budget = self.vcfg.decision_timeout_s

@@ -22,8 +22,10 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from vlmexplore.core.config import VlmConfig
 from vlmexplore.core.errors import UserError
-from vlmexplore.draw.annotate import encode_png
+from vlmexplore.core.ports import DecisionContext
+from vlmexplore.draw.annotate import encode_png, prompt_map
 from vlmexplore.util.files import read_text_capped
 from vlmexplore.vlm.chat import ImagePart, Part, TextPart
 
@@ -75,6 +77,13 @@ def to_png(rgb: np.ndarray, max_side: int | None) -> bytes:
         s = max_side / max(h, w)
         img = cv2.resize(img, (max(1, round(w * s)), max(1, round(h * s))), interpolation=cv2.INTER_AREA)
     return encode_png(img)
+
+
+def prompt_pngs(ctx: DecisionContext, vcfg: VlmConfig, images: list[np.ndarray]) -> tuple[bytes, list[bytes]]:
+    """The annotated map and the frontier ``images`` encoded as a request sends them (the ``vlm``
+    selector, and the offline decision sets that must hold exactly what a model is sent)."""
+    map_png = to_png(prompt_map(ctx, vcfg), vcfg.map_image_px if vcfg.map_scale == "fit" else None)
+    return map_png, [to_png(img, vcfg.frontier_image_px) for img in images]
 
 
 def decision_parts(prompt: str, map_png: bytes, frontier_pngs: list[bytes]) -> list[Part]:
