@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import cv2
 import numpy as np
@@ -21,6 +22,7 @@ import numpy as np
 from vlmexplore.core.config import FrontierConfig
 from vlmexplore.core.grid import FREE, UNKNOWN, OccupancyGrid
 from vlmexplore.core.ports import Frontier
+from vlmexplore.util.jit import kernel
 
 _KERNEL = np.ones((3, 3), np.uint8)
 
@@ -185,6 +187,10 @@ def visible_unknown_area(grid: OccupancyGrid, walls: np.ndarray, goal: tuple[flo
     n_rays = max(16, int(math.ceil(2 * math.pi * steps_n)))
     ang = np.linspace(0.0, 2.0 * math.pi, n_rays, endpoint=False)
     steps = np.arange(1, steps_n + 1, dtype=np.float64)
+    k_area = _unknown_in_sight.compiled()
+    if k_area is not None:
+        n = k_area(grid.data, walls, r0, c0, np.sin(ang), np.cos(ang), steps, np.int8(UNKNOWN))
+        return float(n) * res * res
     rr = np.rint(r0 + np.sin(ang)[:, None] * steps[None, :]).astype(np.int64)
     cc = np.rint(c0 + np.cos(ang)[:, None] * steps[None, :]).astype(np.int64)
     inside = (rr >= 0) & (rr < grid.height) & (cc >= 0) & (cc < grid.width)
@@ -195,3 +201,27 @@ def visible_unknown_area(grid: OccupancyGrid, walls: np.ndarray, goal: tuple[flo
     seen = np.arange(steps_n)[None, :] < first[:, None]
     flat = (rr_c * grid.width + cc_c)[seen & (grid.data[rr_c, cc_c] == UNKNOWN)]
     return float(np.unique(flat).size) * res * res
+
+
+@kernel
+def _unknown_in_sight(data: Any, walls: Any, r0: int, c0: int, sin_a: Any, cos_a: Any, steps: Any,
+                      unknown: Any) -> int:
+    """:func:`visible_unknown_area`'s rays one step at a time: the number of distinct unknown cells
+    seen before each ray's first ``walls`` cell or the grid's edge (same rounding as the NumPy code)."""
+    h, w = data.shape
+    n = steps.shape[0]
+    side = 2 * n + 1
+    seen = np.zeros(side * side, dtype=np.bool_)
+    count = 0
+    for i in range(sin_a.shape[0]):
+        for j in range(n):
+            r = int(np.rint(r0 + sin_a[i] * steps[j]))
+            c = int(np.rint(c0 + cos_a[i] * steps[j]))
+            if r < 0 or r >= h or c < 0 or c >= w or walls[r, c]:
+                break
+            if data[r, c] == unknown:
+                k = (r - r0 + n) * side + (c - c0 + n)
+                if not seen[k]:
+                    seen[k] = True
+                    count += 1
+    return count

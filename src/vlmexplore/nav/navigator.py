@@ -22,6 +22,7 @@ from vlmexplore.core.ports import MobileBase, NavMonitor, NavReason, NavResult
 from vlmexplore.nav.costmap import Costmap
 from vlmexplore.nav.planner import Planner
 from vlmexplore.util.angles import wrap_angle
+from vlmexplore.util.jit import kernel
 
 _CACHE: weakref.WeakKeyDictionary[Any, tuple[int, tuple[Any, ...], Planner]] = weakref.WeakKeyDictionary()
 # A bumper layer: where the base reported a collision that its map did not explain, an obstacle
@@ -94,12 +95,35 @@ def _segment_traversable(cm: Costmap, x0: float, y0: float, x1: float, y1: float
     """Whether the points every half cell along the segment (the end included) lie on traversable cells."""
     g = cm.grid
     n = max(1, int(math.hypot(x1 - x0, y1 - y0) / (0.5 * g.resolution)))
+    kern = _segment_on.compiled()
+    if kern is not None:
+        return bool(kern(cm.traversable, float(g.origin[0]), float(g.origin[1]), float(g.resolution), x0, y0, x1, y1, n))
     k = np.arange(1, n + 1, dtype=np.float64)
     cols = np.floor((x0 + (x1 - x0) * k / n - g.origin[0]) / g.resolution)
     rows = np.floor((y0 + (y1 - y0) * k / n - g.origin[1]) / g.resolution)
     if rows.min() < 0 or cols.min() < 0 or rows.max() >= g.height or cols.max() >= g.width:
         return False
     return bool(cm.traversable[rows.astype(np.intp), cols.astype(np.intp)].all())
+
+
+@kernel
+def _segment_on(traversable: Any, ox: float, oy: float, res: float, x0: float, y0: float, x1: float, y1: float,
+                n: int) -> bool:
+    """:func:`_segment_traversable` one point at a time (same arithmetic)."""
+    h, w = traversable.shape
+    for i in range(1, n + 1):
+        k = float(i)
+        c = math.floor((x0 + (x1 - x0) * k / n - ox) / res)
+        r = math.floor((y0 + (y1 - y0) * k / n - oy) / res)
+        if r < 0 or c < 0 or r >= h or c >= w:
+            return False
+    for i in range(1, n + 1):
+        k = float(i)
+        c = math.floor((x0 + (x1 - x0) * k / n - ox) / res)
+        r = math.floor((y0 + (y1 - y0) * k / n - oy) / res)
+        if not traversable[r, c]:
+            return False
+    return True
 
 
 def _occupied_near(grid: Any, x: float, y: float, within_m: float) -> bool:

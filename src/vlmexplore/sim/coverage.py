@@ -18,6 +18,7 @@ import math
 import cv2
 import numpy as np
 
+from vlmexplore.sim import kernels
 from vlmexplore.sim.raycast import DiscTable, PaddedGrid, disc_table, first_blocked, ragged_prefix
 from vlmexplore.worlds.world import World
 
@@ -50,6 +51,8 @@ class CoverageTracker:
         self.nav_revealed = 0
         self._last_cell: tuple[int, int] | None = None
         self._inner_order: tuple[np.ndarray, np.ndarray] | None = None  # shared with forks: it never changes
+        self._all_rows: np.ndarray | None = None
+        self._no_cells = np.zeros(0, dtype=np.int32)
         self._shape = (h, w)
         # Distance (cells) from each cell centre to the nearest blocked cell centre.
         blocked = padded.blocked.reshape(padded.hp, padded.wp)[p : p + h, p : p + w]
@@ -69,10 +72,22 @@ class CoverageTracker:
             return False
         self._last_cell = (r, c)
         rows = self._rows_for(yaw)
-        off = self.flat_off if rows is None else self.flat_off[rows]
         base = self.padded.flat(r, c)
         # Cells nearer than the distance field's value are open: skip that part of every walk.
         j0 = int(self._dist[r, c]) - 1 if 0 <= r < self._dist.shape[0] and 0 <= c < self._dist.shape[1] else 0
+        k = kernels.reveal.compiled()
+        if k is not None:
+            if rows is None:
+                if self._all_rows is None:
+                    self._all_rows = np.arange(self.flat_off.shape[0], dtype=np.int64)
+                rows = self._all_rows
+            start = max(0, min(j0, self.flat_off.shape[1] - 1))
+            skip = j0 if rows is self._all_rows and j0 > 1 else 0
+            inner = self._inner(skip) if skip else self._no_cells
+            self.nav_revealed += int(k(self.padded.blocked, self.flat_off, rows, int(base), start, inner, skip,
+                                              self._revealed, self._nav))
+            return True
+        off = self.flat_off if rows is None else self.flat_off[rows]
         # A walk sees its cells up to and including the first blocked one (the wall face).
         first = first_blocked(self.padded.blocked, off, None, base, start=j0)
         first = np.where(first < 0, off.shape[1] - 1, first)

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from vlmexplore.core.config import SimConfig
+from vlmexplore.sim import kernels
 from vlmexplore.sim.geometry import Geometry
 from vlmexplore.sim.raycast import PaddedGrid, RayTable, face_distance, first_blocked, uniform_table
 
@@ -133,14 +134,22 @@ class DepthScanner:
             end = first.copy()
             nr = np.flatnonzero(~map_ret)
             if nr.size:  # beams without a return (in map range) clear the cells they enter within reach
-                reach = self.map_reach_cells[nr, None]
-                end_nr = np.count_nonzero(self.table.t_enter[dirs[nr], :k] < reach, axis=1)
-                end[nr] = np.minimum(end_nr, first[nr])
-        m = int(end.max()) + 1
-        idx = self.flat_off[dirs, :m] + np.int32(base)  # (n, m): only as far as the farthest end
-        miss_mask = self._cols[None, :m] < end[:, None]
-        miss_idx = np.compress(miss_mask.ravel(), idx.ravel())
-        hit_idx = idx[rows, end][map_ret]
+                kern = kernels.entries_within.compiled()
+                if kern is not None:
+                    end[nr] = kern(self.table.t_enter, dirs, nr, self.map_reach_cells[nr], k, first)
+                else:
+                    reach = self.map_reach_cells[nr, None]
+                    end_nr = np.count_nonzero(self.table.t_enter[dirs[nr], :k] < reach, axis=1)
+                    end[nr] = np.minimum(end_nr, first[nr])
+        k = kernels.scan_cells.compiled()
+        if k is not None:
+            miss_idx, hit_idx = k(self.flat_off, dirs, end.astype(np.int64, copy=False), int(base), map_ret)
+        else:
+            m = int(end.max()) + 1
+            idx = self.flat_off[dirs, :m] + np.int32(base)  # (n, m): only as far as the farthest end
+            miss_mask = self._cols[None, :m] < end[:, None]
+            miss_idx = np.compress(miss_mask.ravel(), idx.ravel())
+            hit_idx = idx[rows, end][map_ret]
         d = np.where(has_return, ranges, self.reach_m)
         end_xy = np.stack([x + d * ca, y + d * sa], axis=1)
         return Scan(angles, ranges, (x, y), end_xy, hit_idx, miss_idx)

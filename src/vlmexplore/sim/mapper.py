@@ -16,6 +16,7 @@ import numpy as np
 
 from vlmexplore.core.config import SimConfig
 from vlmexplore.core.grid import OccupancyGrid
+from vlmexplore.sim import kernels
 from vlmexplore.sim.depth import Scan
 from vlmexplore.sim.raycast import PaddedGrid
 
@@ -38,6 +39,7 @@ class OccupancyMapper:
         self._inside = np.zeros(n, dtype=bool)
         self._inside.reshape(padded.hp, padded.wp)[p : p + shape[0], p : p + shape[1]] = True
         self._scratch = np.zeros(n, dtype=bool)
+        self._mark: np.ndarray | None = None  # the compiled update's per-cell marks (all 0 between scans)
         self.hit = np.float32(cfg.log_odds_hit)
         self.miss = np.float32(cfg.log_odds_miss)
         self.lo_min = np.float32(cfg.log_odds_min)
@@ -56,6 +58,15 @@ class OccupancyMapper:
 
     def update(self, scan: Scan) -> bool:
         """Integrate one scan; returns True when the int8 map changed."""
+        k = kernels.map_update.compiled()
+        if k is not None:
+            if self._mark is None:
+                self._mark = np.zeros(self._lo.shape[0], dtype=np.uint8)
+            changed = bool(k(self._lo, self._flat_map, self._mark, self._inside, scan.miss_idx, scan.hit_idx,
+                                        self.miss, self.hit, self.lo_min, self.lo_max, self.occ_thr, self.free_thr))
+            if changed:
+                self.version += 1
+            return changed
         hits = scan.hit_idx
         if hits.size:
             hits = hits[np.take(self._inside, hits)]
@@ -104,6 +115,7 @@ class OccupancyMapper:
         p = self.padded.pad
         new._view = new._map_pad[p : p + self.shape[0], p : p + self.shape[1]]
         new._scratch = np.zeros_like(self._scratch)
+        new._mark = None
         return new
 
     def log_odds(self) -> np.ndarray:

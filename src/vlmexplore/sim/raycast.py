@@ -18,6 +18,8 @@ from functools import lru_cache
 
 import numpy as np
 
+from vlmexplore.sim import kernels
+
 
 @dataclass(frozen=True)
 class RayTable:
@@ -169,11 +171,15 @@ def first_blocked(blocked_flat: np.ndarray, flat_off: np.ndarray, dirs: np.ndarr
     tested in growing chunks, so rays that stop early (most, indoors) cost little."""
     length = flat_off.shape[1]
     n = flat_off.shape[0] if dirs is None else dirs.shape[0]
+    start = max(0, min(int(start), length - 1))
+    k = kernels.first_blocked.compiled()
+    if k is not None:
+        all_rows = np.arange(n, dtype=np.int64) if dirs is None else dirs.astype(np.int64, copy=False)
+        return k(blocked_flat, flat_off, all_rows, int(base), start)  # type: ignore[no-any-return]
     first = np.full(n, -1, dtype=np.int64)
     todo = np.arange(n)
     rows = todo if dirs is None else dirs
     b = np.int32(base)
-    start = max(0, min(int(start), length - 1))
     while todo.size and start < length:
         stop = min(length, start + chunk)
         blk = np.take(blocked_flat, flat_off[rows, start:stop] + b)
@@ -207,6 +213,11 @@ def face_distance(padded: PaddedGrid, px: float, py: float, ca: np.ndarray, sa: 
     The answer is kept only where it is consistent with the grid: the true ray's point just past it
     lies in a blocked cell and the point just before it in an open one. Elsewhere (corners,
     staircases of rasterised diagonal walls) ``t_fallback`` is used (the walk's own distance)."""
+    k = kernels.face_distance.compiled()
+    if k is not None:
+        return k(padded.blocked, padded.hp, padded.wp, padded.pad, float(px), float(py),  # type: ignore[no-any-return]
+                               ca, sa, hr.astype(np.int64, copy=False), hc.astype(np.int64, copy=False), side,
+                               step_neg_x, step_neg_y, t_fallback.astype(np.float64, copy=False))
     with np.errstate(divide="ignore", invalid="ignore"):
         xb = hc + step_neg_x
         yb = hr + step_neg_y

@@ -1,0 +1,83 @@
+"""Compiled inner loops (numba), each with a NumPy twin that gives the same result.
+
+A module writes its hot loop as a plain Python function in the subset numba compiles and marks
+it with :func:`kernel`; the call site asks ``k.compiled()`` and runs the NumPy code when that is
+None. numba compiles a kernel on first use and caches the machine code in ``__pycache__`` beside
+the module (or in the user's cache folder when that is not writable), so later processes load it
+in milliseconds.
+
+The NumPy code runs instead when numba is not installed or cannot compile here, when the
+environment variable ``VLMEXPLORE_JIT`` is ``0``, or inside :func:`numpy_only` (tests compare the
+two). Every kernel computes the same integers and the same float operations in the same order as
+its NumPy twin, so results are bit for bit the same (``tests/test_jit_kernels.py``).
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from typing import Any
+
+_STATE: dict[str, Any] = {"off": None, "numba": None}
+
+
+def _off() -> bool:
+    off = _STATE["off"]
+    if off is None:
+        off = os.environ.get("VLMEXPLORE_JIT", "1").strip().lower() in ("0", "false", "no", "off")
+        if not off:
+            try:
+                import numba
+            except Exception:  # noqa: BLE001 - numba missing or broken here: the NumPy code runs
+                off = True
+            else:
+                _STATE["numba"] = numba
+        _STATE["off"] = off
+    return bool(off)
+
+
+def enabled() -> bool:
+    """Whether compiled kernels are used in this process."""
+    return not _off()
+
+
+@contextmanager
+def numpy_only() -> Iterator[None]:
+    """Within the block every kernel reports None, so the NumPy code runs."""
+    was = _off()
+    _STATE["off"] = True
+    try:
+        yield
+    finally:
+        _STATE["off"] = was
+
+
+class Kernel:
+    """A function compiled on first use; :meth:`compiled` is None where the NumPy code must run."""
+
+    def __init__(self, fn: Callable[..., Any]) -> None:
+        self.py_func = fn
+        self.__doc__ = fn.__doc__
+        self.__name__ = fn.__name__
+        self._compiled: Any = None
+        self._failed = False
+
+    def compiled(self) -> Any:
+        if _STATE["off"] is not False and _off():
+            return None
+        if self._compiled is None and not self._failed:
+            numba = _STATE["numba"]
+            try:
+                try:
+                    self._compiled = numba.njit(cache=True, nogil=True)(self.py_func)
+                except RuntimeError:  # no cache locator (read-only install): compile in each process
+                    self._compiled = numba.njit(nogil=True)(self.py_func)
+            except Exception:  # noqa: BLE001 - this kernel cannot compile here: keep the NumPy code
+                self._failed = True
+        return self._compiled
+
+
+def kernel(fn: Callable[..., Any]) -> Kernel:
+    """Mark ``fn`` (numba-compilable Python) as a kernel."""
+    return Kernel(fn)

@@ -1,0 +1,135 @@
+"""The compiled kernels (numba) give bit for bit what their NumPy twins give: scans, the mapper's
+log-odds and map, the revealed mask and its count, renders, the new-area estimate, the segment
+test, and a whole episode's records."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from vlmexplore.core.config import Config
+from vlmexplore.core.frontiers import visible_unknown_area
+from vlmexplore.core.grid import OCCUPIED, OccupancyGrid
+from vlmexplore.core.ports import Pose
+from vlmexplore.nav.costmap import Costmap
+from vlmexplore.nav.navigator import _segment_traversable
+from vlmexplore.sim.robot import SimRobot
+from vlmexplore.util import jit
+from vlmexplore.worlds.catalogue import load_world
+from vlmexplore.worlds.start import choose_start
+
+pytestmark = pytest.mark.skipif(not jit.enabled(), reason="numba is not installed or VLMEXPLORE_JIT=0")
+
+
+def _robot(world_name: str, cfg: Config, seed: int = 0) -> tuple[SimRobot, list[tuple[float, float, float]]]:
+    world = load_world(world_name)
+    rng = np.random.default_rng(seed)
+    robot = SimRobot(world, cfg, rng, Pose(*(world.start or choose_start(world))))
+    free = np.argwhere(robot.navigable_mask())
+    pick = free[np.random.default_rng(seed + 1).integers(0, len(free), 60)]
+    poses = [(*world.cell_to_world(int(r), int(c)), float(a))
+             for (r, c), a in zip(pick, np.random.default_rng(seed + 2).uniform(-math.pi, math.pi, 60), strict=True)]
+    return robot, poses
+
+
+def _sense_all(robot: SimRobot, poses: list[tuple[float, float, float]]) -> list[object]:
+    out: list[object] = []
+    for x, y, yaw in poses:
+        robot._pose = Pose(x, y, yaw)
+        scan = robot.depth.cast(x, y, yaw, robot.rng)
+        changed = robot.mapper.update(scan)
+        robot.coverage_tracker.update(x, y, yaw)
+        out.append((scan.ranges.copy(), scan.hit_idx.copy(), scan.miss_idx.copy(), changed,
+                    robot.coverage_tracker.nav_revealed))
+    out.append((robot.mapper.log_odds(), robot.mapper.data_view.copy(), robot.revealed_mask(), robot.mapper.version))
+    return out
+
+
+def _same(a: object, b: object) -> bool:
+    if isinstance(a, np.ndarray):
+        return isinstance(b, np.ndarray) and a.dtype == b.dtype and np.array_equal(a, b, equal_nan=True)
+    if isinstance(a, (tuple, list)):
+        return isinstance(b, (tuple, list)) and len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b, strict=True))
+    return a == b
+
+
+@pytest.mark.parametrize("world_name,noise,fov", [("tb3_sandbox", 0.0, 360.0), ("aws_small_house", 0.02, 90.0),
+                                                  ("office", 0.0, 90.0), ("warehouse", 0.01, 360.0)])
+def test_sensing_kernels_match_numpy(world_name: str, noise: float, fov: float) -> None:
+    cfg = Config()
+    cfg.sim.range_noise_std_m = noise
+    cfg.sim.coverage_fov_deg = fov
+    robot, poses = _robot(world_name, cfg)
+    fast = _sense_all(robot, poses)
+    with jit.numpy_only():
+        robot_np, poses_np = _robot(world_name, cfg)
+        ref = _sense_all(robot_np, poses_np)
+    assert poses == poses_np
+    assert _same(fast, ref)
+    # The scans did reach walls and map something (the comparison is not between empty results).
+    assert any(len(step[1]) for step in fast[:-1])  # type: ignore[index,arg-type]
+    assert fast[-1][2].sum() > 0  # type: ignore[index]
+
+
+def test_renders_match_numpy() -> None:
+    robot, poses = _robot("aws_small_house", Config())
+    fast = [robot.render(*p) for p in poses[:6]]
+    with jit.numpy_only():
+        ref = [robot.render(*p) for p in poses[:6]]
+    for a, b in zip(fast, ref, strict=True):
+        assert np.array_equal(a, b)
+
+
+def _explored(seed: int) -> tuple[OccupancyGrid, np.ndarray]:
+    robot, poses = _robot("aws_small_house", Config(), seed)
+    for x, y, yaw in poses[:8]:
+        robot._pose = Pose(x, y, yaw)
+        robot.sense()
+    grid = robot.occupancy()
+    return grid, np.asarray(grid.data == OCCUPIED)
+
+
+def test_new_area_estimate_matches_numpy() -> None:
+    grid, walls = _explored(3)
+    rng = np.random.default_rng(0)
+    goals = [grid.cell_to_world(int(r), int(c)) for r, c in np.argwhere(grid.data == 0)[rng.integers(0, 10**9, 40) % int((grid.data == 0).sum())]]
+    fast = [visible_unknown_area(grid, walls, g, 5.0) for g in goals]
+    with jit.numpy_only():
+        ref = [visible_unknown_area(grid, walls, g, 5.0) for g in goals]
+    assert fast == ref
+    assert max(fast) > 1.0 and min(fast) < max(fast)
+
+
+def test_segment_test_matches_numpy() -> None:
+    grid, _ = _explored(4)
+    cm = Costmap.build(grid, 0.18)
+    rng = np.random.default_rng(1)
+    x0, y0 = grid.origin[0], grid.origin[1]
+    w, h = grid.width * grid.resolution, grid.height * grid.resolution
+    segs = [tuple(float(v) for v in (x0 + rng.uniform(-0.5, w + 0.5), y0 + rng.uniform(-0.5, h + 0.5),
+                                     x0 + rng.uniform(0, w), y0 + rng.uniform(0, h))) for _ in range(400)]
+    free = [grid.cell_to_world(int(r), int(c)) for r, c in np.argwhere(cm.traversable)[::97][:200]]
+    segs += [(a[0], a[1], b[0], b[1]) for a, b in zip(free, free[1:] + free[:1], strict=True)]
+    segs += [(a[0], a[1], a[0] + 0.2, a[1] - 0.1) for a in free]
+    fast = [_segment_traversable(cm, *s) for s in segs]
+    with jit.numpy_only():
+        ref = [_segment_traversable(cm, *s) for s in segs]
+    assert fast == ref
+    assert any(fast) and not all(fast)
+
+
+def test_episode_records_match_numpy(tmp_path: Path) -> None:
+    from vlmexplore.commands.main import main
+
+    def run(out: Path) -> None:
+        assert main(["explore", "--world", "tb3_sandbox", "--seed", "3", "--out", str(out), "--force", "--quiet",
+                     "--set", "sim.range_noise_std_m=0.01"]) in (0, None)
+
+    run(tmp_path / "fast")
+    with jit.numpy_only():
+        run(tmp_path / "numpy")
+    for name in ("trajectory.csv", "coverage.csv", "decisions.jsonl"):
+        assert (tmp_path / "fast" / name).read_bytes() == (tmp_path / "numpy" / name).read_bytes(), name
