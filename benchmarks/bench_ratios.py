@@ -47,6 +47,44 @@ GENERATED = (
     "generated:apartment:3104:24x20",
     "generated:large:3105:30x30",
 )
+# A fixed set of 20 furnished generated buildings, three styles, 12 to 35 m a side: ``--generated set20``.
+SET20 = (
+    "generated:apartment:4101:12x10",
+    "generated:apartment:4102:14x12",
+    "generated:apartment:4103:16x13",
+    "generated:apartment:4104:18x15",
+    "generated:apartment:4105:21x16",
+    "generated:apartment:4106:24x20",
+    "generated:apartment:4107:28x22",
+    "generated:office:4201:15x12",
+    "generated:office:4202:18x14",
+    "generated:office:4203:20x16",
+    "generated:office:4204:24x18",
+    "generated:office:4205:26x22",
+    "generated:office:4206:30x24",
+    "generated:office:4207:34x28",
+    "generated:large:4301:20x18",
+    "generated:large:4302:24x22",
+    "generated:large:4303:27x25",
+    "generated:large:4304:30x28",
+    "generated:large:4305:32x30",
+    "generated:large:4306:35x32",
+)
+GENERATED_SETS = {"set5": GENERATED, "set20": SET20}
+
+
+def generated_worlds(spec: str) -> list[str]:
+    """``--generated``: a comma list of generated specs (``office:3101:20x16`` or
+    ``generated:office:3101:20x16``) and set names (``set5``, ``set20``)."""
+    out: list[str] = []
+    for item in (s.strip() for s in spec.split(",")):
+        if not item:
+            continue
+        if item in GENERATED_SETS:
+            out += GENERATED_SETS[item]
+        else:
+            out.append(item if item.startswith("generated:") else f"generated:{item}")
+    return out
 
 
 def world_paths(worlds_dir: str | None) -> list[str]:
@@ -67,9 +105,9 @@ def label_of(world: str) -> str:
     return p.parent.name if p.stem == "map" else f"{p.parent.name}/{p.stem}"
 
 
-def run_episode_process(job: tuple[str, str, int, str, str, float, float]) -> dict[str, Any]:
+def run_episode_process(job: tuple[str, str, int, str, str, float, float, tuple[str, ...]]) -> dict[str, Any]:
     """One episode in a fresh interpreter (``src`` first on PYTHONPATH, or the installed package)."""
-    world, method, seed, src, out, max_distance, timeout_s = job
+    world, method, seed, src, out, max_distance, timeout_s, overrides = job
     folder = Path(out)
     res_file = folder / "result.json"
     if res_file.exists():
@@ -80,6 +118,8 @@ def run_episode_process(job: tuple[str, str, int, str, str, float, float]) -> di
     cmd = [sys.executable, "-m", "vlmexplore.commands.main", "explore", "--world", world, "--seed", str(seed),
            "--out", str(folder), "--force", "--quiet", "--max-distance", str(max_distance)]
     cmd += ["--selector", method] if method in SELECTORS else ["--method", method]
+    for o in overrides:
+        cmd += ["--set", o]
     try:
         proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=timeout_s, check=False)
     except subprocess.TimeoutExpired:
@@ -99,6 +139,7 @@ def summarise(folder: Path) -> dict[str, Any]:
         "coverage": float(r["coverage"]), "distance_m": float(r["distance_m"]), "termination": r["termination"],
         "sim_s": float(r["sim_time_s"]), "wall_s": float(r["wall_time_s"]), "cpu_s": float(r.get("cpu_time_s") or math.nan),
         "d95": distance_to_coverage(ep.coverage, 0.95), "d99": distance_to_coverage(ep.coverage, 0.99),
+        "share": float(r["selector_share"]) if r.get("selector_share") is not None else math.nan,
     }
 
 
@@ -134,7 +175,9 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
     ap.add_argument("--worlds-dir", default=os.environ.get("VLMEXPLORE_WORLDS_DIR") or None)
     ap.add_argument("--worlds", default="", help="comma-separated substrings: keep only the worlds whose name holds one")
-    ap.add_argument("--generated", default=",".join(GENERATED), help="generated buildings to add ('' for none)")
+    ap.add_argument("--generated", default="set5",
+                    help="generated buildings to add: specs (office:3101:20x16) and sets (set5, set20), "
+                         "comma-separated ('' for none)")
     ap.add_argument("--methods", default="nearest")
     ap.add_argument("--seeds", default="0", help="comma-separated seeds")
     ap.add_argument("--workers", type=int, default=2)
@@ -142,10 +185,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--baseline-src", default="", help="a src/ folder of another checkout to run side by side")
     ap.add_argument("--max-distance", type=float, default=2000.0)
     ap.add_argument("--timeout", type=float, default=900.0, help="seconds before an episode is given up")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="a config override for every episode of the current code (repeatable)")
     ap.add_argument("--fresh", action="store_true", help="run episodes again even when their folder is complete")
     a = ap.parse_args(argv)
 
-    worlds = world_paths(a.worlds_dir) + [g for g in a.generated.split(",") if g]
+    worlds = world_paths(a.worlds_dir) + generated_worlds(a.generated)
     if a.worlds:
         keys = a.worlds.split(",")
         worlds = [w for w in worlds if any(k in w for k in keys)]
@@ -155,7 +200,8 @@ def main(argv: list[str] | None = None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     trees = [("base", str(Path(a.baseline_src).resolve())), ("new", "")] if a.baseline_src else [("new", "")]
 
-    jobs: list[tuple[tuple[str, str, int, str], tuple[str, str, int, str, str, float, float]]] = []
+    overrides = tuple(a.set)
+    jobs: list[tuple[tuple[str, str, int, str], tuple[str, str, int, str, str, float, float, tuple[str, ...]]]] = []
     for w in worlds:
         for m in methods:
             for s in seeds:
@@ -163,7 +209,8 @@ def main(argv: list[str] | None = None) -> int:
                     folder = out / tag / label_of(w).replace("/", "_").replace(":", "_") / f"{m}_s{s}"
                     if a.fresh and (folder / "result.json").exists():
                         (folder / "result.json").unlink()
-                    jobs.append(((w, m, s, tag), (w, m, s, src, str(folder), a.max_distance, a.timeout)))
+                    jobs.append(((w, m, s, tag), (w, m, s, src, str(folder), a.max_distance, a.timeout,
+                                                          overrides)))
 
     cache_file = out / "oracle.json"
     oracles: dict[str, dict[str, float]] = json.loads(cache_file.read_text()) if cache_file.exists() else {}
@@ -180,7 +227,7 @@ def main(argv: list[str] | None = None) -> int:
     cache_file.write_text(json.dumps(oracles, indent=1))
 
     hdr = (f"{'world':30s} {'method':12s} {'code':4s} {'cov':>6s} {'dist m':>7s} {'d95/or':>6s} {'d99/or':>6s} "
-           f"{'tot/d99':>7s} {'s/m':>6s} {'RTF':>6s} {'cpuRTF':>6s} {'wall s':>7s} termination")
+           f"{'tot/d99':>7s} {'share':>5s} {'s/m':>6s} {'RTF':>6s} {'cpuRTF':>6s} {'wall s':>7s} termination")
     print(hdr)
     print("-" * len(hdr))
     rows: list[dict[str, Any]] = []
@@ -196,20 +243,26 @@ def main(argv: list[str] | None = None) -> int:
                "rtf": ratio(r["sim_s"], r["wall_s"]), "cpurtf": ratio(r["sim_s"], r["cpu_s"])}
         rows.append(row)
         print(f"{name[:30]:30s} {m:12s} {tag:4s} {100 * r['coverage']:6.2f} {r['distance_m']:7.1f} {fmt(row['r95'], '6.2f')} "
-              f"{fmt(row['r99'], '6.2f')} {fmt(row['tail'], '7.2f')} {fmt(row['spm'], '6.3f')} {fmt(row['rtf'], '6.0f')} "
+              f"{fmt(row['r99'], '6.2f')} {fmt(row['tail'], '7.2f')} {fmt(r['share'], '5.2f')} {fmt(row['spm'], '6.3f')} {fmt(row['rtf'], '6.0f')} "
               f"{fmt(row['cpurtf'], '6.0f')} {r['wall_s']:7.1f} {r['termination']}")
     print()
     print(f"medians {'':23s} {'code':4s} {'cov':>6s} {'dist m':>7s} {'d95/or':>6s} {'d99/or':>6s} {'tot/d99':>7s} "
-          f"{'s/m':>6s} {'RTF':>6s} {'cpuRTF':>6s} {'min RTF':>7s} {'sum wall s':>10s}")
+          f"{'share':>5s} {'s/m':>6s} {'RTF':>6s} {'cpuRTF':>6s} {'min RTF':>7s} {'sum wall s':>10s} {'min cov':>7s}")
+    groups = [("", lambda w: True)]
+    if any(w.startswith("generated:") for w in worlds) and not all(w.startswith("generated:") for w in worlds):
+        groups = [(" maps", lambda w: not w.startswith("generated:")), (" gen", lambda w: w.startswith("generated:")),
+                  (" all", lambda w: True)]
     for m in methods:
         for tag, _ in trees:
-            rs = [r for r in rows if r["method"] == m and r["tag"] == tag]
-            if not rs:
-                continue
-            med = {k: median([r[k] for r in rs]) for k in ("coverage", "distance_m", "r95", "r99", "tail", "spm", "rtf", "cpurtf")}
-            print(f"{m:30s} {tag:4s} {100 * med['coverage']:6.2f} {med['distance_m']:7.1f} {fmt(med['r95'], '6.2f')} "
-                  f"{fmt(med['r99'], '6.2f')} {fmt(med['tail'], '7.2f')} {fmt(med['spm'], '6.3f')} {fmt(med['rtf'], '6.0f')} "
-                  f"{fmt(med['cpurtf'], '6.0f')} {fmt(min(r['rtf'] for r in rs), '7.0f')} {sum(r['wall_s'] for r in rs):10.1f}")
+            for gname, keep in groups:
+                rs = [r for r in rows if r["method"] == m and r["tag"] == tag and keep(r["world"])]
+                if not rs:
+                    continue
+                med = {k: median([r[k] for r in rs]) for k in ("coverage", "distance_m", "r95", "r99", "tail", "share", "spm", "rtf", "cpurtf")}
+                print(f"{(m + gname):30s} {tag:4s} {100 * med['coverage']:6.2f} {med['distance_m']:7.1f} {fmt(med['r95'], '6.2f')} "
+                      f"{fmt(med['r99'], '6.2f')} {fmt(med['tail'], '7.2f')} {fmt(med['share'], '5.2f')} {fmt(med['spm'], '6.3f')} {fmt(med['rtf'], '6.0f')} "
+                      f"{fmt(med['cpurtf'], '6.0f')} {fmt(min(r['rtf'] for r in rs), '7.0f')} {sum(r['wall_s'] for r in rs):10.1f} "
+                      f"{100 * min(r['coverage'] for r in rs):7.2f}")
     print(f"\n{len(jobs)} episodes in {time.perf_counter() - t0:.0f} s with {a.workers} workers; folders under {out}")
     return 0
 
