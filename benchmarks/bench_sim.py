@@ -2,7 +2,9 @@
 
     python benchmarks/bench_sim.py [--repeat N]
 
-Prints medians (milliseconds) with the project's speed targets next to them: each figure is the lowest
+Prints medians (milliseconds) of the NumPy code and of the compiled kernels (numba, see
+``util/jit.py``), measured one after the other on the same robot, with the project's speed
+targets next to them: each figure is the lowest
 of five block medians, so that other work on a shared machine inflates it less. The world is a
 25 x 25 m office at 0.05 m (``generated:office:1:25x25`` from the catalogue when it exists,
 else a room-and-corridor building drawn here with NumPy).
@@ -98,43 +100,54 @@ def main() -> None:
     pts = [(*world.cell_to_world(int(a), int(b)), float(rng.uniform(-math.pi, math.pi))) for a, b in poses]
     it = itertools.cycle(pts)
 
-    def step() -> None:
-        px, py, pyaw = next(it)
-        robot._pose = Pose(px, py, pyaw)
-        robot.sense()
+    def measure() -> dict[str, float]:
+        def step() -> None:
+            px, py, pyaw = next(it)
+            robot._pose = Pose(px, py, pyaw)
+            robot.sense()
 
-    sense = median_ms(step, args.repeat)
+        out = {"sense": median_ms(step, args.repeat)}
+        # Sensing steps while driving: consecutive poses 0.05 m apart along the corridor, as in a run.
+        path = [(x + 0.05 * (i % 60), y, 0.0) for i in range(args.repeat)]
+        pit = itertools.cycle(path)
 
-    # Sensing steps while driving: consecutive poses 0.05 m apart along the corridor, as in a run.
-    path = [(x + 0.05 * (i % 60), y, 0.0) for i in range(args.repeat)]
-    pit = itertools.cycle(path)
+        def drive_step() -> None:
+            px, py, pyaw = next(pit)
+            robot._pose = Pose(px, py, pyaw)
+            robot.sense()
 
-    def drive_step() -> None:
-        px, py, pyaw = next(pit)
-        robot._pose = Pose(px, py, pyaw)
-        robot.sense()
+        out["drive"] = median_ms(drive_step, args.repeat)
+        out["scan"] = median_ms(lambda: robot.depth.cast(*next(it), rng), args.repeat)
+        s = robot.depth.cast(x, y, 0.0, rng)
+        out["map"] = median_ms(lambda: robot.mapper.update(s), args.repeat)
+        out["cov"] = median_ms(lambda: robot.coverage_tracker.update(*next(it)), args.repeat)
+        robot.render(x, y, 0.0)  # build the renderer once
+        out["render"] = median_ms(lambda: robot.render(*next(it)), max(20, args.repeat // 4))
 
-    sense_drive = median_ms(drive_step, args.repeat)
-    scan = median_ms(lambda: robot.depth.cast(*next(it), rng), args.repeat)
-    s = robot.depth.cast(x, y, 0.0, rng)
-    upd = median_ms(lambda: robot.mapper.update(s), args.repeat)
-    cov = median_ms(lambda: robot.coverage_tracker.update(*next(it)), args.repeat)
-    robot.render(x, y, 0.0)  # build the renderer once
-    render = median_ms(lambda: robot.render(*next(it)), max(20, args.repeat // 4))
+        def spin() -> None:
+            for _ in range(9):
+                robot.rotate(math.radians(40.0))
 
-    def spin() -> None:
-        for _ in range(9):
-            robot.rotate(math.radians(40.0))
+        out["spin"] = median_ms(spin, max(10, args.repeat // 10))
+        return out
 
-    spin_ms = median_ms(spin, max(10, args.repeat // 10))
-    print(f"{'measure':34s} {'median':>10s} {'target':>10s}")
-    print(f"{'sensing step (scan+map+coverage)':34s} {sense:8.3f} ms {'<= 1 ms':>10s}  (random poses)")
-    print(f"{'sensing step while driving':34s} {sense_drive:8.3f} ms {'<= 1 ms':>10s}  (poses 0.05 m apart)")
-    print(f"{'  depth scan (160 beams)':34s} {scan:8.3f} ms")
-    print(f"{'  mapper update':34s} {upd:8.3f} ms")
-    print(f"{'  coverage update (5 m, 360 deg)':34s} {cov:8.3f} ms")
-    print(f"{'render 640x480':34s} {render:8.3f} ms {'<= 20 ms':>10s}")
-    print(f"{'360 deg spin (9 x 40 deg)':34s} {spin_ms:8.3f} ms {'':>10s}  ({robot.sensing_steps} sensing steps so far)")
+    from vlmexplore.util import jit
+
+    with jit.numpy_only():
+        plain = measure()
+    fast = measure() if jit.enabled() else None
+    rows = [("sense", "sensing step (scan+map+coverage)", "<= 1 ms", "random poses"),
+            ("drive", "sensing step while driving", "<= 1 ms", "poses 0.05 m apart"),
+            ("scan", "  depth scan (160 beams)", "", ""), ("map", "  mapper update", "", ""),
+            ("cov", "  coverage update (5 m, 360 deg)", "", ""), ("render", "render 640x480", "<= 20 ms", ""),
+            ("spin", "360 deg spin (9 x 40 deg)", "", "")]
+    print(f"{'measure':34s} {'NumPy':>10s} {'compiled':>10s} {'ratio':>6s} {'target':>9s}")
+    for key, label, target, note in rows:
+        f = f"{fast[key]:7.3f} ms" if fast else f"{'off':>10s}"
+        ratio = f"{plain[key] / fast[key]:5.2f}x" if fast else ""
+        print(f"{label:34s} {plain[key]:7.3f} ms {f} {ratio:>6s} {target:>9s}  {note}")
+    if fast is None:
+        print("compiled kernels are off (numba missing or VLMEXPLORE_JIT=0)")
 
 
 if __name__ == "__main__":

@@ -133,3 +133,26 @@ def test_episode_records_match_numpy(tmp_path: Path) -> None:
         run(tmp_path / "numpy")
     for name in ("trajectory.csv", "coverage.csv", "decisions.jsonl"):
         assert (tmp_path / "fast" / name).read_bytes() == (tmp_path / "numpy" / name).read_bytes(), name
+
+
+def test_warm_up_loads_the_signatures_an_episode_calls(tmp_path: Path) -> None:
+    """The warm-up's arguments have the types the drive passes: after a whole episode every warmed
+    kernel still has the one signature the warm-up loaded (run in a fresh interpreter)."""
+    import subprocess
+    import sys
+
+    code = (
+        "from vlmexplore.commands.main import main\n"
+        "from vlmexplore.util import jit\n"
+        "from vlmexplore.runner.episode import warm_kernels\n"
+        "warm_kernels()\n"
+        "warmed = {k.__name__: len(k.compiled().signatures) for k in jit._REGISTRY if k.warm}\n"
+        f"main(['explore', '--world', 'aws_small_house', '--seed', '1', '--out', r'{tmp_path / 'ep'}', '--force', '--quiet'])\n"
+        "after = {k.__name__: len(k.compiled().signatures) for k in jit._REGISTRY if k.warm}\n"
+        "print(warmed, after)\n"
+        "assert warmed and all(v == 1 for v in warmed.values()), warmed\n"
+        "assert after == warmed, (warmed, after)\n"
+    )
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, check=False)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "_unknown_in_sight" in proc.stdout and "_segment_on" in proc.stdout

@@ -203,7 +203,14 @@ def visible_unknown_area(grid: OccupancyGrid, walls: np.ndarray, goal: tuple[flo
     return float(np.unique(flat).size) * res * res
 
 
-@kernel
+def _warm_sight() -> tuple[Any, ...]:
+    data = np.zeros((3, 3), np.int8)
+    data.setflags(write=False)  # as the robot's map snapshots
+    ones = np.ones(1)
+    return data, np.zeros((3, 3), bool), 1, 1, ones, ones, ones, np.int8(UNKNOWN)
+
+
+@kernel(warm=_warm_sight)
 def _unknown_in_sight(data: Any, walls: Any, r0: int, c0: int, sin_a: Any, cos_a: Any, steps: Any,
                       unknown: Any) -> int:
     """:func:`visible_unknown_area`'s rays one step at a time: the number of distinct unknown cells

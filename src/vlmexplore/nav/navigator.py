@@ -106,7 +106,7 @@ def _segment_traversable(cm: Costmap, x0: float, y0: float, x1: float, y1: float
     return bool(cm.traversable[rows.astype(np.intp), cols.astype(np.intp)].all())
 
 
-@kernel
+@kernel(warm=lambda: (np.ones((2, 2), bool), 0.0, 0.0, 0.05, 0.01, 0.01, 0.02, 0.02, 1))
 def _segment_on(traversable: Any, ox: float, oy: float, res: float, x0: float, y0: float, x1: float, y1: float,
                 n: int) -> bool:
     """:func:`_segment_traversable` one point at a time (same arithmetic)."""

@@ -165,6 +165,7 @@ def run_episode(
     })
 
     robot = SimRobot(world, cfg, np.random.default_rng([spec.seed, 1]), Pose(*start))
+    warm_kernels()
     rec = EpisodeRecorder(out_dir=out_dir)
     rec.open()
     rule = StopRule(cfg.limits, robot, lambda: rec.decisions, progress=robot.coverage)
@@ -268,3 +269,14 @@ def vlm_summary(vlm: dict[str, Any] | None) -> str:
 
 __all__ = ["EpisodeSpec", "build_method", "build_selector", "default_run_dir", "drive", "make_run_config",
            "new_run_dir", "run_episode", "summary_line"]
+
+
+def warm_kernels() -> None:
+    """Load the compiled kernels the drive will call (a few milliseconds each, the first time in a
+    process) before its clock starts; the robot's first sensing step has loaded its own."""
+    import vlmexplore.core.frontiers  # noqa: F401  (the modules that register kernels)
+    import vlmexplore.nav.navigator  # noqa: F401
+    import vlmexplore.sim.kernels  # noqa: F401
+    from vlmexplore.util import jit
+
+    jit.warm_up()

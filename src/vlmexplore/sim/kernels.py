@@ -148,7 +148,13 @@ def reveal(blocked: Any, flat_off: Any, rows: Any, base: int, start: int, inner:
     return count
 
 
-@kernel
+def _warm_entries() -> tuple[Any, ...]:
+    t_enter = np.zeros((1, 1), np.float32)
+    t_enter.setflags(write=False)  # as the ray table's
+    return t_enter, np.zeros(1, np.int64), np.zeros(1, np.int64), np.ones(1, np.float32), 1, np.ones(1, np.int64)
+
+
+@kernel(warm=_warm_entries)
 def entries_within(t_enter: Any, dirs: Any, beams: Any, reach: Any, k: int, cap: Any) -> Any:
     """For each beam ``beams[i]``: how many of its walk's first ``k`` entries are entered
     nearer than ``reach[i]`` (entry distances grow along a walk), at most ``cap[beams[i]]``."""

@@ -53,11 +53,19 @@ def numpy_only() -> Iterator[None]:
         _STATE["off"] = was
 
 
-class Kernel:
-    """A function compiled on first use; :meth:`compiled` is None where the NumPy code must run."""
+_REGISTRY: list[Kernel] = []
 
-    def __init__(self, fn: Callable[..., Any]) -> None:
+
+class Kernel:
+    """A function compiled on first use; :meth:`compiled` is None where the NumPy code must run.
+
+    ``warm`` gives arguments of the types the real calls pass: :func:`warm_up` calls the kernel
+    with them, so that loading its machine code (a few milliseconds) happens before a timed run."""
+
+    def __init__(self, fn: Callable[..., Any], warm: Callable[[], tuple[Any, ...]] | None = None) -> None:
         self.py_func = fn
+        self.warm = warm
+        _REGISTRY.append(self)
         self.__doc__ = fn.__doc__
         self.__name__ = fn.__name__
         self._compiled: Any = None
@@ -78,6 +86,18 @@ class Kernel:
         return self._compiled
 
 
-def kernel(fn: Callable[..., Any]) -> Kernel:
-    """Mark ``fn`` (numba-compilable Python) as a kernel."""
-    return Kernel(fn)
+def kernel(fn: Callable[..., Any] | None = None, *,
+           warm: Callable[[], tuple[Any, ...]] | None = None) -> Any:
+    """Mark ``fn`` (numba-compilable Python) as a kernel: ``@kernel`` or ``@kernel(warm=...)``."""
+    if fn is None:
+        return lambda f: Kernel(f, warm)
+    return Kernel(fn, warm)
+
+
+def warm_up() -> None:
+    """Load (or compile) every imported kernel that says how to call it."""
+    for k in _REGISTRY:
+        if k.warm is not None:
+            fn = k.compiled()
+            if fn is not None:
+                fn(*k.warm())
