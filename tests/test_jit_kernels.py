@@ -156,3 +156,23 @@ def test_warm_up_loads_the_signatures_an_episode_calls(tmp_path: Path) -> None:
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, check=False)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "_unknown_in_sight" in proc.stdout and "_segment_on" in proc.stdout
+
+
+def test_rrt_segment_walk_matches_numpy() -> None:
+    from vlmexplore.methods.nbv import segment_check
+
+    grid, _ = _explored(5)
+    rng = np.random.default_rng(2)
+    x0, y0 = grid.origin[0], grid.origin[1]
+    w, h = grid.width * grid.resolution, grid.height * grid.resolution
+    free = np.argwhere(grid.data == 0)
+    cells = free[rng.integers(0, len(free), 2000)]
+    near = np.column_stack([x0 + (cells[:, 1] + 0.5) * grid.resolution, y0 + (cells[:, 0] + 0.5) * grid.resolution])
+    near = np.vstack([near, np.column_stack([x0 + rng.uniform(0, w, 300), y0 + rng.uniform(0, h, 300)])])
+    new = near + rng.normal(0.0, 1.5, near.shape)
+    new[:20] = near[:20]  # zero-length segments
+    fast = segment_check(grid, near, new)
+    with jit.numpy_only():
+        ref = segment_check(grid, near, new)
+    assert _same(fast, ref)
+    assert set(fast[0].tolist()) == {-1, 0, 1}

@@ -51,6 +51,7 @@ from vlmexplore.methods.explore_lite import StallReport, plannable_field
 from vlmexplore.nav.gridops import blocked_mask, reachable_goal, unknown_area_at
 from vlmexplore.runner.record import EpisodeRecorder, StopCheck
 from vlmexplore.runner.terminations import STUCK
+from vlmexplore.util.jit import kernel
 
 RRT_CATCH_UP_S = 10.0  # the detectors sample at most this much robot time's worth in one round
 
@@ -118,6 +119,10 @@ def segment_check(grid: OccupancyGrid, near: np.ndarray, new: np.ndarray) -> tup
         return status, end
     u = np.divide(delta, d[:, None], out=np.zeros_like(delta), where=d[:, None] > 0)
     k = np.arange(1, steps + 1, dtype=float) * res
+    walk = _walk_segments.compiled()
+    if walk is not None:
+        walk(grid.data, float(grid.origin[0]), float(grid.origin[1]), float(res), near, u, d, k, status, end)
+        return status, end
     along = np.minimum(k[None, :], d[:, None])  # steps past ``new`` stay on it, as Steer() does
     px = near[:, 0, None] + u[:, 0, None] * along
     py = near[:, 1, None] + u[:, 1, None] * along
@@ -138,6 +143,43 @@ def segment_check(grid: OccupancyGrid, near: np.ndarray, new: np.ndarray) -> tup
     end[hit, 0] = px[idx[hit], first[hit]]
     end[hit, 1] = py[idx[hit], first[hit]]
     return status, end
+
+
+def _warm_walk() -> tuple[Any, ...]:
+    data = np.zeros((2, 2), np.int8)
+    data.setflags(write=False)  # as the robot's map snapshots
+    pts = np.zeros((1, 2))
+    return data, 0.0, 0.0, 0.05, pts, pts, np.ones(1), np.ones(1), np.ones(1, np.int8), pts.copy()
+
+
+@kernel(warm=_warm_walk)
+def _walk_segments(data: Any, ox: float, oy: float, res: float, near: Any, u: Any, d: Any, k: Any,
+                   status: Any, end: Any) -> None:
+    """:func:`segment_check`'s walk one segment at a time, to its first unknown cell (same
+    arithmetic); fills ``status`` (all 1 on entry) and ``end`` (the new points on entry)."""
+    h, w = data.shape
+    for i in range(near.shape[0]):
+        occ_before = False
+        any_occ = False
+        for j in range(k.shape[0]):
+            along = min(k[j], d[i])
+            px = near[i, 0] + u[i, 0] * along
+            py = near[i, 1] + u[i, 1] * along
+            c = math.floor((px - ox) / res)
+            r = math.floor((py - oy) / res)
+            v = data[r, c] if 0 <= r < h and 0 <= c < w else OCCUPIED
+            if v == UNKNOWN:
+                status[i] = 0 if occ_before else -1
+                if not occ_before:
+                    end[i, 0] = px
+                    end[i, 1] = py
+                break
+            if v == OCCUPIED:
+                any_occ = True
+                occ_before = True
+        else:
+            if any_occ:
+                status[i] = 0
 
 
 def steer(near: np.ndarray, target: np.ndarray, eta: float) -> np.ndarray:
