@@ -41,6 +41,14 @@ OPTIONS: dict[str, list[str]] = {
     "area1_apm0.25": ["loop.sweep_candidates=5", "frontier.min_new_area_m2=1.0", "loop.sweep_min_area_per_m=0.25"],
     "area1_apm0.5": ["loop.sweep_candidates=5", "frontier.min_new_area_m2=1.0", "loop.sweep_min_area_per_m=0.5"],
     "area1_path_bt": ["loop.sweep_candidates=5", "frontier.min_new_area_m2=1.0", "loop.backtrack_order=path"],
+    # distance to 99 %: the four rules of the default preset (docs/decisions.md), all off, and each one off
+    "metres_off": ["frontier.max_path_m=0", "loop.backtrack_to=decision_point", "loop.stop_when_worthless=false",
+                   "loop.sweep_worth_share=0"],
+    "metres_on": [],
+    "no_max_path": ["frontier.max_path_m=0"],
+    "backtrack_dp": ["loop.backtrack_to=decision_point"],
+    "no_stop_seen": ["loop.stop_when_worthless=false"],
+    "no_worth_share": ["loop.sweep_worth_share=0"],
 }
 
 

@@ -21,7 +21,7 @@ import pytest
 from fakes.robot import ScriptedRobot, fill, pocket, walled_grid
 from vlmexplore.core.config import Config
 from vlmexplore.core.grid import FREE, OCCUPIED, OccupancyGrid
-from vlmexplore.core.ports import Choice, DecisionContext, DecisionRecord, NavReason, Pose
+from vlmexplore.core.ports import Choice, DecisionContext, DecisionRecord, NavReason, NavResult, Pose
 from vlmexplore.methods.frontier_loop import FrontierLoop
 from vlmexplore.runner.record import EpisodeRecorder
 
@@ -37,6 +37,7 @@ SETTINGS: dict[str, Any] = {
     "frontier.drop_zero_area": False,
     "frontier.min_new_area_m2": 0.0,  # every frontier counts, however little unknown it shows
     "frontier.new_area_range_m": 5.0,
+    "frontier.max_path_m": 0.0,  # the radius alone decides
     "loop.scan_turns": 9,
     "loop.scan_step_deg": 40.0,
     "loop.scan_on_goal": True,
@@ -49,10 +50,14 @@ SETTINGS: dict[str, Any] = {
     "loop.final_sweep_radius_m": 60.0,
     "loop.face_frontier_yaw": False,
     "loop.max_consecutive_failures": 25,
+    "loop.backtrack_to": "decision_point",
     "loop.backtrack_order": "euclidean",
     "loop.backtrack_pop_picked": False,  # a decision point stays listed until found dead
     "loop.backtrack_via_graph": False,
     "loop.sweep_candidates": 1,  # the final sweep drives to its nearest frontier
+    "loop.sweep_min_area_per_m": 0.0,
+    "loop.sweep_worth_share": 0.0,
+    "loop.stop_when_worthless": False,
     "limits.max_iterations": 500,
     "limits.max_decisions": 500,
     # the planner behind the final sweep's path lengths
@@ -153,6 +158,9 @@ class Run:
 
     def blacklisted(self, p: Point) -> bool:
         return any(near(p, q) for q in self.loop.blacklist.points)
+
+    def goals_by_kind(self) -> dict[str, int]:
+        return self.loop.goals
 
 
 def run_loop(tmp_path: Path, robot: ScriptedRobot, cfg: Config | None = None,
@@ -535,3 +543,103 @@ def test_min_new_area_skips_a_frontier_that_can_reveal_almost_nothing(
     assert r.went_to() == ([A] if offered else [])
     assert (r.loop.skipped_small > 0) is not offered
     assert r.end == "complete"
+
+
+# ---------------------------------------------------------------------------------- wasted metres
+def test_max_path_m_leaves_a_frontier_behind_a_wall_to_the_final_sweep(tmp_path: Path) -> None:
+    # A is 0.8 m from S in a straight line, but a wall between them, open at the top, makes the
+    # path about 5 m long.
+    def walled() -> ScriptedRobot:
+        robot = world(A)
+        fill(robot.grid, (1.45, 0.05, 1.55, 4.5), OCCUPIED)
+        return robot
+
+    r = run_loop(tmp_path / "radius", walled())
+    assert [d["kind"] for d in r.decisions] == ["single"] and r.went_to() == [A]  # the radius alone
+    r = run_loop(tmp_path / "path", walled(), cfg=config(frontier__max_path_m=2.0))
+    assert r.went_to() == [] and r.end == "complete"  # not near by path; no sweep
+    r = run_loop(tmp_path / "sweep", walled(), cfg=config(frontier__max_path_m=2.0, loop__final_sweep=True))
+    assert [d["kind"] for d in r.decisions] == ["sweep"] and r.went_to() == [A]
+
+
+def test_max_path_m_keeps_near_frontiers_and_gives_the_selector_their_path_lengths(tmp_path: Path) -> None:
+    robot = world(A, B)
+    r = run_loop(tmp_path, robot, cfg=config(frontier__max_path_m=2.0), selector=ScriptedSelector([B]))
+    assert r.selector.offered()[0] == [A, B]
+    d = r.selector.asked[0].path_distances()
+    assert len(d) == 2 and all(0.7 < x < 1.0 for x in d)  # 0.8 m each, on the planner's 8-connected cells
+    assert r.decisions[0]["path_distances"] == d
+
+
+def test_a_decision_point_with_its_frontier_only_behind_a_wall_is_dead_under_max_path_m(tmp_path: Path) -> None:
+    # D1's frontier P1 is 0.7 m away in a straight line, beyond a wall; the path is about 5 m.
+    R, D1, P1 = (4.05, 4.05), (1.05, 1.05), (1.75, 1.05)
+    robot = world(P1, start=R)
+    fill(robot.grid, (1.35, 0.05, 1.45, 3.0), OCCUPIED)
+    r = run_loop(tmp_path, robot, cfg=config(frontier__max_path_m=2.0), seed_dps=(D1,))
+    assert r.went_to() == [] and r.points("dp_removed") == [D1]
+
+
+def test_backtrack_to_sweep_drives_to_the_nearest_frontier_by_path_not_to_a_decision_point(tmp_path: Path) -> None:
+    R, D1, P1 = (3.05, 3.05), (3.05, 1.55), (3.05, 0.85)
+    robot = world(P1, start=R)
+    r = run_loop(tmp_path, robot, cfg=config(loop__backtrack_to="sweep", loop__final_sweep=True), seed_dps=(D1,))
+    assert r.went_to() == [P1] and r.end == "complete"
+    assert r.events("backtrack") == [] and r.goals_by_kind()["sweep"] == 1
+
+
+@dataclass
+class SteppingRobot(ScriptedRobot):
+    """Drives in ``step_m`` steps, asking the monitor after each, and reveals ``box`` once it has
+    driven past ``reveal_after_m`` of a drive (what it sees on the way)."""
+
+    step_m: float = 0.1
+    reveal_after_m: float = math.inf
+    box: tuple[float, float, float, float] | None = None
+
+    def navigate(self, x: float, y: float, yaw: float | None = None, monitor: Any = None) -> Any:
+        self.calls.append(("navigate", (x, y)))
+        x0, y0 = self._pose.x, self._pose.y
+        total = math.hypot(x - x0, y - y0)
+        n = max(1, math.ceil(total / self.step_m))
+        for i in range(1, n + 1):
+            f = i / n
+            self._pose = Pose(x0 + f * (x - x0), y0 + f * (y - y0), self._pose.yaw)
+            self.driven_m += total / n
+            self.clock_s += total / n / self.speed_mps
+            if self.box is not None and f * total >= self.reveal_after_m:
+                fill(self.grid, self.box, FREE)
+                self.box = None
+            if i < n and monitor is not None and monitor():
+                return NavResult(False, "cancelled", distance_m=f * total)
+        return NavResult(True, "reached", distance_m=total)
+
+
+@pytest.mark.parametrize("stop_early", [False, True])
+def test_stop_when_worthless_ends_a_drive_once_the_goal_was_seen_on_the_way(tmp_path: Path, stop_early: bool) -> None:
+    goal = (4.05, 2.05)  # 3 m east of S, in one straight drive
+    robot = SteppingRobot(walled_grid(6.0, 6.0, 0.1), start=Pose(*S, 0.0), reveal_after_m=1.0)
+    robot.box = pocket(robot.grid, *goal, cells=3)  # 0.49 m2 of unknown, all seen after 1 m
+    cfg = config(frontier__max_distance_m=4.0, frontier__min_new_area_m2=0.2, loop__stop_when_worthless=stop_early)
+    r = run_loop(tmp_path, robot, cfg=cfg)
+    (nav,) = r.events("nav")
+    if stop_early:
+        assert nav["success"] and nav["reason"] == "seen_on_the_way"
+        assert 1.0 <= robot.driven_m <= 1.0 + 0.4 + 0.1 + 1e-9  # stopped at the next check
+        assert not r.blacklisted(pt(nav["goal"]))  # worth nothing now, so skipped anyway
+    else:
+        assert nav["reason"] == "reached" and robot.driven_m > 2.5
+    assert r.end == "complete"
+
+
+@pytest.mark.parametrize(("share", "driven"), [(0.0, False), (0.01, True)])
+def test_sweep_worth_share_drives_to_a_far_frontier_holding_a_fair_share_of_the_map(
+        tmp_path: Path, share: float, driven: bool) -> None:
+    robot = world()
+    box = pocket(robot.grid, *F, cells=3)  # 0.49 m2 of unknown, about 1.4 % of the 34 m2 mapped
+    robot.reveal_on_reach(F, box)
+    cfg = config(loop__final_sweep=True, frontier__min_new_area_m2=0.2, loop__sweep_min_area_per_m=10.0,
+                 loop__sweep_worth_share=share)
+    r = run_loop(tmp_path, robot, cfg=cfg)
+    assert bool(r.went_to()) is driven
+    assert len(r.events("sweep_not_worth")) == (0 if driven else 1)

@@ -259,9 +259,12 @@ def test_explores_a_world_over_ros_to_the_simulators_coverage(ros, tmp_path):
         got = wire.get(m["caption"])
         assert got is not None, f"not received: {m['caption']}"
         assert got["labels"] == m["labels"] and got["goal"] == m["goal"]
-    # The blacklist shown after each navigation grows with the goals tried.
+    # The blacklist shown after each navigation grows with the goals tried (reached or failed; a
+    # drive that ended because its goal was seen on the way leaves it off: loop.stop_when_worthless).
     navs = [m for m in published if m["trigger"] == "nav"]
-    assert navs and len(navs[-1]["blacklist"]) >= len(decisions) - 1
+    tried = [e for e in _jsonl(tmp_path / "ep" / "decisions.jsonl")
+             if e.get("event") == "nav" and e["reason"] not in ("seen_on_the_way", "cancelled")]
+    assert navs and len(navs[-1]["blacklist"]) >= len(tried) - 1
 
 
 def test_wrong_map_topic_is_a_clear_bounded_failure(ros, tmp_path):

@@ -40,6 +40,7 @@ BlacklistMode = Literal["radius", "grid"]
 DistanceTo = Literal["goal", "nearest_point"]
 InvalidReplyRule = Literal["fallback", "blacklist_all"]
 BacktrackOrder = Literal["euclidean", "path"]
+BacktrackTo = Literal["decision_point", "sweep"]
 RolloutBase = Literal["nearest", "random", "gain"]
 TourSolver = Literal["elkai", "greedy"]
 RetryErrors = Literal["transient", "all"]
@@ -133,6 +134,7 @@ class FrontierConfig:
     retarget_blacklisted: bool = True  # a long frontier whose goal is blacklisted gets a new goal on its points outside the blacklist (paper: the frontier is lost)
     drop_zero_area: bool = False  # drop contours of zero moment area, i.e. one-cell-thick lines (paper code: true)
     distance_to: DistanceTo = "goal"  # the radius test and order measure to the "goal" (paper) or the frontier's "nearest_point"
+    max_path_m: float = num(4.5, 0.0, 1000.0, zero_ok=True)  # a frontier within the radius is a candidate only when its path is no longer than this (0 = off; paper: off, Euclidean only)
 
 
 @dataclass
@@ -151,10 +153,13 @@ class LoopConfig:
     rescan_min_move_m: float = num(0.25, 0.0, 100.0)  # scan again only after moving more than this since the last scan (code: every iteration)
     dp_merge_radius_m: float = num(0.3, 0.0, 100.0)  # no new decision point within this of an existing one; also "standing on it"
     max_consecutive_failures: int = num(25, 1, 100000)  # "stuck" after this many navigation failures in a row
+    backtrack_to: BacktrackTo = "sweep"  # with no frontier near: back to a "decision_point" (paper), or straight to the final "sweep"'s nearest frontiers by path
     backtrack_order: BacktrackOrder = "euclidean"  # decision points nearest first by "euclidean" distance (paper) or "path" length
     backtrack_pop_picked: bool = False  # remove a decision point from the list when it is picked (paper code: true)
     backtrack_via_graph: bool = False  # arrive with the yaw of the visited-vertex graph's last edge (paper code: true)
+    stop_when_worthless: bool = True  # stop driving to a frontier goal once it can reveal less than frontier.min_new_area_m2 (its unknown was seen on the way; paper: drives on)
     sweep_min_area_per_m: float = num(0.25, 0.0, 100.0, zero_ok=True)  # a far frontier is worth the drive when it can reveal this many m^2 per metre of path (0 = always; needs frontier.min_new_area_m2 > 0)
+    sweep_worth_share: float = num(0.01, 0.0, 1.0, zero_ok=True)  # ... but always when it can reveal at least this share of the free area mapped so far (0 = off)
     sweep_candidates: int = num(5, 1, 100)  # the final sweep offers its k nearest (by path) frontiers; 2+ = a decision for the selector
 
 
@@ -303,6 +308,9 @@ class TourConfig:
     fallback_viewpoint: bool = True  # a cluster with no ring viewpoint gets its nearest reachable cell
     replan_period_s: float = num(1.0, 0.05, 3600.0)  # how often the target cluster is checked while driving
     replan_fraction: float = num(0.5, 0.01, 1.0)  # re-plan once this fraction of the target cluster is no longer frontier
+    replan_min_m: float = num(0.0, 0.01, 100.0, zero_ok=True)  # ... but not before the robot has driven this far since the last plan (0 = at once); a blocked viewpoint re-plans at once
+    replan_view_cells: int = num(0, 1, 100000, zero_ok=True)  # ... nor while the target viewpoint still sees this many frontier cells in its field of view (0 = off)
+    robot_path_cell_m: float = num(0.0, 0.01, 5.0, zero_ok=True)  # cell size of the grid the robot-to-viewpoint path costs are computed on (0 = the map's own cells)
     path_cell_m: float = num(0.15, 0.01, 5.0)  # cell size of the grid the pairwise path costs are computed on
     solver: TourSolver = "elkai"  # "elkai" (LKH) or "greedy" (nearest neighbour + 2-opt)
     elkai_runs: int = num(5, 1, 1000)
@@ -335,6 +343,10 @@ class Config:
 PAPER_OVERRIDES: dict[str, Any] = {
     "frontier.min_new_area_m2": 0.0,  # every frontier counts, however little it can reveal
     "loop.sweep_min_area_per_m": 0.0,
+    "loop.sweep_worth_share": 0.0,
+    "frontier.max_path_m": 0.0,  # the code's filter is the Euclidean radius alone
+    "loop.backtrack_to": "decision_point",  # the code backtracks to the nearest decision point
+    "loop.stop_when_worthless": False,  # and drives every goal to its end
     "frontier.retarget_blacklisted": False,  # the code drops a frontier whose midpoint is blacklisted
     "frontier.drop_zero_area": True,  # the code's midpoint is None for a zero-area contour: dropped
     "frontier.snap_goal": False,  # the code's goal and distance are the contour's moment centroid

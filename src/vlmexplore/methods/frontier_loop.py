@@ -11,6 +11,14 @@ one; detect and filter frontiers; then
   selector as a decision point.
 A chosen frontier's goal is blacklisted after the robot reaches it and after navigation fails.
 
+The ``default`` preset departs from the code in four ways that save metres (docs/PARAMETERS.md):
+a frontier near in a straight line is a candidate only when its path is short too
+(``frontier.max_path_m``); with no candidate near, the robot goes straight to the sweep's nearest
+frontiers by path instead of back to a decision point (``loop.backtrack_to``); a drive ends as
+soon as its goal can reveal almost nothing more (``loop.stop_when_worthless``); and the sweep's
+worth-the-drive rule never leaves a frontier holding a fair share of the map
+(``loop.sweep_worth_share``).
+
 Every goal the robot drives to is counted by how it was chosen (``goals`` in result.json): by the
 selector at a decision point (``decision_point``, or ``sweep_decision`` at a final sweep), as the
 only candidate (``single``), by the final sweep handing one candidate (``sweep``), or by
@@ -56,6 +64,20 @@ from vlmexplore.nav.planner import Planner
 from vlmexplore.runner.record import GOAL_KINDS, SELECTOR_KINDS, EpisodeRecorder, StopCheck, frontier_summary
 
 log = logging.getLogger(__name__)
+
+_SEEN_CHECK_M = 0.4  # driven metres between two checks of loop.stop_when_worthless (two sensing steps)
+
+
+class _SeenCheck:
+    """Asked during a drive: has the goal been seen on the way? (``loop.stop_when_worthless``)"""
+
+    def __init__(self, test: Callable[[], bool]) -> None:
+        self.test = test
+        self.seen = False
+
+    def check(self) -> bool:
+        self.seen = self.test()
+        return self.seen
 
 
 
@@ -153,19 +175,9 @@ class FrontierLoop:
         fcfg = self.cfg.frontier
         if fcfg.min_new_area_m2 <= 0:
             return None
-        if self._area_cache[0] is not grid:
-            walls = inflate(grid.data == OCCUPIED, self.cfg.sim.robot_radius_m / grid.resolution)
-            self._area_cache = (grid, walls, {})
-        _, walls, areas = self._area_cache
 
         def worthless(goal: tuple[float, float]) -> bool:
-            key = (round(goal[0], 3), round(goal[1], 3))
-            if key not in areas:
-                areas[key] = visible_unknown_area(grid, walls, goal, fcfg.new_area_range_m,
-                                                  reach_m=self.cfg.nav.goal_snap_m)
-                if areas[key] < fcfg.min_new_area_m2:
-                    self.skipped_small += 1
-            return areas[key] < fcfg.min_new_area_m2
+            return self._area_now(grid, goal, count=True) < fcfg.min_new_area_m2
 
         return worthless
 
@@ -173,16 +185,69 @@ class FrontierLoop:
                    limit: int | None = None) -> list[Frontier]:
         return self._find(grid, x, y, radius, limit)[0]
 
-    def _navigate(self, robot: Robot, stop: StopCheck, x: float, y: float, yaw: float | None) -> NavResult:
+    def _near_frontiers(self, robot: Robot, grid: OccupancyGrid, x: float, y: float,
+                        radius: float | None = None) -> tuple[list[Frontier], list[float] | None]:
+        """The candidates at (x, y): frontiers within the radius, nearest first, at most
+        ``frontier.max_frontiers``. With ``frontier.max_path_m`` > 0 only those whose path from
+        (x, y) is at most that long (a frontier a wall's width away can be a long drive round);
+        then their path lengths come back too (else None). When no frontier within the radius
+        has a path at all (a robot the map shows boxed in), the radius alone decides, as without
+        the rule."""
+        limit_m = self.cfg.frontier.max_path_m
+        if limit_m <= 0:
+            return self._frontiers(grid, x, y, radius), None
+        near = self._frontiers(grid, x, y, radius, limit=10_000)
+        if not near:
+            return near, []
+        dists = self._planner(robot).path_lengths((x, y), [f.goal for f in near], snap_m=self.cfg.nav.goal_snap_m)
+        if not any(math.isfinite(d) for d in dists):
+            k = self.cfg.frontier.max_frontiers
+            return [replace(f, index=j) for j, f in enumerate(near[:k])], dists[:k]
+        keep = [i for i, d in enumerate(dists) if d <= limit_m][: self.cfg.frontier.max_frontiers]
+        return [replace(near[i], index=j) for j, i in enumerate(keep)], [dists[i] for i in keep]
+
+    def _navigate(self, robot: Robot, stop: StopCheck, x: float, y: float, yaw: float | None,
+                  seen: _SeenCheck | None = None) -> NavResult:
+        """Drive to (x, y); ``seen`` (asked every ``_SEEN_CHECK_M`` of driving) ends the drive early,
+        as ``cancelled``, when it says so."""
         step = self.cfg.sim.trajectory_log_every_m
+        next_check = [robot.odometer() + _SEEN_CHECK_M]
 
         def monitor() -> bool:
             self._note_pose(robot, step)
-            return stop() is not None
+            if stop() is not None:
+                return True
+            if seen is not None and robot.odometer() >= next_check[0]:
+                next_check[0] = robot.odometer() + _SEEN_CHECK_M
+                return seen.check()
+            return False
 
         res = robot.navigate(x, y, yaw, monitor)
         self._note_pose(robot)
         return res
+
+    def _seen_check(self, robot: Robot, goal: tuple[float, float]) -> _SeenCheck | None:
+        """With ``loop.stop_when_worthless`` (and ``frontier.min_new_area_m2`` > 0): a test, asked
+        during the drive to ``goal``, whether the goal can still reveal that much on the robot's
+        current map; when it cannot, what the robot drove there to see was seen on the way."""
+        if not self.cfg.loop.stop_when_worthless or self.cfg.frontier.min_new_area_m2 <= 0:
+            return None
+        return _SeenCheck(lambda: self._area_now(robot.occupancy(), goal) < self.cfg.frontier.min_new_area_m2)
+
+    def _area_now(self, grid: OccupancyGrid, goal: tuple[float, float], count: bool = False) -> float:
+        """The unknown area ``goal`` can reveal on ``grid`` (cached per map snapshot); ``count``: a
+        goal found worth nothing counts in ``frontiers_skipped_small`` (once per snapshot)."""
+        fcfg = self.cfg.frontier
+        if self._area_cache[0] is not grid:
+            walls = inflate(grid.data == OCCUPIED, self.cfg.sim.robot_radius_m / grid.resolution)
+            self._area_cache = (grid, walls, {})
+        _, walls, areas = self._area_cache
+        key = (round(goal[0], 3), round(goal[1], 3))
+        if key not in areas:
+            areas[key] = visible_unknown_area(grid, walls, goal, fcfg.new_area_range_m, reach_m=self.cfg.nav.goal_snap_m)
+            if count and areas[key] < fcfg.min_new_area_m2:
+                self.skipped_small += 1
+        return float(areas[key])
 
     def _context(self, robot: Robot, rec: EpisodeRecorder, step: int, pose: Pose, grid: OccupancyGrid,
                  cands: list[Frontier], kind: str) -> tuple[DecisionContext, dict[str, list[float]]]:
@@ -220,12 +285,19 @@ class FrontierLoop:
         yaw = facing_unknown_yaw(grid, f) if self.cfg.loop.face_frontier_yaw else None
         rec.goal = f.goal
         self.goals[kind] += 1
-        res = self._navigate(robot, stop, f.goal[0], f.goal[1], yaw)
-        if res.reason != "cancelled":
+        seen = self._seen_check(robot, f.goal)
+        res = self._navigate(robot, stop, f.goal[0], f.goal[1], yaw, seen)
+        reason: str = res.reason
+        if res.reason == "cancelled" and seen is not None and seen.seen:
+            # Seen from the way there: as good as reached. Not blacklisted: the frontier rules
+            # already skip it while it is worth nothing, and a frontier that grows again is offered.
+            res = replace(res, success=True, reason="reached")
+            reason = "seen_on_the_way"
+        elif res.reason != "cancelled":
             self.blacklist.add(f.goal)  # after success and after failure, as the paper
         rec.blacklist = list(self.blacklist.points)
         rec.event({"event": "nav", "decision": decision_no, "goal": list(f.goal), "success": res.success,
-                   "reason": res.reason, "distance_m": res.distance_m, "duration_s": res.duration_s,
+                   "reason": reason, "distance_m": res.distance_m, "duration_s": res.duration_s,
                    "t": robot.now()})
         self.failures = self.failures + 1 if not res.success else 0
         return res
@@ -256,7 +328,7 @@ class FrontierLoop:
                 self.scan(robot, rec)
                 p = self._note_pose(robot)
         grid = robot.occupancy()
-        cands = self._frontiers(grid, p.x, p.y)
+        cands, dists = self._near_frontiers(robot, grid, p.x, p.y)
         rec.frontiers = cands
         if not cands:
             target = self._backtrack_target(robot, rec, grid, p)
@@ -285,16 +357,19 @@ class FrontierLoop:
                 self.dps.push((p.x, p.y))
             self.decision_points_seen += 1
             rec.decision_points = list(self.dps.points)
-            self._decide(robot, rec, stop, p, grid, cands, "decision_point")
+            self._decide(robot, rec, stop, p, grid, cands, "decision_point", dists)
         if self.failures >= cfg.loop.max_consecutive_failures:
             return "stuck"
         return None
 
     def _decide(self, robot: Robot, rec: EpisodeRecorder, stop: StopCheck, p: Pose, grid: OccupancyGrid,
-                cands: list[Frontier], kind: str) -> None:
-        """Ask the selector among 2+ candidates, record the decision, then act on it."""
+                cands: list[Frontier], kind: str, dists: list[float] | None = None) -> None:
+        """Ask the selector among 2+ candidates, record the decision, then act on it. ``dists``:
+        the candidates' path lengths when already known (what ``ctx.path_distances()`` returns)."""
         n = rec.decisions + 1
         ctx, cache = self._context(robot, rec, n, p, grid, cands, kind)
+        if dists is not None:
+            cache["d"] = list(dists)
         choice = self._choose(ctx)
         if choice.latency_s > 0:
             robot.wait(choice.latency_s)
@@ -358,9 +433,8 @@ class FrontierLoop:
     def _backtrack_target(self, robot: Robot, rec: EpisodeRecorder, grid: OccupancyGrid,
                           p: Pose) -> _Backtrack | _Sweep | None:
         lcfg = self.cfg.loop
-        for dp in self._dp_order(robot, p):
-            if math.hypot(dp[0] - p.x, dp[1] - p.y) < lcfg.dp_merge_radius_m or not self._frontiers(
-                    grid, dp[0], dp[1], radius=lcfg.backtrack_check_radius_m, limit=1):
+        for dp in self._dp_order(robot, p) if lcfg.backtrack_to == "decision_point" else []:
+            if math.hypot(dp[0] - p.x, dp[1] - p.y) < lcfg.dp_merge_radius_m or not self._dp_alive(robot, grid, dp):
                 # Dead (no frontier left near it), or we are standing on it and see none: remove.
                 self.dps.remove(dp)
                 rec.event({"event": "dp_removed", "point": list(dp), "t": robot.now()})
@@ -387,10 +461,14 @@ class FrontierLoop:
         if lcfg.sweep_min_area_per_m > 0 and self._area_cache[0] is grid:
             # The end of the episode: a far frontier is only worth the drive when what it can
             # reveal pays for the metres to get there (areas come from frontier.min_new_area_m2).
+            # A frontier that can reveal a fair share of what is mapped (loop.sweep_worth_share)
+            # is worth any drive: the coverage it holds matters more than the metres.
             areas = self._area_cache[2]
+            enough = (lcfg.sweep_worth_share * float(np.count_nonzero(grid.data == FREE)) * grid.resolution ** 2
+                      if lcfg.sweep_worth_share > 0 else math.inf)
             worth = [i for i in order
                      if areas.get((round(far[i].goal[0], 3), round(far[i].goal[1], 3)), math.inf)
-                     >= lcfg.sweep_min_area_per_m * max(1.0, dists[i])]
+                     >= min(enough, lcfg.sweep_min_area_per_m * max(1.0, dists[i]))]
             if not worth:
                 rec.event({"event": "sweep_not_worth", "goals": [list(far[i].goal) for i in order],
                            "path_m": [dists[i] for i in order], "t": robot.now()})
@@ -400,6 +478,14 @@ class FrontierLoop:
         picked = [replace(far[i], index=j) for j, i in enumerate(order[:k])]
         rec.event({"event": "final_sweep", "candidates": len(far), "offered": len(picked), "t": robot.now()})
         return _Sweep(picked)
+
+    def _dp_alive(self, robot: Robot, grid: OccupancyGrid, dp: tuple[float, float]) -> bool:
+        """A decision point is alive while a frontier lies within ``loop.backtrack_check_radius_m``
+        of it (and, with ``frontier.max_path_m``, within that path length of it)."""
+        radius = self.cfg.loop.backtrack_check_radius_m
+        if self.cfg.frontier.max_path_m <= 0:
+            return bool(self._frontiers(grid, dp[0], dp[1], radius=radius, limit=1))
+        return bool(self._near_frontiers(robot, grid, dp[0], dp[1], radius=radius)[0])
 
     def _graph_yaw(self, p: Pose, dp: tuple[float, float]) -> float | None:
         """The paper's code drives to a decision point along the graph of visited vertices (scan
