@@ -134,7 +134,7 @@ class FrontierConfig:
     retarget_blacklisted: bool = True  # a long frontier whose goal is blacklisted gets a new goal on its points outside the blacklist (paper: the frontier is lost)
     drop_zero_area: bool = False  # drop contours of zero moment area, i.e. one-cell-thick lines (paper code: true)
     distance_to: DistanceTo = "goal"  # the radius test and order measure to the "goal" (paper) or the frontier's "nearest_point"
-    max_path_m: float = num(4.5, 0.0, 1000.0, zero_ok=True)  # a frontier within the radius is a candidate only when its path is no longer than this (0 = off; paper: off, Euclidean only)
+    max_path_m: float = num(3.0, 0.0, 1000.0, zero_ok=True)  # a frontier within the radius is a candidate only when its path is no longer than this (0 = off; paper: off, Euclidean only)
 
 
 @dataclass
