@@ -1,20 +1,24 @@
 """Distance against the oracle and speed, per world and method; optionally two code trees side by side.
 
-    python benchmarks/bench_ratios.py [--worlds-dir DIR] [--generated SPEC,...] [--methods nearest,tour]
+    python benchmarks/bench_ratios.py [--worlds-dir DIR] [--generated set5|set20|SPEC,...] [--methods nearest,tour]
                                       [--seeds 0] [--workers 2] [--out DIR] [--baseline-src OTHER/src]
+                                      [--set KEY=VALUE ...]
 
 For every world (every map under --worlds-dir, default $VLMEXPLORE_WORLDS_DIR, else the bundled
-real maps, plus a fixed set of generated buildings) and every method it runs one episode per seed
+real maps, plus a fixed set of generated buildings: ``set5`` by default, ``set20`` for 20 of three
+styles) and every method it runs one episode per seed
 (``vlmexplore explore`` in a fresh process, the ``default`` preset) and prints:
 
 - ``d95/or``, ``d99/or``: the distance driven until coverage first reached 95 % / 99 %, divided by
   the oracle's distance to the same coverage (``vlmexplore oracle``, from the same start);
 - ``tot/d99``: the whole episode's distance divided by its distance to 99 % (1.00 = no tail);
+- ``share``: result.json's ``selector_share`` (goals the selector chose / all goals);
 - ``s/m``: wall seconds per metre driven; ``RTF``: simulated seconds per wall second;
   ``cpuRTF``: simulated seconds per CPU second of the episode process (less sensitive to a busy
   machine than the wall-clock figure);
 
-then medians per method (and code tree). With ``--baseline-src`` each episode also runs with the
+then medians per method (and code tree; for the maps, the generated buildings and all, when both
+are run) and the lowest final coverage. With ``--baseline-src`` each episode also runs with the
 package found in that folder (for example ``git worktree add ../old COMMIT`` and ``--baseline-src
 ../old/src``), interleaved with the current code so both see the same machine load, and the
 table shows the two rows next to each other (``base`` and ``new``).
