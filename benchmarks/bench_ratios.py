@@ -21,7 +21,10 @@ then medians per method (and code tree; for the maps, the generated buildings an
 are run) and the lowest final coverage. With ``--baseline-src`` each episode also runs with the
 package found in that folder (for example ``git worktree add ../old COMMIT`` and ``--baseline-src
 ../old/src``), interleaved with the current code so both see the same machine load, and the
-table shows the two rows next to each other (``base`` and ``new``).
+table shows the two rows next to each other (``base`` and ``new``). ``--baseline-env KEY=VALUE``
+sets environment variables for the baseline's episodes; without ``--baseline-src`` the baseline
+is the current code, so ``--baseline-env VLMEXPLORE_JIT=0`` compares the NumPy code with the
+compiled kernels on the same trajectories.
 
 A method is a selector of the paper's loop (nearest, gain, random) or a whole method
 (explore_lite, nbv, tour). Oracle distances are cached in ``OUT/oracle.json``; finished episodes
@@ -109,14 +112,17 @@ def label_of(world: str) -> str:
     return p.parent.name if p.stem == "map" else f"{p.parent.name}/{p.stem}"
 
 
-def run_episode_process(job: tuple[str, str, int, str, str, float, float, tuple[str, ...]]) -> dict[str, Any]:
-    """One episode in a fresh interpreter (``src`` first on PYTHONPATH, or the installed package)."""
-    world, method, seed, src, out, max_distance, timeout_s, overrides = job
+def run_episode_process(job: tuple[str, str, int, str, str, float, float, tuple[str, ...], tuple[str, ...]]
+                        ) -> dict[str, Any]:
+    """One episode in a fresh interpreter (``src`` first on PYTHONPATH, or the installed package;
+    ``extra_env`` KEY=VALUE pairs set for it)."""
+    world, method, seed, src, out, max_distance, timeout_s, overrides, extra_env = job
     folder = Path(out)
     res_file = folder / "result.json"
     if res_file.exists():
         return summarise(folder)
     env = dict(os.environ)
+    env.update(kv.split("=", 1) for kv in extra_env)  # type: ignore[misc]
     if src:
         env["PYTHONPATH"] = src + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
     cmd = [sys.executable, "-m", "vlmexplore.commands.main", "explore", "--world", world, "--seed", str(seed),
@@ -187,6 +193,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", default=None)
     ap.add_argument("--baseline-src", default="", help="a src/ folder of another checkout to run side by side")
+    ap.add_argument("--baseline-env", action="append", default=[], metavar="KEY=VALUE",
+                    help="an environment variable for the baseline's episodes (repeatable); without "
+                         "--baseline-src the baseline is the current code, e.g. VLMEXPLORE_JIT=0")
     ap.add_argument("--max-distance", type=float, default=2000.0)
     ap.add_argument("--timeout", type=float, default=900.0, help="seconds before an episode is given up")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
@@ -202,19 +211,25 @@ def main(argv: list[str] | None = None) -> int:
     seeds = [int(s) for s in a.seeds.split(",") if s]
     out = Path(a.out or tempfile.mkdtemp(prefix="bench_ratios_"))
     out.mkdir(parents=True, exist_ok=True)
-    trees = [("base", str(Path(a.baseline_src).resolve())), ("new", "")] if a.baseline_src else [("new", "")]
+    if any("=" not in kv for kv in a.baseline_env):
+        ap.error("--baseline-env takes KEY=VALUE")
+    base_env = tuple(a.baseline_env)
+    trees: list[tuple[str, str, tuple[str, ...]]] = [("new", "", ())]
+    if a.baseline_src or base_env:
+        trees.insert(0, ("base", str(Path(a.baseline_src).resolve()) if a.baseline_src else "", base_env))
 
     overrides = tuple(a.set)
-    jobs: list[tuple[tuple[str, str, int, str], tuple[str, str, int, str, str, float, float, tuple[str, ...]]]] = []
+    jobs: list[tuple[tuple[str, str, int, str],
+                     tuple[str, str, int, str, str, float, float, tuple[str, ...], tuple[str, ...]]]] = []
     for w in worlds:
         for m in methods:
             for s in seeds:
-                for tag, src in trees:
+                for tag, src, extra_env in trees:
                     folder = out / tag / label_of(w).replace("/", "_").replace(":", "_") / f"{m}_s{s}"
                     if a.fresh and (folder / "result.json").exists():
                         (folder / "result.json").unlink()
                     jobs.append(((w, m, s, tag), (w, m, s, src, str(folder), a.max_distance, a.timeout,
-                                                          overrides)))
+                                                          overrides, extra_env)))
 
     cache_file = out / "oracle.json"
     oracles: dict[str, dict[str, float]] = json.loads(cache_file.read_text()) if cache_file.exists() else {}
@@ -257,7 +272,7 @@ def main(argv: list[str] | None = None) -> int:
         groups = [(" maps", lambda w: not w.startswith("generated:")), (" gen", lambda w: w.startswith("generated:")),
                   (" all", lambda w: True)]
     for m in methods:
-        for tag, _ in trees:
+        for tag, _, _ in trees:
             for gname, keep in groups:
                 rs = [r for r in rows if r["method"] == m and r["tag"] == tag and keep(r["world"])]
                 if not rs:
