@@ -11,13 +11,18 @@ Each plan (FUEL, ``frontier_finder`` + ``fast_exploration_manager``):
 2. viewpoints on rings around each cluster's mean (``ring_min_m`` .. ``ring_max_m``, 3 rings, 15
    degree steps), on known free cells clear of obstacles and reachable, facing the mean direction
    of the cluster cells, each scored by the cluster cells it sees (line of sight, range, field of
-   view); one must see at least ``min_visible_cells``; the best per cluster enters the tour;
+   view; with ``view_unknown_side`` the line of sight must reach two cells into a cell's unknown
+   side, so a viewpoint where the edge of a shadow was cast does not count the edge as seen);
+   one must see at least ``min_visible_cells``; the best per cluster enters the tour;
 3. costs between the robot and viewpoints: FUEL's ``ViewNode::computeCost``,
-   ``max(path_length / v_max, |yaw change| / yaw_rate)``, path lengths on the current map;
+   ``max(path_length / v_max, |yaw change| / yaw_rate)``, path lengths on the current map, on a
+   grid of ``path_cell_m`` cells (``robot_path_cell_m`` for the robot's; 0 = the map's cells);
 4. an open ATSP from the robot (FUEL's depot trick: every return to the robot costs 0) solved with
    LKH through ``elkai``, with a nearest-neighbour + 2-opt fallback;
-5. the robot drives to the first viewpoint of the tour; it re-plans on arrival, on failure, and
-   when the map has observed ``replan_fraction`` of the target cluster's cells (or blocked its
+5. the robot drives to the first viewpoint of the tour; it re-plans on arrival, on failure, when
+   the map blocks the viewpoint, and when the map has observed ``replan_fraction`` of the target
+   cluster's cells, unless the viewpoint still sees ``replan_view_cells`` frontier cells within
+   ``replan_view_radius_m`` of that cluster (the frontier moved on, but not away from the
    viewpoint). It stops when no cluster with a viewpoint is left.
 """
 
@@ -30,9 +35,10 @@ from typing import Any
 
 import cv2
 import numpy as np
+import tcod.path
 
 from vlmexplore.core.config import Config, TourConfig
-from vlmexplore.core.grid import OccupancyGrid
+from vlmexplore.core.grid import FREE, OccupancyGrid
 from vlmexplore.core.ports import Frontier, Pose, Robot
 from vlmexplore.methods.base import spin
 from vlmexplore.nav.gridops import (
@@ -41,9 +47,15 @@ from vlmexplore.nav.gridops import (
     frontier_cells_free_side,
     known_window,
     robot_cell,
-    traversable,
 )
-from vlmexplore.nav.planner import INT32_MAX, SQRT2_CONVERGENTS, unit_lengths, unit_pathfinder, unit_reach
+from vlmexplore.nav.planner import (
+    ASTAR_MAX_GOALS,
+    INT32_MAX,
+    SQRT2_CONVERGENTS,
+    unit_lengths,
+    unit_pathfinder,
+    unit_reach,
+)
 from vlmexplore.nav.tsp import solve_open_tour, tour_cost
 from vlmexplore.runner.record import EpisodeRecorder, StopCheck
 from vlmexplore.util.angles import wrap_angle
@@ -144,13 +156,37 @@ def _visibility(opaque: np.ndarray, srcs: np.ndarray, cells: np.ndarray, max_ran
         return ok
     steps = int(math.ceil(float(length[ok].max()) * 2)) + 1
     t = np.linspace(0.0, 1.0, steps)
-    rr = np.floor(srcs[:, None, None, 0] + 0.5 + d[..., 0:1] * t).astype(np.int32)
-    cc = np.floor(srcs[:, None, None, 1] + 0.5 + d[..., 1:2] * t).astype(np.int32)
-    h, w = opaque.shape
-    np.clip(rr, 0, h - 1, out=rr)
-    np.clip(cc, 0, w - 1, out=cc)
-    hit = opaque[rr, cc] & ~((rr == cells[None, :, 0:1]) & (cc == cells[None, :, 1:2]))
+    # Samples lie between two cells of the grid, so they need no clipping; one flat index per
+    # sample (row * width + col) reads the grid and recognises the target cell.
+    w = opaque.shape[1]
+    flat = np.floor(srcs[:, None, None, 0] + 0.5 + d[..., 0:1] * t).astype(np.int32)
+    flat *= w
+    flat += np.floor(srcs[:, None, None, 1] + 0.5 + d[..., 1:2] * t).astype(np.int32)
+    target = (cells[:, 0].astype(np.int32) * w + cells[:, 1].astype(np.int32))[None, :, None]
+    hit = opaque.ravel()[flat] & (flat != target)
     return ok & ~hit.any(axis=2)
+
+
+def unknown_side(grid: OccupancyGrid, cells: np.ndarray, depth: int = 2) -> np.ndarray:
+    """For each frontier cell (row, col), the cell ``depth`` steps from it toward its first unknown
+    4-neighbour (up, down, right, left), clipped to the grid: a point inside the unknown space the
+    frontier cell borders (the cell itself when no neighbour is unknown). On a frontier that is
+    the edge of a shadow, one step lies on the edge and may still pass a line-of-sight test from
+    where the shadow was cast; two steps lie inside it."""
+    unknown = grid.unknown
+    h, w = unknown.shape
+    step = np.zeros_like(cells)
+    todo = np.ones(len(cells), bool)
+    for dr, dc in ((1, 0), (-1, 0), (0, 1), (0, -1)):
+        r = np.clip(cells[:, 0] + dr, 0, h - 1)
+        c = np.clip(cells[:, 1] + dc, 0, w - 1)
+        hit = todo & unknown[r, c]
+        step[hit] = (dr, dc)
+        todo &= ~hit
+    out = cells + depth * step
+    np.clip(out[:, 0], 0, h - 1, out=out[:, 0])
+    np.clip(out[:, 1], 0, w - 1, out=out[:, 1])
+    return out
 
 
 def sample_viewpoints(
@@ -174,28 +210,40 @@ def sample_viewpoints(
     vc = np.rint(mean_rc[1] + rad_g.ravel() / res * np.cos(ang_g.ravel())).astype(int)
     inside = (vr >= 0) & (vr < grid.height) & (vc >= 0) & (vc < grid.width)
     vr, vc = vr[inside], vc[inside]
-    valid = grid.free[vr, vc] & ~blocked[vr, vc] & np.isfinite(dist[vr, vc])
+    valid = (grid.data[vr, vc] == FREE) & ~blocked[vr, vc] & np.isfinite(dist[vr, vc])
     srcs = np.stack([vr[valid], vc[valid]], axis=1)
     best: tuple[int, float, tuple[int, int], float, np.ndarray] | None = None
     if len(srcs):
         sub = cells if len(cells) <= 64 else cells[np.linspace(0, len(cells) - 1, 64).astype(int)]
-        vis = _visibility(opaque, srcs, sub, p.view_range_m / res)
+        # a frontier cell counts as seen when the line of sight reaches past it into its unknown
+        # side (view_unknown_side), else when it reaches the cell itself
+        vis = _visibility(opaque, srcs, unknown_side(grid, sub) if p.view_unknown_side else sub, p.view_range_m / res)
         scale = len(cells) / len(sub)
-        for k in np.flatnonzero(vis.any(axis=1)):
+        # per source: the yaw toward the mean of the cells it sees, and how many of those lie in
+        # its field of view. All sources at once; the offsets are whole numbers, so their sums
+        # and means are exact, and each angle is the same arctan2 of the same offsets.
+        dd = sub[None, :, :] - srcs[:, None, :]  # (S, N, 2)
+        n_seen = vis.sum(axis=1)
+        mean0 = np.where(vis, dd[..., 0], 0).sum(axis=1) / np.maximum(n_seen, 1)
+        mean1 = np.where(vis, dd[..., 1], 0).sum(axis=1) / np.maximum(n_seen, 1)
+        ang = np.arctan2(dd[..., 0], dd[..., 1])
+        for k in np.flatnonzero(n_seen):
             r, c = int(srcs[k, 0]), int(srcs[k, 1])
-            seen = sub[vis[k]]
-            dd = seen - np.array([r, c])
-            yaw = math.atan2(float(dd[:, 0].mean()), float(dd[:, 1].mean()))
-            ang = np.arctan2(dd[:, 0], dd[:, 1])
-            in_fov = np.abs((ang - yaw + np.pi) % (2 * np.pi) - np.pi) <= hfov_rad / 2
+            yaw = math.atan2(float(mean0[k]), float(mean1[k]))
+            in_fov = vis[k] & (np.abs((ang[k] - yaw + np.pi) % (2 * np.pi) - np.pi) <= hfov_rad / 2)
             n = int(round(int(in_fov.sum()) * scale))
             # ties go to the earlier sample (inner ring first): the choice does not depend on where
             # the robot is, so an unchanged cluster keeps its viewpoint and its cached path costs
             if n >= need and (best is None or n > best[0]):
-                best = (n, 0.0, (r, c), yaw, seen[in_fov])
+                best = (n, 0.0, (r, c), yaw, sub[in_fov])
     if best is None and p.fallback_viewpoint:
-        cand = np.isfinite(dist) & grid.free & ~blocked
-        idx = np.argwhere(cand)
+        # the nearest candidate, if it lies within ring_max_m, lies in this box (the same cell as
+        # the nearest over the whole map: row-major order is kept)
+        half = int(math.ceil(p.ring_max_m / res)) + 1
+        r0, c0 = max(0, int(mean_rc[0]) - half), max(0, int(mean_rc[1]) - half)
+        r1, c1 = int(mean_rc[0]) + half + 1, int(mean_rc[1]) + half + 1
+        cand = np.isfinite(dist[r0:r1, c0:c1]) & (grid.data[r0:r1, c0:c1] == FREE) & ~blocked[r0:r1, c0:c1]
+        idx = np.argwhere(cand) + np.array([r0, c0])
         if len(idx):
             d2 = (idx[:, 0] - mean_rc[0]) ** 2 + (idx[:, 1] - mean_rc[1]) ** 2
             kk = int(np.argmin(d2))
@@ -253,6 +301,81 @@ class _ViewInputs:
         return box.tobytes() + cells.tobytes() + np.ascontiguousarray(self.code[r0:r1, c0:c1]).tobytes()
 
 
+class CoarseGrid:
+    """The traversable cells on a grid of about ``cell_m`` cells (a coarse cell is traversable when
+    any of its cells is), over the known part of the map plus a margin, grown to hold ``rcs``;
+    8-connected path lengths on it by libtcod (whole-number weights p/q of sqrt(2))."""
+
+    def __init__(self, ok_full: np.ndarray, rcs: list[tuple[int, int]], res: float, cell_m: float,
+                 window: tuple[int, int, int, int] | None) -> None:
+        r0, r1, c0, c1 = window if window is not None else (0, ok_full.shape[0], 0, ok_full.shape[1])
+        if rcs:
+            r0 = min(r0, min(r for r, _ in rcs))
+            c0 = min(c0, min(c for _, c in rcs))
+            r1 = max(r1, max(r for r, _ in rcs) + 1)
+            c1 = max(c1, max(c for _, c in rcs) + 1)
+        self.r0, self.r1, self.c0, self.c1 = r0, r1, c0, c1
+        self.res = res
+        ok = ok_full[r0:r1, c0:c1]
+        f = self.f = max(1, int(round(cell_m / res)))
+        if f > 1:
+            h, w = ok.shape
+            hh, ww = -(-h // f), -(-w // f)
+            padded = np.zeros((hh * f, ww * f), bool)
+            padded[:h, :w] = ok
+            coarse: np.ndarray = np.asarray(padded.reshape(hh, f, ww, f).any(axis=(1, 3)))
+        else:
+            coarse = np.asarray(ok)
+        self.open = np.ascontiguousarray(coarse, dtype=bool)
+        n_open = int(np.count_nonzero(self.open))
+        fits = [(d, k) for d, k in SQRT2_CONVERGENTS if n_open * d < INT32_MAX]
+        self.diag, self.card = fits[0] if fits else SQRT2_CONVERGENTS[-1]
+        self._comp: np.ndarray | None = None
+
+    def holds(self, rc: tuple[int, int]) -> bool:
+        return self.r0 <= rc[0] < self.r1 and self.c0 <= rc[1] < self.c1
+
+    def cell(self, rc: tuple[int, int]) -> tuple[int, int]:
+        return (rc[0] - self.r0) // self.f, (rc[1] - self.c0) // self.f
+
+    @property
+    def comp(self) -> np.ndarray:
+        if self._comp is None:
+            _, self._comp = cv2.connectedComponents(self.open.view(np.uint8), connectivity=8, ltype=cv2.CV_32S)
+        return self._comp
+
+    def lengths(self, src_rc: tuple[int, int], dst_rcs: list[tuple[int, int]]) -> np.ndarray:
+        """Metres from ``src_rc`` to each of ``dst_rcs`` (full-grid cells inside the window; inf
+        where no path joins their coarse cells), one search stopping at the last of them."""
+        d = np.full(len(dst_rcs), np.inf)
+        src = self.cell(src_rc)
+        dst = [self.cell(t) for t in dst_rcs]
+        coarse, comp = self.open, self.comp
+        if not coarse[src]:
+            return d
+        ends = [e for e in dst if coarse[e] and comp[e] == comp[src]]
+        if not ends:
+            return d
+        goals = set(ends)
+        if len(goals) > ASTAR_MAX_GOALS:
+            # the ends lie all over the known map: libtcod's Dijkstra over the whole window (the
+            # same lengths as a search stopped at the last end, without building a graph)
+            dist = np.full(self.open.shape, INT32_MAX, np.int32)
+            dist[src] = 0
+            tcod.path.dijkstra2d(dist, self.open.view(np.int8), self.card, self.diag, out=dist)
+        else:
+            # libtcod's A*, nearest end first
+            pf = unit_pathfinder(self.open, self.diag, self.card, len(goals))
+            pf.add_root(src)
+            si, sj = src
+            for e in sorted(goals, key=lambda e: (e[0] - si) ** 2 + (e[1] - sj) ** 2):
+                pf.resolve(e)
+            dist = pf.distance
+        unreached = np.iinfo(dist.dtype).max
+        scale = self.res * self.f / self.card
+        return np.array([float(dist[e]) * scale if coarse[e] and dist[e] != unreached else np.inf for e in dst])
+
+
 class Tour:
     """FUEL-style global frontier tour on the 2D map."""
 
@@ -278,10 +401,12 @@ class Tour:
         # the robot's reachable cells (gridops.reachable_field's finite cells, from components);
         # path lengths are searched below for the chosen viewpoints only
         rc = robot_cell(grid, pose)
-        ok = clear_around(traversable(grid, radius, self.cfg.nav.allow_unknown), rc, radius / grid.resolution)
+        blocked = blocked_mask(grid, radius)
+        # gridops.traversable, from the same blocked mask
+        passable = ~blocked & ((grid.free | grid.unknown) if self.cfg.nav.allow_unknown else grid.free)
+        ok = clear_around(passable, rc, radius / grid.resolution)
         kw = known_window(grid)
         dist = unit_reach(ok, rc, kw)
-        blocked = blocked_mask(grid, radius)
         clusters = frontier_clusters(grid, self._ignored_for(grid), p.cluster_size_m, p.cluster_min_m)
         hfov = math.radians(self.cfg.sim.camera_hfov_deg)
         good: list[Cluster] = []
@@ -305,12 +430,13 @@ class Tour:
         v, yd = self.cfg.sim.max_speed_mps, self.cfg.sim.max_yaw_rate_rps
         cost = np.zeros((n, n))
         yaws = [pose.yaw] + [cl.yaw for cl in good]
-        to_views = unit_lengths(ok, rc, [cl.view_rc for cl in good if cl.view_rc is not None], grid.resolution, dist, kw)
+        rcs = [cl.view_rc for cl in good if cl.view_rc is not None]
+        coarse = CoarseGrid(ok, rcs, grid.resolution, p.path_cell_m, kw)
+        to_views = self.robot_lengths(ok, rc, rcs, grid.resolution, dist, kw, coarse)
         for j, cl in enumerate(good, start=1):
             cost[0, j] = view_cost(to_views[j - 1], pose.yaw, cl.yaw, v, yd)
         if n > 2:
-            lengths = self._pairwise(ok, [cl.view_rc for cl in good if cl.view_rc is not None], grid.resolution,
-                                     known_window(grid))
+            lengths = self._pairwise(coarse, rcs)
             for i in range(1, n):
                 for j in range(1, n):
                     if i != j:
@@ -319,58 +445,36 @@ class Tour:
         self.replans += 1
         return TourPlan(good, [k - 1 for k in order[1:]], tour_cost(order, np.where(np.isfinite(cost), cost, 0.0)))
 
-    def _pairwise(self, ok_full: np.ndarray, rcs_full: list[tuple[int, int]], res: float,
-                  window: tuple[int, int, int, int] | None = None) -> np.ndarray:
-        """Symmetric path lengths between viewpoints, on a grid of about ``path_cell_m`` cells (a coarse cell is
-        traversable when any of its cells is), cached by cell pair between plans (FUEL keeps them
-        per cluster and recomputes only for changed clusters)."""
-        # Search only the known part of the map (plus a margin): viewpoints lie in it.
-        r0, r1, c0, c1 = window if window is not None else (0, ok_full.shape[0], 0, ok_full.shape[1])
-        if rcs_full:
-            r0 = min(r0, min(r for r, _ in rcs_full))
-            c0 = min(c0, min(c for _, c in rcs_full))
-            r1 = max(r1, max(r for r, _ in rcs_full) + 1)
-            c1 = max(c1, max(c for _, c in rcs_full) + 1)
-        ok = ok_full[r0:r1, c0:c1]
-        key_rcs = rcs_full  # cache keys stay in full-grid cells
-        rcs = [(r - r0, c - c0) for r, c in rcs_full]
-        f = max(1, int(round(self.p.path_cell_m / res)))
-        if f > 1:
-            h, w = ok.shape
-            hh, ww = -(-h // f), -(-w // f)
-            padded = np.zeros((hh * f, ww * f), bool)
-            padded[:h, :w] = ok
-            coarse: np.ndarray = np.asarray(padded.reshape(hh, f, ww, f).any(axis=(1, 3)))
-        else:
-            coarse = np.asarray(ok)
-        crc = [(r // f, c // f) for r, c in rcs]
-        m = len(rcs)
+    def robot_lengths(self, ok: np.ndarray, rc: tuple[int, int], rcs: list[tuple[int, int]], res: float,
+                       reach: np.ndarray, window: tuple[int, int, int, int] | None, coarse: CoarseGrid) -> list[float]:
+        """Path lengths from the robot to each viewpoint: exact on the map's cells when
+        ``robot_path_cell_m`` is 0, else on a grid of about that cell size (the pairwise grid when
+        the sizes agree: the same search as one more viewpoint's row)."""
+        cell_m = self.p.robot_path_cell_m
+        if cell_m <= 0 or not rcs:
+            return unit_lengths(ok, rc, rcs, res, reach, window)
+        grid = coarse if coarse.f == max(1, int(round(cell_m / res))) else CoarseGrid(ok, rcs, res, cell_m, window)
+        if not grid.holds(rc):
+            return unit_lengths(ok, rc, rcs, res, reach, window)
+        live = [j for j, t in enumerate(rcs) if math.isfinite(reach[t])]
+        out = [math.inf] * len(rcs)
+        for j, d in zip(live, grid.lengths(rc, [rcs[j] for j in live]), strict=True):
+            out[j] = d
+        return out
+
+    def _pairwise(self, coarse: CoarseGrid, key_rcs: list[tuple[int, int]]) -> np.ndarray:
+        """Symmetric path lengths between viewpoints on ``coarse`` (a grid of about ``path_cell_m``
+        cells), cached by cell pair between plans (FUEL keeps them per cluster and recomputes only
+        for changed clusters)."""
+        m = len(key_rcs)
         out = np.zeros((m, m))
-        n_open = int(np.count_nonzero(coarse))
-        fits = [(d, k) for d, k in SQRT2_CONVERGENTS if n_open * d < INT32_MAX]
-        diag, card = fits[0] if fits else SQRT2_CONVERGENTS[-1]
-        open_cells = np.ascontiguousarray(coarse, dtype=bool)
-        _, comp = cv2.connectedComponents(open_cells.view(np.uint8), connectivity=8, ltype=cv2.CV_32S)
         # Lengths are symmetric: a search from a viewpoint fills its row and column, so sources
         # with the most missing pairs (new viewpoints) go first and the others mostly find theirs.
         n_missing = [sum(1 for j in range(m) if j != i and (key_rcs[i], key_rcs[j]) not in self._cache) for i in range(m)]
         for i in sorted(range(m), key=lambda i: -n_missing[i]):
             missing = [j for j in range(m) if j != i and (key_rcs[i], key_rcs[j]) not in self._cache]
             if missing:
-                d = np.full(len(missing), np.inf)
-                if coarse[crc[i]]:
-                    ends = [crc[j] for j in missing if coarse[crc[j]] and comp[crc[j]] == comp[crc[i]]]
-                    if ends:
-                        # libtcod's Dijkstra (whole-number weights p/q of sqrt(2)), nearest end first
-                        pf = unit_pathfinder(open_cells, diag, card, len(set(ends)))
-                        pf.add_root(crc[i])
-                        si, sj = crc[i]
-                        for e in sorted(set(ends), key=lambda e: (e[0] - si) ** 2 + (e[1] - sj) ** 2):
-                            pf.resolve(e)
-                        dist = pf.distance
-                        unreached = np.iinfo(dist.dtype).max
-                        d = np.array([float(dist[crc[j]]) / card * res * f
-                                      if coarse[crc[j]] and dist[crc[j]] != unreached else np.inf for j in missing])
+                d = coarse.lengths(key_rcs[i], [key_rcs[j] for j in missing])
                 for j, dj in zip(missing, d, strict=True):
                     self._cache[(key_rcs[i], key_rcs[j])] = float(dj)
                     self._cache[(key_rcs[j], key_rcs[i])] = float(dj)
@@ -403,24 +507,34 @@ class Tour:
             assert target.viewpoint is not None
             self._record(rec, pose, tp, why)
             tcells = {(int(a), int(b)) for a, b in target.cells}
-            state: dict[str, Any] = {"next": robot.now() + self.p.replan_period_s, "replan": False, "stop": None}
+            state: dict[str, Any] = {"next": robot.now() + self.p.replan_period_s, "replan": False, "stop": None,
+                                     "odometer": robot.odometer()}
 
             def monitor(state: dict[str, Any] = state, target: Cluster = target, shape: tuple[int, ...] = grid.data.shape) -> bool:
                 s = stop()
                 if s is not None:
                     state["stop"] = s
                     return True
-                if robot.now() >= state["next"]:
-                    state["next"] = robot.now() + self.p.replan_period_s
-                    g = robot.occupancy()
-                    fc = frontier_cells_free_side(g, 4)
-                    still = fc[target.cells[:, 0], target.cells[:, 1]].mean() if g.data.shape == shape else 0.0
-                    vr, vc = target.view_rc if target.view_rc else (0, 0)
-                    vp_blocked = g.data.shape == shape and g.data[vr, vc] == 100
-                    if still <= 1.0 - self.p.replan_fraction or vp_blocked:
-                        state["replan"] = True
-                        return True
-                return False
+                if robot.now() < state["next"]:
+                    return False
+                state["next"] = robot.now() + self.p.replan_period_s
+                g = robot.occupancy()
+                if g.data.shape != shape:
+                    state["replan"] = True
+                    return True
+                vr, vc = target.view_rc if target.view_rc else (0, 0)
+                if g.data[vr, vc] == 100:  # the viewpoint is blocked: re-plan at once
+                    state["replan"] = True
+                    return True
+                fc = frontier_cells_free_side(g, 4)
+                if fc[target.cells[:, 0], target.cells[:, 1]].mean() > 1.0 - self.p.replan_fraction:
+                    return False  # the target cluster is still there
+                if robot.odometer() - state["odometer"] < self.p.replan_min_m:
+                    return False  # asked again at the next check
+                if self.p.replan_view_cells > 0 and self._frontier_in_view(g, fc, target) >= self.p.replan_view_cells:
+                    return False  # the frontier moved on, but the viewpoint still looks at it
+                state["replan"] = True
+                return True
 
             vx, vy = target.viewpoint
             result = robot.navigate(vx, vy, target.yaw, monitor)
@@ -447,6 +561,36 @@ class Tour:
                 rec.blacklist.append(target.viewpoint)
                 rec.event({"event": "blacklist", "method": self.name, "point": list(target.viewpoint), "reason": f"failed:{result.reason}"})
                 why = "after_failure"
+
+    def _frontier_in_view(self, grid: OccupancyGrid, fc: np.ndarray, target: Cluster) -> int:
+        """How many frontier cells (``fc``, less those given up on) ``target``'s viewpoint sees, as
+        :func:`sample_viewpoints` counts them (line of sight, ``view_range_m``, the camera's field
+        of view around the viewpoint's yaw, ``view_unknown_side``), among those within
+        ``replan_view_radius_m`` of the target cluster's mean when that is set."""
+        if target.view_rc is None:
+            return 0
+        r, c = target.view_rc
+        res = grid.resolution
+        k = int(math.ceil(self.p.view_range_m / res))
+        r0, c0 = max(0, r - k), max(0, c - k)
+        box = fc[r0 : r + k + 1, c0 : c + k + 1]
+        if self.ignored is not None and self.ignored.shape == fc.shape:
+            box = box & ~self.ignored[r0 : r + k + 1, c0 : c + k + 1]
+        cells = np.argwhere(box) + np.array([r0, c0])
+        if len(cells) and self.p.replan_view_radius_m > 0:
+            m = grid.world_to_cell(*target.mean_xy)
+            near = np.hypot(cells[:, 0] - m[0], cells[:, 1] - m[1]) <= self.p.replan_view_radius_m / res
+            cells = cells[near]
+        if not len(cells):
+            return 0
+        d = cells - np.array([r, c])
+        ang = np.arctan2(d[:, 0], d[:, 1])
+        hfov = math.radians(self.cfg.sim.camera_hfov_deg)
+        cells = cells[np.abs((ang - target.yaw + np.pi) % (2 * np.pi) - np.pi) <= hfov / 2]
+        if not len(cells):
+            return 0
+        ends = unknown_side(grid, cells) if self.p.view_unknown_side else cells
+        return int(np.count_nonzero(visible_mask(grid.occupied, (r, c), ends, self.p.view_range_m / res)))
 
     def _record(self, rec: EpisodeRecorder, pose: Pose, tp: TourPlan, why: str) -> None:
         first = tp.clusters[tp.order[0]]
@@ -482,4 +626,5 @@ def make_method(cfg: Config, rng: np.random.Generator, out_dir: Path | None = No
     return Tour(cfg, rng, out_dir)
 
 
-__all__ = ["Tour", "solve_open_tour", "frontier_clusters", "split_cluster", "sample_viewpoints", "robot_cell"]
+__all__ = ["CoarseGrid", "Tour", "solve_open_tour", "frontier_clusters", "split_cluster", "sample_viewpoints", "robot_cell",
+           "unknown_side", "visible_mask"]
