@@ -306,14 +306,14 @@ class TourConfig:
     min_visible_cells: int = num(10, 1, 100000)  # FUEL: 15 voxels; capped at half the cluster for small clusters
     view_range_m: float = num(4.0, 0.1, 30.0)  # counted visibility range (below the depth camera's range)
     fallback_viewpoint: bool = True  # a cluster with no ring viewpoint gets its nearest reachable cell
-    view_unknown_side: bool = False  # a viewpoint sees a frontier cell when its line of sight reaches two cells into the cell's unknown side (false: the cell itself)
+    view_unknown_side: bool = True  # a viewpoint sees a frontier cell when its line of sight reaches two cells into the cell's unknown side (false: the cell itself, as before)
     replan_period_s: float = num(1.0, 0.05, 3600.0)  # how often the target cluster is checked while driving
     replan_fraction: float = num(0.5, 0.01, 1.0)  # re-plan once this fraction of the target cluster is no longer frontier
     replan_min_m: float = num(0.0, 0.01, 100.0, zero_ok=True)  # ... but not before the robot has driven this far since the last plan (0 = at the next check); a blocked viewpoint re-plans at once
-    replan_view_cells: int = num(0, 1, 100000, zero_ok=True)  # ... nor while the target viewpoint still sees this many frontier cells (0 = off: re-plan)
-    replan_view_radius_m: float = num(0.0, 0.01, 100.0, zero_ok=True)  # ... counting only frontier cells this near the target cluster's mean (0 = anywhere in view)
-    robot_path_cell_m: float = num(0.0, 0.01, 5.0, zero_ok=True)  # cell size of the grid the robot-to-viewpoint path costs are computed on (0 = the map's own cells)
-    path_cell_m: float = num(0.15, 0.01, 5.0)  # cell size of the grid the pairwise path costs are computed on
+    replan_view_cells: int = num(10, 1, 100000, zero_ok=True)  # ... nor while the target viewpoint still sees this many frontier cells (0 = off: re-plan, as before)
+    replan_view_radius_m: float = num(1.0, 0.01, 100.0, zero_ok=True)  # ... counting only frontier cells this near the target cluster's mean (0 = anywhere in view)
+    robot_path_cell_m: float = num(0.2, 0.01, 5.0, zero_ok=True)  # cell size of the grid the robot-to-viewpoint path costs are computed on (0 = the map's own cells, as before)
+    path_cell_m: float = num(0.2, 0.01, 5.0)  # cell size of the grid the pairwise path costs are computed on (was 0.15; 0.2 m is the coarsest at which a one-cell wall inflated by the robot radius still parts two coarse cells)
     solver: TourSolver = "elkai"  # "elkai" (LKH) or "greedy" (nearest neighbour + 2-opt)
     elkai_runs: int = num(5, 1, 1000)
     initial_scan: bool = True
