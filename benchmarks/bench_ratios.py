@@ -213,6 +213,8 @@ def main(argv: list[str] | None = None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     if any("=" not in kv for kv in a.baseline_env):
         ap.error("--baseline-env takes KEY=VALUE")
+    if a.baseline_src and not (Path(a.baseline_src) / "vlmexplore" / "__init__.py").is_file():
+        ap.error(f"--baseline-src {a.baseline_src}: no vlmexplore package there (give the src/ folder of a checkout)")
     base_env = tuple(a.baseline_env)
     trees: list[tuple[str, str, tuple[str, ...]]] = [("new", "", ())]
     if a.baseline_src or base_env:

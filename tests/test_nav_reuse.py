@@ -146,3 +146,68 @@ def test_tour_plan_is_the_same_with_its_viewpoints_kept() -> None:
     assert first.order and [c.viewpoint for c in first.clusters] == [c.viewpoint for c in fresh.clusters]
     assert [c.viewpoint for c in again.clusters] == [c.viewpoint for c in fresh.clusters]
     assert again.order == fresh.order
+
+
+def _cluttered(seed: int) -> tuple[OccupancyGrid, Costmap, list[tuple[float, float]], tuple[float, float]]:
+    rng = np.random.default_rng(seed)
+    d = _room(120, 160)
+    for _ in range(60):
+        r, c = int(rng.integers(8, 110)), int(rng.integers(8, 150))
+        d[r : r + int(rng.integers(1, 4)), c : c + int(rng.integers(1, 20))] = 100
+    d[5:60, 100] = 100  # a long wall: goals near in a straight line, far by path
+    g = _frozen(d)
+    cm = Costmap.build(g, 0.18, cost_near_wall=0.0)
+    free = np.argwhere(cm.traversable)
+    start = g.cell_to_world(*(int(v) for v in free[len(free) // 2]))
+    goals = [g.cell_to_world(*(int(v) for v in free[i])) for i in rng.integers(0, len(free), 14)]
+    return g, cm, goals, start
+
+
+def _k_nearest(d: list[float], k: int, accept=None) -> list[int]:  # type: ignore[no-untyped-def]
+    keep = [i for i in range(len(d)) if math.isfinite(d[i]) and (accept is None or accept(i, d[i]))]
+    return sorted(keep, key=lambda i: d[i])[:k]
+
+
+def test_nearest_lengths_give_the_k_nearest_by_path_and_exact_lengths() -> None:
+    skipped = 0
+    for seed in range(4):
+        g, cm, goals, start = _cluttered(seed)
+        full = Planner(cm).path_lengths(start, goals, 0.1)
+        for k in (1, 3, 5):
+            cm.searches.clear()
+            got = Planner(cm).nearest_lengths(start, goals, 0.1, k=k)
+            assert _k_nearest(got, k) == _k_nearest(full, k)
+            kth = full[_k_nearest(full, k)[-1]]
+            for v, want in zip(got, full, strict=True):
+                if math.isnan(v):  # not searched: only goals farther than the k-th
+                    skipped += 1
+                    assert want > kth
+                else:
+                    assert v == want or (math.isinf(v) and math.isinf(want))
+    assert skipped > 0  # it does stop early: far goals are left unsearched
+
+
+def test_nearest_lengths_with_a_test_of_worth_keep_what_the_full_search_keeps() -> None:
+    for seed in range(4):
+        g, cm, goals, start = _cluttered(seed)
+        area = np.random.default_rng(seed).uniform(0.0, 6.0, len(goals))
+
+        def worth(i: int, d: float, area: np.ndarray = area) -> bool:  # a longer drive asks for more
+            return bool(area[i] >= 0.25 * max(1.0, d))
+
+        full = Planner(cm).path_lengths(start, goals, 0.1)
+        cm.searches.clear()  # (the same grid gives the same costmap: no kept search may answer)
+        got = Planner(cm).nearest_lengths(start, goals, 0.1, k=2, accept=worth)
+        assert any(math.isnan(v) for v in got)
+        assert _k_nearest(got, 2, worth) == _k_nearest(full, 2, worth)
+
+
+def test_a_kept_search_that_stopped_early_does_not_answer_for_goals_it_left() -> None:
+    g, cm, goals, start = _cluttered(1)
+    pl = Planner(cm)
+    part = pl.nearest_lengths(start, goals, 0.1, k=1)
+    assert any(math.isnan(v) for v in part)
+    later = pl.path_lengths(start, goals, 0.1)
+    cm.searches.clear()
+    fresh = Planner(cm).path_lengths(start, goals, 0.1)
+    assert later == fresh and all(not math.isnan(v) for v in later)

@@ -421,6 +421,26 @@ class FrontierLoop:
             log.warning("selector %s outcome() failed: %s", self.selector.name, exc)
 
     # -- backtracking and the final sweep ---------------------------------------------------
+    def _sweep_worth(self, grid: OccupancyGrid, far: list[Frontier]) -> Callable[[int, float], bool] | None:
+        """With ``loop.sweep_min_area_per_m``: whether far frontier ``i`` is worth a drive of so
+        many metres (None: every one is). At the end of the episode a far frontier is only worth
+        the drive when what it can reveal pays for the metres to get there (areas come from
+        ``frontier.min_new_area_m2``); one that can reveal a fair share of what is mapped
+        (``loop.sweep_worth_share``) is worth any drive: the coverage it holds matters more
+        than the metres. A longer drive never makes a frontier worth more."""
+        lcfg = self.cfg.loop
+        if not (lcfg.sweep_min_area_per_m > 0 and self._area_cache[0] is grid):
+            return None
+        areas = self._area_cache[2]
+        enough = (lcfg.sweep_worth_share * float(np.count_nonzero(grid.data == FREE)) * grid.resolution ** 2
+                  if lcfg.sweep_worth_share > 0 else math.inf)
+        area = [areas.get((round(f.goal[0], 3), round(f.goal[1], 3)), math.inf) for f in far]
+
+        def worth(i: int, d: float) -> bool:
+            return area[i] >= min(enough, lcfg.sweep_min_area_per_m * max(1.0, d))
+
+        return worth
+
     def _dp_order(self, robot: Robot, p: Pose) -> list[tuple[float, float]]:
         order = self.dps.by_distance(p.x, p.y)  # the paper: Euclidean, nearest first
         if self.cfg.loop.backtrack_order == "path" and len(order) > 1:
@@ -450,31 +470,25 @@ class FrontierLoop:
         far = self._frontiers(grid, p.x, p.y, radius=lcfg.final_sweep_radius_m, limit=10_000)
         if not far:
             return None
-        dists = self._planner(robot).path_lengths((p.x, p.y), [f.goal for f in far], snap_m=self.cfg.nav.goal_snap_m)
-        order = [i for i in sorted(range(len(far)), key=lambda i: dists[i]) if math.isfinite(dists[i])]
+        worth = self._sweep_worth(grid, far)
+        k = max(1, min(lcfg.sweep_candidates, self.cfg.frontier.max_frontiers))
+        # Lengths only as far as the k nearest worth-the-drive frontiers (nan: farther than those).
+        dists = self._planner(robot).nearest_lengths((p.x, p.y), [f.goal for f in far], snap_m=self.cfg.nav.goal_snap_m,
+                                                     k=k, accept=worth)
+        order = sorted((i for i in range(len(far)) if math.isfinite(dists[i])), key=lambda i: dists[i])
         if not order:
             # None reachable on the current map: blacklist them all and finish.
             for f in far:
                 self.blacklist.add(f.goal)
             rec.event({"event": "sweep_unreachable", "goals": [list(f.goal) for f in far]})
             return None
-        if lcfg.sweep_min_area_per_m > 0 and self._area_cache[0] is grid:
-            # The end of the episode: a far frontier is only worth the drive when what it can
-            # reveal pays for the metres to get there (areas come from frontier.min_new_area_m2).
-            # A frontier that can reveal a fair share of what is mapped (loop.sweep_worth_share)
-            # is worth any drive: the coverage it holds matters more than the metres.
-            areas = self._area_cache[2]
-            enough = (lcfg.sweep_worth_share * float(np.count_nonzero(grid.data == FREE)) * grid.resolution ** 2
-                      if lcfg.sweep_worth_share > 0 else math.inf)
-            worth = [i for i in order
-                     if areas.get((round(far[i].goal[0], 3), round(far[i].goal[1], 3)), math.inf)
-                     >= min(enough, lcfg.sweep_min_area_per_m * max(1.0, dists[i]))]
-            if not worth:
+        if worth is not None:
+            kept = [i for i in order if worth(i, dists[i])]
+            if not kept:
                 rec.event({"event": "sweep_not_worth", "goals": [list(far[i].goal) for i in order],
                            "path_m": [dists[i] for i in order], "t": robot.now()})
                 return None
-            order = worth
-        k = max(1, min(lcfg.sweep_candidates, self.cfg.frontier.max_frontiers))
+            order = kept
         picked = [replace(far[i], index=j) for j, i in enumerate(order[:k])]
         rec.event({"event": "final_sweep", "candidates": len(far), "offered": len(picked), "t": robot.now()})
         return _Sweep(picked)

@@ -23,6 +23,7 @@ answered from it.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import cv2
@@ -79,10 +80,12 @@ class Planner:
             return r, c
         return self.cm.nearest_traversable(x, y, max_m=0.6)
 
-    def _search(self, start: tuple[int, int], ends: list[tuple[int, int]], uniform: bool) -> _Search:
+    def _search(self, start: tuple[int, int], ends: list[tuple[int, int]], uniform: bool,
+                until: _Until | None = None) -> _Search:
         """Dijkstra from ``start`` until every end is reached: first on a window around the start
         and the ends (most goals are near), then, if some end cannot be reached there, on the
-        window of the whole known map."""
+        window of the whole known map. ``until`` (uniform searches only) may end it sooner: see
+        :func:`_unit_lengths`; the ends left unsearched are then not in the answer's ``done``."""
         kept = self.cm.searches.get((start, uniform))
         if kept is not None and kept.done.issuperset(ends):
             return kept
@@ -97,11 +100,12 @@ class Planner:
         if local != full:
             cost = self._cost_in(local, start, uniform)
             if len(self._connected(cost, local, start, ends)) == len(set(ends)):
-                found = self._run(cost, local, start, ends, unit=uniform and bool(self.cm.traversable[start]))
+                found = self._run(cost, local, start, ends, unit=uniform and bool(self.cm.traversable[start]),
+                                  until=until)
         if found is None:
             cost = self._cost_in(full, start, uniform)
             found = self._run(cost, full, start, self._connected(cost, full, start, ends), known=ends,
-                              unit=uniform and bool(self.cm.traversable[start]))
+                              unit=uniform and bool(self.cm.traversable[start]), until=until)
         self.cm.searches[(start, uniform)] = found
         while len(self.cm.searches) > KEEP_SEARCHES:
             self.cm.searches.pop(next(iter(self.cm.searches)))
@@ -149,18 +153,27 @@ class Planner:
 
     @staticmethod
     def _run(cost: np.ndarray, win: tuple[int, int, int, int], start: tuple[int, int],
-             ends: list[tuple[int, int]], known: list[tuple[int, int]] | None = None, unit: bool = False) -> _Search:
+             ends: list[tuple[int, int]], known: list[tuple[int, int]] | None = None, unit: bool = False,
+             until: _Until | None = None) -> _Search:
         """Dijkstra on the window until every one of ``ends`` (all reachable) is reached; ``known``
         are further ends known to be unreachable here (their cost stays inf). ``unit``: every
-        passable cell costs 1 (no traceback is needed: lengths only)."""
+        passable cell costs 1 (no traceback is needed: lengths only); then ``until`` may stop it
+        sooner (the ends it left are not ``done``)."""
         r0, _, c0, _ = win
-        done = frozenset(ends) | frozenset(known or ())
+        unreachable = frozenset(known or ()) - frozenset(ends)
+        done = frozenset(ends) | unreachable
         if not ends:
             return _Search(None, np.full(cost.shape, np.inf), (r0, c0), done)
         if unit:
-            costs = _unit_lengths(np.isfinite(cost), (start[0] - r0, start[1] - c0), [(r - r0, c - c0) for r, c in ends])
-            if costs is not None:
-                return _Search(None, costs, (r0, c0), done)
+            local_until = None
+            if until is not None:
+                def local_until(reached: dict[tuple[int, int], float], bound: float) -> bool:
+                    return until({(r + r0, c + c0): v for (r, c), v in reached.items()}, bound)
+            got = _unit_lengths(np.isfinite(cost), (start[0] - r0, start[1] - c0), [(r - r0, c - c0) for r, c in ends],
+                                until=local_until)
+            if got is not None:
+                costs, reached = got
+                return _Search(None, costs, (r0, c0), frozenset((r + r0, c + c0) for r, c in reached) | unreachable)
         mcp = MCP_Geometric(cost, fully_connected=True)
         local_ends = [(r - r0, c - c0) for r, c in ends]
         costs, _ = mcp.find_costs([(start[0] - r0, start[1] - c0)], local_ends, find_all_ends=True)
@@ -200,6 +213,45 @@ class Planner:
             if c is not None:
                 v = found.cost_at(c)
                 out[i] = v * res if math.isfinite(v) else math.inf
+        return out
+
+    def nearest_lengths(self, start_xy: tuple[float, float], goals_xy: list[tuple[float, float]], snap_m: float,
+                        k: int, accept: Callable[[int, float], bool] | None = None) -> list[float]:
+        """:meth:`path_lengths`, but only as far as it takes to know the ``k`` nearest goals by
+        path that ``accept(i, metres)`` takes (all, without it): goals are searched in order of
+        their octile distance (no path is shorter), and the search stops once the ``k``-th
+        accepted length is shorter than the next goal's octile distance. The goals it did not
+        search are nan (each is longer by path than those ``k``); the others are exactly what
+        :meth:`path_lengths` gives. ``accept`` must not take a goal at some length that it
+        refuses at a shorter one (a worth-the-drive test that asks more of a longer drive)."""
+        start = self._start_cell(*start_xy)
+        out = [math.inf] * len(goals_xy)
+        if start is None or not goals_xy:
+            return out
+        cells: list[tuple[int, int] | None] = [self.cm.nearest_traversable(x, y, snap_m) for x, y in goals_xy]
+        ends = [c for c in cells if c is not None]
+        if not ends:
+            return out
+        res = self.cm.grid.resolution
+        by_cell: dict[tuple[int, int], list[int]] = {}
+        for i, c in enumerate(cells):
+            if c is not None:
+                by_cell.setdefault(c, []).append(i)
+
+        def until(reached: dict[tuple[int, int], float], bound: float) -> bool:
+            lengths = sorted(v for cell, v in reached.items() for i in by_cell.get(cell, ())
+                             if math.isfinite(v) and (accept is None or accept(i, v * res)))
+            return len(lengths) >= k and lengths[k - 1] < bound
+
+        found = self._search(start, ends, uniform=True, until=until if k > 0 else None)
+        for i, c in enumerate(cells):
+            if c is None:
+                continue
+            if c not in found.done:
+                out[i] = math.nan
+                continue
+            v = found.cost_at(c)
+            out[i] = v * res if math.isfinite(v) else math.inf
         return out
 
 
@@ -268,10 +320,11 @@ def unit_lengths(ok: np.ndarray, start_rc: tuple[int, int], targets: list[tuple[
         return out
     r0, r1, c0, c1 = _grown(ok, start_rc, window)
     sub = np.ascontiguousarray(ok[r0:r1, c0:c1], dtype=bool)
-    costs = _unit_lengths(sub, (start_rc[0] - r0, start_rc[1] - c0), [(r - r0, c - c0) for r, c in live])
-    if costs is None:
+    got = _unit_lengths(sub, (start_rc[0] - r0, start_rc[1] - c0), [(r - r0, c - c0) for r, c in live])
+    if got is None:
         field = unit_distance_field(ok, start_rc, resolution, window)
         return [float(field[t]) for t in targets]
+    costs = got[0]
     for i, t in enumerate(targets):
         if math.isfinite(reach[t]):
             out[i] = float(costs[t[0] - r0, t[1] - c0]) * resolution
@@ -290,10 +343,17 @@ def unit_pathfinder(passable: np.ndarray, diag: int, card: int, n_goals: int) ->
     return tcod.path.Pathfinder(graph)
 
 
-def _unit_lengths(passable: np.ndarray, start: tuple[int, int], ends: list[tuple[int, int]]) -> np.ndarray | None:
+_Until = Callable[[dict[tuple[int, int], float], float], bool]
+
+
+def _unit_lengths(passable: np.ndarray, start: tuple[int, int], ends: list[tuple[int, int]],
+                  until: _Until | None = None) -> tuple[np.ndarray, list[tuple[int, int]]] | None:
     """8-connected shortest path lengths (cells; diagonal sqrt(2)) from ``start`` over ``passable``
     to each of ``ends`` (all reachable), by libtcod's Dijkstra, as an array with the ends' lengths
-    (inf elsewhere); None when the window is too large for whole-number costs."""
+    (inf elsewhere) and the ends searched; None when the window is too large for whole-number
+    costs. Ends are searched in order of their octile distance from the start (a lower bound of
+    their length); before each, ``until(lengths so far, its octile distance)`` (cells) may end
+    the search."""
     n = int(np.count_nonzero(passable))
     # no path is longer than one diagonal step per passable cell
     fits = [(d, c) for d, c in SQRT2_CONVERGENTS if n * d < INT32_MAX]
@@ -302,14 +362,22 @@ def _unit_lengths(passable: np.ndarray, start: tuple[int, int], ends: list[tuple
     diag, card = fits[0]
     pf = unit_pathfinder(passable, diag, card, len(set(ends)))
     pf.add_root(start)
-    # nearest first: each resolve goes on from where the last stopped
-    for e in sorted(ends, key=lambda e: (e[0] - start[0]) ** 2 + (e[1] - start[1]) ** 2):
-        pf.resolve(e)
+
+    def octile(e: tuple[int, int]) -> int:  # whole-number units, as the search counts
+        dr, dc = abs(e[0] - start[0]), abs(e[1] - start[1])
+        return card * (max(dr, dc) - min(dr, dc)) + diag * min(dr, dc)
+
     out = np.full(passable.shape, np.inf)
-    dist = pf.distance
-    for r, c in ends:
-        out[r, c] = float(dist[r, c]) / card
-    return out
+    reached: dict[tuple[int, int], float] = {}
+    # nearest first: each resolve goes on from where the last stopped
+    for e in sorted(dict.fromkeys(ends), key=octile):
+        if until is not None and reached and until(reached, octile(e) / card):
+            break
+        pf.resolve(e)
+        reached[e] = float(pf.distance[e]) / card
+    for (r, c), v in reached.items():
+        out[r, c] = v
+    return out, list(reached)
 
 
 def path_length(path: list[tuple[float, float]]) -> float:
