@@ -85,3 +85,53 @@ def test_a_long_frontier_whose_goal_is_blacklisted_gets_a_new_goal_a_short_one_i
     bl2 = Blacklist(0.5, "radius")
     bl2.add(short_f.goal)  # 24 points, 20 of them within 0.5 m of its goal: nothing left worth keeping
     assert filter_frontiers([short_f], 0.0, 0.0, 10.0, 5, bl2.contains, retarget_min_points=20) == []
+
+
+def _speckled(seed: int, h: int = 300, w: int = 420) -> OccupancyGrid:
+    """Free space with scattered wall specks and unknown blocks (sight ends at specks, far out)."""
+    rng = np.random.default_rng(seed)
+    data = np.full((h, w), FREE, dtype=np.int8)
+    data[rng.random((h, w)) < 0.004] = OCCUPIED
+    for _ in range(40):
+        r, c = int(rng.integers(0, h - 20)), int(rng.integers(0, w - 20))
+        data[r:r + int(rng.integers(3, 20)), c:c + int(rng.integers(3, 20))] = UNKNOWN
+    data.setflags(write=False)
+    return OccupancyGrid(data, RES, (0.0, 0.0, 0.0))
+
+
+def test_tiled_inflation_equals_the_whole_inflation_where_asked() -> None:
+    from vlmexplore.nav.gridops import TiledInflation
+
+    rng = np.random.default_rng(5)
+    for seed in range(3):
+        grid = _speckled(seed)
+        whole = inflate(grid.data == OCCUPIED, RADIUS / RES)
+        tiled = TiledInflation(grid.data, OCCUPIED, RADIUS / RES)
+        asked = np.zeros(whole.shape, dtype=bool)
+        for _ in range(12):  # boxes anywhere, some past the edges, overlapping earlier ones
+            r0, c0 = int(rng.integers(-40, 300)), int(rng.integers(-40, 420))
+            r1, c1 = r0 + int(rng.integers(1, 150)), c0 + int(rng.integers(1, 150))
+            out = tiled.ready(r0, r1, c0, c1)
+            asked[max(0, r0):max(0, r1), max(0, c0):max(0, c1)] = True
+            assert np.array_equal(out[asked], whole[asked])
+        assert not asked.all() and out.sum() < whole.sum()  # the rest was never inflated
+
+
+def test_new_area_with_walls_ready_on_its_sight_box_equals_whole_walls() -> None:
+    from vlmexplore.core.frontiers import sight_box
+    from vlmexplore.nav.gridops import TiledInflation
+
+    rng = np.random.default_rng(9)
+    for seed in range(3):
+        grid = _speckled(seed)
+        whole = inflate(grid.data == OCCUPIED, RADIUS / RES)
+        tiled = TiledInflation(grid.data, OCCUPIED, RADIUS / RES)
+        for _ in range(15):
+            goal = (float(rng.uniform(0.0, 21.0)), float(rng.uniform(0.0, 15.0)))
+            r0, r1, c0, c1 = sight_box(grid, goal, 5.0, reach_m=0.5)
+            only_box = np.zeros(whole.shape, dtype=bool)  # walls known in the box alone
+            only_box[max(0, r0):r1, max(0, c0):c1] = whole[max(0, r0):r1, max(0, c0):c1]
+            want = visible_unknown_area(grid, whole, goal, 5.0, reach_m=0.5)
+            assert visible_unknown_area(grid, only_box, goal, 5.0, reach_m=0.5) == want
+            ready = tiled.ready(r0, r1, c0, c1)
+            assert visible_unknown_area(grid, ready, goal, 5.0, reach_m=0.5) == want

@@ -155,6 +155,16 @@ def find_frontiers(
                             retarget, is_worthless), raw
 
 
+def sight_box(grid: OccupancyGrid, goal: tuple[float, float], range_m: float,
+              reach_m: float = 0.5) -> tuple[int, int, int, int]:
+    """The cells (rows r0..r1-1, columns c0..c1-1) of ``walls`` that :func:`visible_unknown_area`
+    may read for ``goal``: its reach around the goal, and the rays' range beyond it."""
+    res = grid.resolution
+    gr, gc = grid.world_to_cell(goal[0], goal[1])
+    m = max(1, int(math.ceil(reach_m / res))) + max(1, int(math.ceil(range_m / res))) + 1
+    return gr - m, gr + m + 1, gc - m, gc + m + 1
+
+
 def visible_unknown_area(grid: OccupancyGrid, walls: np.ndarray, goal: tuple[float, float], range_m: float,
                          reach_m: float = 0.5) -> float:
     """Unknown area (m^2) a 360-degree sensor could see from where the robot would stand to reach
@@ -165,7 +175,7 @@ def visible_unknown_area(grid: OccupancyGrid, walls: np.ndarray, goal: tuple[flo
     the robot cannot follow, does not count. The rays start at the free cell outside ``walls``
     nearest to the goal, within ``reach_m`` (the navigator's goal snap); with none there the goal
     is out of reach and reveals nothing. A sliver, or an opening through a gap the robot cannot
-    pass, reveals almost nothing.
+    pass, reveals almost nothing. Only the cells of ``walls`` in :func:`sight_box` are read.
     """
     res = grid.resolution
     gr, gc = grid.world_to_cell(goal[0], goal[1])

@@ -43,7 +43,7 @@ import numpy as np
 
 from vlmexplore.core.config import Config
 from vlmexplore.core.errors import EpisodeStop, UserError
-from vlmexplore.core.frontiers import RawFrontier, find_frontiers, visible_unknown_area
+from vlmexplore.core.frontiers import RawFrontier, find_frontiers, sight_box, visible_unknown_area
 from vlmexplore.core.grid import FREE, OCCUPIED, OccupancyGrid
 from vlmexplore.core.memory import Blacklist, DecisionPointList
 from vlmexplore.core.ports import (
@@ -59,7 +59,7 @@ from vlmexplore.core.ports import (
     Selector,
 )
 from vlmexplore.nav.costmap import Costmap
-from vlmexplore.nav.gridops import inflate
+from vlmexplore.nav.gridops import TiledInflation
 from vlmexplore.nav.planner import Planner
 from vlmexplore.runner.record import GOAL_KINDS, SELECTOR_KINDS, EpisodeRecorder, StopCheck, frontier_summary
 
@@ -239,12 +239,15 @@ class FrontierLoop:
         goal found worth nothing counts in ``frontiers_skipped_small`` (once per snapshot)."""
         fcfg = self.cfg.frontier
         if self._area_cache[0] is not grid:
-            walls = inflate(grid.data == OCCUPIED, self.cfg.sim.robot_radius_m / grid.resolution)
+            # the walls (occupied cells grown by the robot radius) only around the goals asked about
+            walls = TiledInflation(grid.data, OCCUPIED, self.cfg.sim.robot_radius_m / grid.resolution)
             self._area_cache = (grid, walls, {})
         _, walls, areas = self._area_cache
         key = (round(goal[0], 3), round(goal[1], 3))
         if key not in areas:
-            areas[key] = visible_unknown_area(grid, walls, goal, fcfg.new_area_range_m, reach_m=self.cfg.nav.goal_snap_m)
+            reach = self.cfg.nav.goal_snap_m
+            ready = walls.ready(*sight_box(grid, goal, fcfg.new_area_range_m, reach_m=reach))
+            areas[key] = visible_unknown_area(grid, ready, goal, fcfg.new_area_range_m, reach_m=reach)
             if count and areas[key] < fcfg.min_new_area_m2:
                 self.skipped_small += 1
         return float(areas[key])

@@ -38,6 +38,52 @@ def inflate(mask: np.ndarray, radius_cells: float) -> np.ndarray:
     return cv2.dilate(mask.astype(np.uint8), disk(radius_cells)).astype(bool)
 
 
+class TiledInflation:
+    """:func:`inflate` of ``data == value``, computed tile by tile only where it is asked for:
+    ``ready(box)`` returns the whole-size array whose cells in the box (and in every tile touched
+    before) equal ``inflate(data == value, radius_cells)``; elsewhere it is False until asked. For
+    queries around a few points of a large map (a sight test around a goal), instead of
+    inflating the whole map."""
+
+    TILE = 64  # cells per tile side
+
+    def __init__(self, data: np.ndarray, value: int, radius_cells: float) -> None:
+        self.data = data
+        self.value = value
+        self.radius = radius_cells
+        self.out = np.zeros(data.shape, dtype=bool)
+        h, w = data.shape
+        self._done = np.zeros(((h + self.TILE - 1) // self.TILE, (w + self.TILE - 1) // self.TILE), dtype=bool)
+        self._pad = max(0, int(math.floor(radius_cells))) + 1
+
+    def ready(self, r0: int, r1: int, c0: int, c1: int) -> np.ndarray:
+        """The array, exact on rows r0..r1-1 and columns c0..c1-1 (clipped to the grid)."""
+        h, w = self.data.shape
+        r0, r1, c0, c1 = max(0, r0), min(h, r1), max(0, c0), min(w, c1)
+        if r0 >= r1 or c0 >= c1:
+            return self.out
+        t = self.TILE
+        tr0, tr1, tc0, tc1 = r0 // t, (r1 - 1) // t + 1, c0 // t, (c1 - 1) // t + 1
+        todo = ~self._done[tr0:tr1, tc0:tc1]
+        if not todo.any():
+            return self.out
+        # one inflation over the bounding box of the missing tiles (plus the disk's reach)
+        rows, cols = np.nonzero(todo)
+        a0, a1 = (tr0 + int(rows.min())) * t, min(h, (tr0 + int(rows.max()) + 1) * t)
+        b0, b1 = (tc0 + int(cols.min())) * t, min(w, (tc0 + int(cols.max()) + 1) * t)
+        p = self._pad
+        q0, q1, s0, s1 = max(0, a0 - p), min(h, a1 + p), max(0, b0 - p), min(w, b1 + p)
+        grown = inflate(self.data[q0:q1, s0:s1] == self.value, self.radius)
+        sub = grown[a0 - q0:a1 - q0, b0 - s0:b1 - s0]
+        # only the tiles not done yet are written (a done tile already holds the same values)
+        for i, j in zip(rows.tolist(), cols.tolist(), strict=True):
+            y0, y1 = (tr0 + i) * t, min(h, (tr0 + i + 1) * t)
+            x0, x1 = (tc0 + j) * t, min(w, (tc0 + j + 1) * t)
+            self.out[y0:y1, x0:x1] = sub[y0 - a0:y1 - a0, x0 - b0:x1 - b0]
+        self._done[tr0:tr1, tc0:tc1] = True
+        return self.out
+
+
 def blocked_mask(grid: OccupancyGrid, radius_m: float) -> np.ndarray:
     """Occupied cells dilated by the robot radius (where the robot's centre cannot be)."""
     return inflate(grid.occupied, radius_m / grid.resolution)
