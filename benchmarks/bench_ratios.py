@@ -24,7 +24,9 @@ package found in that folder (for example ``git worktree add ../old COMMIT`` and
 table shows the two rows next to each other (``base`` and ``new``). ``--baseline-env KEY=VALUE``
 sets environment variables for the baseline's episodes; without ``--baseline-src`` the baseline
 is the current code, so ``--baseline-env VLMEXPLORE_JIT=0`` compares the NumPy code with the
-compiled kernels on the same trajectories.
+compiled kernels on the same trajectories. ``--set KEY=VALUE`` overrides the config of the
+current code's episodes only, so a run with a baseline compares the defaults (``base``) with the
+override (``new``), e.g. ``--baseline-env X=1 --set tour.path_cell_m=0.15``.
 
 A method is a selector of the paper's loop (nearest, gain, random) or a whole method
 (explore_lite, nbv, tour). Oracle distances are cached in ``OUT/oracle.json``; finished episodes
@@ -231,7 +233,7 @@ def main(argv: list[str] | None = None) -> int:
                     if a.fresh and (folder / "result.json").exists():
                         (folder / "result.json").unlink()
                     jobs.append(((w, m, s, tag), (w, m, s, src, str(folder), a.max_distance, a.timeout,
-                                                          overrides, extra_env)))
+                                                          overrides if tag == "new" else (), extra_env)))
 
     cache_file = out / "oracle.json"
     oracles: dict[str, dict[str, float]] = json.loads(cache_file.read_text()) if cache_file.exists() else {}
