@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from vlmexplore.core.frontiers import visible_unknown_area
+from vlmexplore.core.frontiers import sight_box, visible_unknown_area
 from vlmexplore.core.grid import FREE, OCCUPIED, UNKNOWN, OccupancyGrid
-from vlmexplore.nav.gridops import inflate
+from vlmexplore.nav.gridops import TiledInflation, inflate
 
 RES = 0.05
 RADIUS = 0.18
@@ -99,14 +99,16 @@ def _speckled(seed: int, h: int = 300, w: int = 420) -> OccupancyGrid:
     return OccupancyGrid(data, RES, (0.0, 0.0, 0.0))
 
 
-def test_tiled_inflation_equals_the_whole_inflation_where_asked() -> None:
-    from vlmexplore.nav.gridops import TiledInflation
+def _walls(seed: int) -> tuple[OccupancyGrid, np.ndarray, TiledInflation]:
+    """A speckled map, its whole inflated walls, and the same walls to be inflated tile by tile."""
+    grid = _speckled(seed)
+    return grid, inflate(grid.data == OCCUPIED, RADIUS / RES), TiledInflation(grid.data, OCCUPIED, RADIUS / RES)
 
+
+def test_tiled_inflation_equals_the_whole_inflation_where_asked() -> None:
     rng = np.random.default_rng(5)
     for seed in range(3):
-        grid = _speckled(seed)
-        whole = inflate(grid.data == OCCUPIED, RADIUS / RES)
-        tiled = TiledInflation(grid.data, OCCUPIED, RADIUS / RES)
+        grid, whole, tiled = _walls(seed)
         asked = np.zeros(whole.shape, dtype=bool)
         for _ in range(12):  # boxes anywhere, some past the edges, overlapping earlier ones
             r0, c0 = int(rng.integers(-40, 300)), int(rng.integers(-40, 420))
@@ -118,14 +120,9 @@ def test_tiled_inflation_equals_the_whole_inflation_where_asked() -> None:
 
 
 def test_new_area_with_walls_ready_on_its_sight_box_equals_whole_walls() -> None:
-    from vlmexplore.core.frontiers import sight_box
-    from vlmexplore.nav.gridops import TiledInflation
-
     rng = np.random.default_rng(9)
     for seed in range(3):
-        grid = _speckled(seed)
-        whole = inflate(grid.data == OCCUPIED, RADIUS / RES)
-        tiled = TiledInflation(grid.data, OCCUPIED, RADIUS / RES)
+        grid, whole, tiled = _walls(seed)
         for _ in range(15):
             goal = (float(rng.uniform(0.0, 21.0)), float(rng.uniform(0.0, 15.0)))
             r0, r1, c0, c1 = sight_box(grid, goal, 5.0, reach_m=0.5)

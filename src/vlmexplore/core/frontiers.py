@@ -159,10 +159,15 @@ def sight_box(grid: OccupancyGrid, goal: tuple[float, float], range_m: float,
               reach_m: float = 0.5) -> tuple[int, int, int, int]:
     """The cells (rows r0..r1-1, columns c0..c1-1) of ``walls`` that :func:`visible_unknown_area`
     may read for ``goal``: its reach around the goal, and the rays' range beyond it."""
-    res = grid.resolution
     gr, gc = grid.world_to_cell(goal[0], goal[1])
-    m = max(1, int(math.ceil(reach_m / res))) + max(1, int(math.ceil(range_m / res))) + 1
+    k, steps_n = _sight_cells(grid.resolution, range_m, reach_m)
+    m = k + steps_n + 1
     return gr - m, gr + m + 1, gc - m, gc + m + 1
+
+
+def _sight_cells(res: float, range_m: float, reach_m: float) -> tuple[int, int]:
+    """The reach around the goal and the rays' range, in cells."""
+    return max(1, int(math.ceil(reach_m / res))), max(1, int(math.ceil(range_m / res)))
 
 
 def visible_unknown_area(grid: OccupancyGrid, walls: np.ndarray, goal: tuple[float, float], range_m: float,
@@ -181,7 +186,7 @@ def visible_unknown_area(grid: OccupancyGrid, walls: np.ndarray, goal: tuple[flo
     gr, gc = grid.world_to_cell(goal[0], goal[1])
     if not grid.in_bounds(gr, gc):
         return 0.0
-    k = max(1, int(math.ceil(reach_m / res)))
+    k, steps_n = _sight_cells(res, range_m, reach_m)
     r_lo, r_hi = max(0, gr - k), min(grid.height, gr + k + 1)
     c_lo, c_hi = max(0, gc - k), min(grid.width, gc + k + 1)
     ok = ~walls[r_lo:r_hi, c_lo:c_hi] & (grid.data[r_lo:r_hi, c_lo:c_hi] == FREE)
@@ -193,7 +198,6 @@ def visible_unknown_area(grid: OccupancyGrid, walls: np.ndarray, goal: tuple[flo
     if d2[j] > k * k:
         return 0.0
     r0, c0 = int(rows[j] + r_lo), int(cols[j] + c_lo)
-    steps_n = max(1, int(math.ceil(range_m / res)))
     n_rays = max(16, int(math.ceil(2 * math.pi * steps_n)))
     ang = np.linspace(0.0, 2.0 * math.pi, n_rays, endpoint=False)
     steps = np.arange(1, steps_n + 1, dtype=np.float64)

@@ -199,21 +199,7 @@ class Planner:
 
     def path_lengths(self, start_xy: tuple[float, float], goals_xy: list[tuple[float, float]], snap_m: float) -> list[float]:
         """Shortest path length (metres) to each goal (snapped to traversable within ``snap_m``); inf if none."""
-        start = self._start_cell(*start_xy)
-        out = [math.inf] * len(goals_xy)
-        if start is None or not goals_xy:
-            return out
-        cells: list[tuple[int, int] | None] = [self.cm.nearest_traversable(x, y, snap_m) for x, y in goals_xy]
-        ends = [c for c in cells if c is not None]
-        if not ends:
-            return out
-        found = self._search(start, ends, uniform=True)
-        res = self.cm.grid.resolution
-        for i, c in enumerate(cells):
-            if c is not None:
-                v = found.cost_at(c)
-                out[i] = v * res if math.isfinite(v) else math.inf
-        return out
+        return self.nearest_lengths(start_xy, goals_xy, snap_m, k=0)
 
     def nearest_lengths(self, start_xy: tuple[float, float], goals_xy: list[tuple[float, float]], snap_m: float,
                         k: int, accept: Callable[[int, float], bool] | None = None) -> list[float]:
@@ -223,7 +209,8 @@ class Planner:
         accepted length is shorter than the next goal's octile distance. The goals it did not
         search are nan (each is longer by path than those ``k``); the others are exactly what
         :meth:`path_lengths` gives. ``accept`` must not take a goal at some length that it
-        refuses at a shorter one (a worth-the-drive test that asks more of a longer drive)."""
+        refuses at a shorter one (a worth-the-drive test that asks more of a longer drive).
+        ``k`` = 0: every goal's length (:meth:`path_lengths`)."""
         start = self._start_cell(*start_xy)
         out = [math.inf] * len(goals_xy)
         if start is None or not goals_xy:
