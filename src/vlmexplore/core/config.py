@@ -20,6 +20,8 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import hashlib
+import json
 import types
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -49,7 +51,6 @@ OnError = Literal["fallback", "stop"]
 ReplyParser = Literal["forgiving", "strict"]
 MapOrientation = Literal["north_up", "code"]
 MapScale = Literal["fit", "native"]
-ImageFormat = Literal["png", "jpeg"]
 Preset = Literal["default", "paper"]
 
 PRESETS: tuple[str, ...] = get_args(Preset)
@@ -236,8 +237,6 @@ class RolloutConfig:
     base: RolloutBase = "nearest"  # the base selector that continues each fork: nearest, random or gain
     target_coverage: float = num(0.99, 0.01, 1.0)  # each fork runs until coverage reaches this ...
     horizon_m: float = num(0.0, 0.0, 1000000.0)  # ... or it has driven this far (0 = no cap) or its episode ends
-    capture: bool = False  # also keep each decision as a VLM would see it (``vlmexplore decisions make``)
-    image_format: ImageFormat = "png"  # frontier images kept as "png" (the bytes sent) or "jpeg" (smaller sets)
 
 
 @dataclass
@@ -672,3 +671,16 @@ def config_from_dict(data: dict[str, Any]) -> Config:
                 _set_legacy(cfg, [name], value, f"method.{name}")
     check_config(cfg)
     return cfg
+
+
+# The sections whose values shape an episode's decisions (what a decision set's costs depend on);
+# the VLM's and the baselines' sections do not.
+LOOP_SECTIONS = ("sim", "frontier", "loop", "nav", "limits", "rollout")
+
+
+def loop_config_hash(cfg: Config | dict[str, Any]) -> str:
+    """A short SHA-256 of the loop configuration (:data:`LOOP_SECTIONS`, canonical JSON): two
+    configs with the same hash explore alike."""
+    data = cfg.to_dict() if isinstance(cfg, Config) else cfg
+    loop = {k: data.get(k) for k in LOOP_SECTIONS}
+    return hashlib.sha256(json.dumps(loop, sort_keys=True, default=str).encode()).hexdigest()[:16]

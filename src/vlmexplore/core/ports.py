@@ -206,6 +206,8 @@ class DecisionContext:
     all_frontiers: list[Frontier] = field(default_factory=list)
     # A prepared prompt map (the offline decision benchmark replays recorded ones): drawn maps use it as is.
     map_image: np.ndarray | None = None
+    # "decision_point" (2+ frontiers near) or "sweep_decision" (the final sweep's nearest candidates)
+    kind: str = "decision_point"
 
 
 @dataclass

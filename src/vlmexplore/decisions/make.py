@@ -1,17 +1,22 @@
-"""``vlmexplore decisions make``: run rollout episodes, keep every decision as a VLM would see it.
+"""``vlmexplore decisions make``: run rollout episodes, keep every decision as data.
 
-Each episode runs the paper's loop with the ``rollout`` selector and ``rollout.capture`` on: at
-every decision point the selector first builds what the ``vlm`` selector would send (the
-annotated map, one image per frontier: the robot turns to take them, as in a VLM run), then forks
-the episode once per candidate. ``DecisionCapture`` writes those parts and the costs into the
-episode folder; ``make_set`` gathers the episodes into one versioned set.
+Each episode runs the paper's loop with the ``rollout`` selector, wrapped by a
+:class:`CapturingSelector` (the episode runner's ``selector_hook``): before the rollout answers,
+:class:`DecisionCapture` keeps what a selector is shown (pose, candidates, the robot's map and
+path, the contours) and, after, each candidate's continuation cost. It never moves the robot nor
+asks for a camera image, so an episode made with capture drives exactly the episode made without
+it. Frontier images are rendered again on load (:mod:`vlmexplore.runner.views`) for catalogue and
+generated worlds; for other worlds they are rendered the same way here and stored in the set.
 """
 
 from __future__ import annotations
 
 import json
+import lzma
+import os
 import shutil
 import sys
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -19,172 +24,249 @@ from typing import Any
 import numpy as np
 
 from vlmexplore import __version__
-from vlmexplore.core.config import Config
+from vlmexplore.core.config import Config, loop_config_hash
 from vlmexplore.core.errors import UserError
-from vlmexplore.core.ports import Choice, DecisionContext, DecisionRecord
-from vlmexplore.decisions.fmt import FORMAT, MANIFEST, README, VERSION
+from vlmexplore.core.ports import Choice, DecisionContext, DecisionRecord, Selector
+from vlmexplore.decisions.fmt import FORMAT, MANIFEST, OWN_FILES, README, VERSION, DecisionSetError
 from vlmexplore.util.atomic import atomic_write
 from vlmexplore.util.jsonsafe import jsonable
-from vlmexplore.vlm.prompt import prompt_pngs
-from vlmexplore.worlds.label import world_label
 
-CAPTURE_DIR = "decision_set"  # inside an episode folder
+RENDERABLE_PREFIX = "generated:"
 
 
-def _encode(png: bytes, fmt: str) -> tuple[bytes, str]:
-    if fmt == "png":
-        return png, "png"
-    import cv2
-
-    img = cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_COLOR)
-    if img is None:
-        raise RuntimeError("PNG decoding failed")
-    ok, buf = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, 90])
-    if not ok:
-        raise RuntimeError("JPEG encoding failed")
-    return buf.tobytes(), "jpg"
+def _r(x: float) -> float:
+    return round(float(x), 4)
 
 
 @dataclass
 class DecisionCapture:
-    """Writes each decision of one episode into ``out_dir/decision_set``."""
+    """Every decision of one episode as data: rows for the manifest and the arrays of its blob."""
 
-    out_dir: Path
-    cfg: Config
+    episode: str
+    store_images: Any = None  # a View and a folder: render and write frontier images (worlds outside the catalogue)
     image_format: str = "png"
     rows: list[dict[str, Any]] = field(default_factory=list)
+    chunks: list[bytes] = field(default_factory=list)
+    size: int = 0
     _pending: dict[str, Any] | None = None
 
-    @property
-    def folder(self) -> Path:
-        return self.out_dir / CAPTURE_DIR
+    def _put(self, arr: np.ndarray) -> int:
+        off = self.size
+        data = np.ascontiguousarray(arr).tobytes()
+        self.chunks.append(data)
+        self.size += len(data)
+        return off
 
     def before(self, ctx: DecisionContext) -> None:
-        """Capture the prompt parts (the robot turns toward each frontier, as in a VLM run)."""
-        n = len(ctx.frontiers)
-        images = [ctx.capture(i) for i in range(n)]
-        map_png, pngs = prompt_pngs(ctx, self.cfg.vlm, images)
-        did = f"{len(self.rows):04d}"
-        d = self.folder / "d" / did
-        d.mkdir(parents=True, exist_ok=True)
-        files: dict[str, Any] = {"map": f"d/{did}/map.png", "frontiers": []}
-        (d / "map.png").write_bytes(map_png)
-        for i, png in enumerate(pngs):
-            data, ext = _encode(png, self.image_format)
-            (d / f"f{i}.{ext}").write_bytes(data)
-            files["frontiers"].append(f"d/{did}/f{i}.{ext}")
-            files[f"f{i}"] = f"d/{did}/f{i}.{ext}"
-        pts = [np.asarray(f.points, dtype=np.float32).reshape(-1, 2) for f in ctx.frontiers]
-        np.savez_compressed(d / "grid.npz", data=ctx.grid.data, resolution=np.float64(ctx.grid.resolution),
-                            origin=np.asarray(ctx.grid.origin, dtype=np.float64),
-                            points=np.concatenate(pts) if pts else np.zeros((0, 2), np.float32),
-                            offsets=np.cumsum([0] + [len(p) for p in pts]).astype(np.int64))
-        files["grid"] = f"d/{did}/grid.npz"
-        self._pending = {
-            "order": len(self.rows), "step": ctx.step, "pose": [ctx.pose.x, ctx.pose.y, ctx.pose.yaw],
-            "candidates": [{"index": f.index, "goal": [round(f.goal[0], 4), round(f.goal[1], 4)],
-                            "centroid": [round(f.centroid[0], 4), round(f.centroid[1], 4)],
-                            "size": f.size, "distance_m": round(f.distance_m, 4)} for f in ctx.frontiers],
-            "decision_points": [list(p) for p in ctx.decision_points],
-            "blacklist": [list(p) for p in ctx.blacklist],
-            "path_distances": [round(x, 4) if np.isfinite(x) else None for x in ctx.path_distances()],
-            "files": files,
+        grid = np.ascontiguousarray(ctx.grid.data, dtype=np.int8)
+        traj = np.asarray(ctx.trajectory, dtype="<f4").reshape(-1, 2)
+        cands = list(ctx.frontiers)
+        others = list(ctx.all_frontiers)
+        contours = [np.asarray(f.points, dtype="<f4").reshape(-1, 2) for f in cands + others]
+        pd = ctx.path_distances()
+        order = len(self.rows)
+        did = f"{self.episode}-{order:04d}"
+        row: dict[str, Any] = {
+            "id": did, "episode": self.episode, "order": order, "step": ctx.step, "kind": ctx.kind,
+            "pose": [_r(ctx.pose.x), _r(ctx.pose.y), _r(ctx.pose.yaw)],
+            "candidates": [{"goal": [_r(f.goal[0]), _r(f.goal[1])], "centroid": [_r(f.centroid[0]), _r(f.centroid[1])],
+                            "size": int(f.size), "distance_m": _r(f.distance_m),
+                            "path_m": _r(d) if np.isfinite(d) else None, "points": len(c)}
+                           for f, d, c in zip(cands, pd, contours, strict=False)],
+            "frontiers": [{"goal": [_r(f.goal[0]), _r(f.goal[1])], "centroid": [_r(f.centroid[0]), _r(f.centroid[1])],
+                           "size": int(f.size), "points": len(c)} for f, c in zip(others, contours[len(cands):], strict=True)],
+            "decision_points": [[_r(p[0]), _r(p[1])] for p in ctx.decision_points],
+            "blacklist": [[_r(p[0]), _r(p[1])] for p in ctx.blacklist],
+            "scan_points": [[_r(p[0]), _r(p[1])] for p in ctx.scan_points],
+            "grid": {"offset": self._put(grid), "shape": list(grid.shape),
+                     "origin": [float(ctx.grid.origin[0]), float(ctx.grid.origin[1])],
+                     "resolution": float(ctx.grid.resolution)},
+            "trajectory": {"offset": self._put(traj), "n": len(traj)},
+            "contours": {"offset": self._put(np.concatenate(contours) if contours else np.zeros((0, 2), "<f4")),
+                         "n": sum(len(c) for c in contours)},
         }
+        if self.store_images is not None:
+            view, folder = self.store_images
+            files = []
+            for i, f in enumerate(cands):
+                rgb = view(ctx.pose.x, ctx.pose.y, float(np.arctan2(f.goal[1] - ctx.pose.y, f.goal[0] - ctx.pose.x)))
+                rel = f"d/{did}/f{i}.{'jpg' if self.image_format == 'jpeg' else 'png'}"
+                _write_image(Path(folder) / rel, rgb, self.image_format)
+                files.append(rel)
+            row["files"] = {"frontiers": files}
+        self._pending = row
 
     def after(self, choice: Choice) -> None:
         if self._pending is None:
             return
         r = choice.record.get("rollout", {})
-        regret = r.get("regret_m", [])
-        self._pending.update(kind="decision_point", cost_m=r.get("cost_m"), regret_m=regret, level=r.get("level"),
-                             best=int(np.argmin(regret)) if regret else choice.index, chosen=choice.index,
+        costs = [float(c) for c in r.get("cost_m", [])]
+        if len(costs) != len(self._pending["candidates"]):
+            self._pending = None  # not a rollout choice (nothing to score)
+            return
+        least = min(costs)
+        self._pending.update(cost_m=[_r(c) for c in costs], regret_m=[_r(c - least) for c in costs],
+                             best=int(np.argmin(costs)), level=r.get("level"), chosen=int(choice.index),
                              final_coverage=r.get("final_coverage"), termination=r.get("termination"))
         self.rows.append(self._pending)
         self._pending = None
-        self._flush()
 
     def outcome(self, record: DecisionRecord) -> None:
         if self.rows and self.rows[-1]["step"] == record.step:
-            self.rows[-1]["outcome"] = record.outcome
-            self._flush()
+            self.rows[-1]["outcome"] = str(record.outcome)[:100]
 
-    def _flush(self) -> None:
-        atomic_write(self.folder / "rows.jsonl", "".join(json.dumps(jsonable(r)) + "\n" for r in self.rows))
+    def blob(self) -> bytes:
+        return lzma.compress(b"".join(self.chunks), preset=9 | lzma.PRESET_EXTREME)
+
+
+def _write_image(path: Path, rgb: np.ndarray, fmt: str) -> None:
+    import cv2
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    bgr = np.ascontiguousarray(rgb[:, :, ::-1])
+    ok, buf = cv2.imencode(".jpg" if fmt == "jpeg" else ".png", bgr,
+                           [cv2.IMWRITE_JPEG_QUALITY, 90] if fmt == "jpeg" else [])
+    if not ok:
+        raise RuntimeError("image encoding failed")
+    atomic_write(path, buf.tobytes())
+
+
+class CapturingSelector:
+    """A selector that hands every decision to ``inner`` unchanged and lets ``capture`` watch it."""
+
+    def __init__(self, inner: Selector, capture: DecisionCapture) -> None:
+        self.inner = inner
+        self.capture = capture
+
+    def __getattr__(self, name: str) -> Any:  # name, privileged, summary() ... of the inner selector
+        return getattr(self.inner, name)
+
+    def choose(self, ctx: DecisionContext) -> Choice:
+        self.capture.before(ctx)
+        choice = self.inner.choose(ctx)
+        self.capture.after(choice)
+        return choice
+
+    def outcome(self, record: DecisionRecord) -> None:
+        self.inner.outcome(record)
+        self.capture.outcome(record)
+
+    def close(self) -> None:
+        self.inner.close()
+
+
+def renders_images(world: str) -> bool:
+    """Whether a set can name ``world`` and render its images on load (a catalogue world or a
+    generated spec: the package builds them itself)."""
+    from vlmexplore.worlds.catalogue import CATALOGUE
+
+    return world.startswith(RENDERABLE_PREFIX) or world in {e.name for e in CATALOGUE}
 
 
 def episode_name(world: str, seed: int) -> str:
-    return f"{world_label(world)}-s{seed}"
+    from vlmexplore.worlds.label import world_label
+
+    label = "".join(ch if ch.isalnum() or ch in "._+-" else "-" for ch in world_label(world)).strip("-.") or "world"
+    return f"{label}-s{seed}"
+
+
+def _run_one(job: dict[str, Any]) -> dict[str, Any]:
+    """One rollout episode with capture (in a worker process): its rows, blob and result."""
+    from vlmexplore.runner.episode import EpisodeSpec, run_episode
+    from vlmexplore.runner.views import world_viewer
+
+    spec = EpisodeSpec(world=job["world"], selector="rollout", preset=job["preset"], seed=job["seed"],
+                       overrides=job["overrides"], random_start=job["random_start"])
+    store = None
+    if job["store_images"]:
+        store = (world_viewer(job["world"], job["seed"], job["random_start"], spec.config()), job["out"])
+    cap = DecisionCapture(job["name"], store, job["image_format"])
+    result = run_episode(spec, Path(job["work"]), selector_hook=lambda sel: CapturingSelector(sel, cap))
+    blob_rel = f"e/{job['name']}.xz"
+    raw = b"".join(cap.chunks)
+    path = Path(job["out"]) / blob_rel
+    path.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write(path, cap.blob())
+    return {"rows": cap.rows, "blob": blob_rel, "blob_bytes": len(raw), "result": result}
 
 
 def make_set(worlds: list[str], seeds: list[int], out: Path, preset: str = "default", overrides: list[str] | None = None,
              image_format: str = "png", force: bool = False, progress: bool = True,
-             random_start: bool = False) -> dict[str, Any]:
+             random_start: bool = False, workers: int = 1, command: str = "") -> dict[str, Any]:
     """Run one rollout episode per world and seed and write the decision set to ``out``
-    (``random_start``: each seed chooses its own start instead of the world's)."""
-    from vlmexplore.runner.episode import EpisodeSpec, run_episode
-    from vlmexplore.vlm.prompt import load_prompt
+    (``random_start``: each seed chooses its own start instead of the world's). Every argument is
+    checked before ``out`` is touched; ``force`` removes only what this command writes."""
+    from vlmexplore.runner.episode import make_run_config
+    from vlmexplore.runner.outdir import check_out_dir
 
     out = Path(out)
-    if out.exists() and any(out.iterdir()) and not force:
-        raise UserError(f"--out {out} exists and is not empty; give --force to replace it")
     if image_format not in ("png", "jpeg"):
         raise UserError(f"--image-format must be png or jpeg, got {image_format!r}")
-    overrides = list(overrides or []) + ["rollout.capture=true", f"rollout.image_format={image_format}"]
+    if not 1 <= workers <= (os.cpu_count() or 1) * 4:
+        raise UserError(f"--workers must be between 1 and {(os.cpu_count() or 1) * 4}, got {workers}")
+    overrides = list(overrides or [])
+    cfg: Config = make_run_config(preset, None, overrides)  # a bad --set is one line, before anything is written
+    names = [(w, s, episode_name(w, s)) for w in worlds for s in seeds]
+    dup = {n for _, _, n in names if [m for _, _, m in names].count(n) > 1}
+    if dup:
+        raise UserError(f"two episodes of the set would share the name {sorted(dup)[0]!r}; give each world once")
+    check_out_dir(out, force=force)
+    if force and out.is_dir():
+        for name in OWN_FILES:  # only what this command writes; a user's other files stay
+            p = out / name
+            if p.is_dir() and not p.is_symlink():
+                shutil.rmtree(p)
+            elif p.exists() or p.is_symlink():
+                p.unlink()
     work = out / ".episodes"
-    if out.exists() and force:
-        shutil.rmtree(out)
     work.mkdir(parents=True)
+    jobs = [{"world": w, "seed": s, "name": n, "preset": preset, "overrides": overrides, "random_start": random_start,
+             "image_format": image_format, "store_images": not renders_images(w), "out": str(out),
+             "work": str(work / n)} for w, s, n in names]
+    results: list[dict[str, Any]] = []
+    if workers > 1 and len(jobs) > 1:
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            for job, res in zip(jobs, pool.map(_run_one, jobs), strict=True):
+                _report(job, res, progress)
+                results.append(res)
+    else:
+        for job in jobs:
+            res = _run_one(job)
+            _report(job, res, progress)
+            results.append(res)
+    stored = any(j["store_images"] for j in jobs)
     episodes: list[dict[str, Any]] = []
     decisions: list[dict[str, Any]] = []
-    cfg_dict: dict[str, Any] = {}
-    for world in worlds:
-        for seed in seeds:
-            name = episode_name(world, seed)
-            folder = work / name
-            if progress:
-                print(f"decisions make: {name} ...", file=sys.stderr, flush=True)
-            spec = EpisodeSpec(world=world, selector="rollout", preset=preset, seed=seed, overrides=overrides,
-                               random_start=random_start)
-            result = run_episode(spec, folder)
-            cfg_dict = result.get("config", {})
-            rows_file = folder / "decision_set" / "rows.jsonl"
-            rows = [json.loads(x) for x in rows_file.read_text().splitlines()] if rows_file.exists() else []
-            for r in rows:
-                r["id"] = f"{name}-{r['order']:04d}"
-                r["episode"] = name
-                r["world"] = world
-                r["seed"] = seed
-                new_files: dict[str, Any] = {}
-                for key, rel in r["files"].items():
-                    if key == "frontiers":
-                        continue
-                    dst = Path("d") / name / Path(rel).relative_to("d")
-                    (out / dst).parent.mkdir(parents=True, exist_ok=True)
-                    shutil.copyfile(folder / "decision_set" / rel, out / dst)
-                    new_files[key] = str(dst)
-                new_files["frontiers"] = [new_files[f"f{i}"] for i in range(len(r["candidates"]))]
-                r["files"] = new_files
-                decisions.append(r)
-            episodes.append({"episode": name, "world": world, "seed": seed, "random_start": random_start,
-                             "start": result.get("start"), "decisions": len(rows),
-                             "coverage": result.get("coverage"), "distance_m": result.get("distance_m"),
-                             "termination": result.get("termination"), "selector_share": result.get("selector_share")})
-            if progress:
-                print(f"decisions make: {name}: {len(rows)} decisions, {result.get('termination')} at "
-                      f"{100 * (result.get('coverage') or 0):.1f}% after {result.get('distance_m', 0):.1f} m",
-                      file=sys.stderr, flush=True)
-    from vlmexplore.core.config import config_from_dict
-
-    cfg = config_from_dict(cfg_dict) if cfg_dict else None
-    prompt = load_prompt(cfg.vlm.prompt) if cfg is not None else load_prompt()
-    atomic_write(out / "prompt.txt", prompt)
+    cfg_dict = cfg.to_dict()
+    for job, res in zip(jobs, results, strict=True):
+        r = res["result"]
+        episodes.append({"episode": job["name"], "world": job["world"], "seed": job["seed"],
+                         "random_start": random_start, "start": r.get("start"), "blob": res["blob"],
+                         "blob_bytes": res["blob_bytes"], "decisions": len(res["rows"]),
+                         "coverage": r.get("coverage"), "distance_m": r.get("distance_m"),
+                         "termination": r.get("termination"), "goals": r.get("goals"),
+                         "selector_share": r.get("selector_share")})
+        decisions.extend(res["rows"])
+        if r.get("config") and loop_config_hash(r["config"]) != loop_config_hash(cfg_dict):
+            raise DecisionSetError(f"episode {job['name']} ran under another loop configuration than the set's")
     header = {"format": FORMAT, "version": VERSION, "vlmexplore": __version__, "preset": preset,
-              "overrides": overrides, "image_format": image_format, "config": cfg_dict, "episodes": episodes,
-              "decisions": len(decisions)}
+              "overrides": overrides, "loop_config_hash": loop_config_hash(cfg), "config": cfg_dict,
+              "images": "stored" if stored else "render", "image_format": image_format, "episodes": episodes,
+              "decisions": len(decisions), "command": command}
     atomic_write(out / MANIFEST, "".join(json.dumps(jsonable(x)) + "\n" for x in [header, *decisions]))
-    ep_lines = "\n".join(f"- {e['world']} (seed {e['seed']}): {e['decisions']} decisions" for e in episodes)
+    ep_lines = "\n".join(f"- {e['world']} (seed {e['seed']}): {e['decisions']}" for e in episodes)
+    images = ("rendered on load by the simulator from the world, pose and bearing (no image files)" if not stored
+              else "`d/<id>/f<i>.png` (or `.jpg`), rendered when the set was made")
     atomic_write(out / "README.md", README.format(fmt=FORMAT, version=VERSION, n_ep=len(episodes), vv=__version__,
-                                                  preset=preset, episodes=ep_lines,
-                                                  ext="jpg" if image_format == "jpeg" else "png"))
+                                                  preset=preset, hash=header["loop_config_hash"], n=len(decisions),
+                                                  command=command or "vlmexplore decisions make ...",
+                                                  episodes=ep_lines, images=images))
     shutil.rmtree(work, ignore_errors=True)
     return header
+
+
+def _report(job: dict[str, Any], res: dict[str, Any], progress: bool) -> None:
+    if progress:
+        r = res["result"]
+        print(f"decisions make: {job['name']}: {len(res['rows'])} decisions, {r.get('termination')} at "
+              f"{100 * (r.get('coverage') or 0):.1f}% after {r.get('distance_m') or 0:.1f} m", file=sys.stderr, flush=True)

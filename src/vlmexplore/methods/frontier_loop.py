@@ -277,7 +277,7 @@ class FrontierLoop:
             scan_points=list(rec.scan_points), decision_points=list(self.dps.points),
             blacklist=list(self.blacklist.points), history=list(self.history), rng=self.rng,
             robot_radius_m=self.cfg.sim.robot_radius_m, capture=capture, path_distances=path_distances,
-            simulate=simulate,
+            simulate=simulate, kind=kind,
             all_frontiers=[Frontier(-1, r.goal, r.centroid, r.points, r.size, pose.dist(*r.goal))
                            for r in getattr(self, "_all_frontiers", [])],
         )

@@ -18,6 +18,7 @@ import logging
 import math
 import platform
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -38,6 +39,8 @@ from vlmexplore.util.suggest import unknown_name
 from vlmexplore.worlds.label import world_label
 
 log = logging.getLogger(__name__)
+
+SelectorHook = Callable[[Selector], Selector]
 
 
 @dataclass
@@ -98,11 +101,14 @@ def build_selector(name: str, cfg: Config, rng: np.random.Generator, out_dir: Pa
     return selector
 
 
-def build_method(method: str, selector: str, cfg: Config, rng: np.random.Generator, out_dir: Path | None) -> Any:
-    """The Strategy for ``--method``; the paper's loop (``frontier``) gets the selector built here."""
+def build_method(method: str, selector: str, cfg: Config, rng: np.random.Generator, out_dir: Path | None,
+                 selector_hook: SelectorHook | None = None) -> Any:
+    """The Strategy for ``--method``; the paper's loop (``frontier``) gets the selector built here
+    (passed through ``selector_hook`` when one is given: a wrapper that watches its decisions)."""
     factory = method_factory(method)
     if method == "frontier":
-        return factory(cfg, rng, out_dir, selector=build_selector(selector, cfg, rng, out_dir))
+        sel = build_selector(selector, cfg, rng, out_dir)
+        return factory(cfg, rng, out_dir, selector=selector_hook(sel) if selector_hook else sel)
     return factory(cfg, rng, out_dir)
 
 
@@ -136,8 +142,12 @@ def run_episode(
     spec: EpisodeSpec,
     out_dir: Path,
     progress: Progress | bool | None = None,
+    selector_hook: SelectorHook | None = None,
 ) -> dict[str, Any]:
     """Run one episode and write its folder; returns the result.json content.
+
+    ``selector_hook`` wraps the paper's loop's selector (the decision sets' capture uses it to
+    watch every decision without changing it).
 
     ``progress``: True for a bar on a terminal and progress lines elsewhere
     (:func:`~vlmexplore.runner.progress.auto_progress`), or a :class:`Progress` of one's own.
@@ -155,7 +165,7 @@ def run_episode(
     rng = np.random.default_rng(spec.seed)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    strategy = build_method(spec.method, spec.selector, cfg, rng, out_dir)
+    strategy = build_method(spec.method, spec.selector, cfg, rng, out_dir, selector_hook)
     selector_name = spec.selector if spec.method == "frontier" else ""
     writer = EpisodeWriter(out_dir)
     writer.config({

@@ -67,7 +67,7 @@ class RolloutSelector:
     privileged = True  # knows the ground truth: a reference, not a method for a real robot
 
     def __init__(self, cfg: Config, rng: np.random.Generator, base: str = "nearest", target: float = 0.99,
-                 horizon_m: float = 0.0, capture: Any = None) -> None:
+                 horizon_m: float = 0.0) -> None:
         make_base(base, cfg, rng)  # fail early on a bad name
         if not 0.0 < target <= 1.0:
             raise UserError(f"rollout.target_coverage must be in (0, 1], got {target}")
@@ -82,15 +82,12 @@ class RolloutSelector:
         self.forks = 0
         self.fork_m = 0.0
         self.wall_s = 0.0
-        self.capture = capture  # a decisions.make.DecisionCapture: keep each decision as a VLM would see it
 
     def choose(self, ctx: DecisionContext) -> Choice:
         n = len(ctx.frontiers)
         if ctx.simulate is None:
             raise UserError("the rollout selector is a privileged reference for the simulator only: "
                             "it needs a robot whose episode can be forked")
-        if self.capture is not None:
-            self.capture.before(ctx)
         t0 = time.perf_counter()
         conts = [ctx.simulate(i, make_base(self.base, self.cfg, ctx.rng), self.target, self.horizon_m)
                  for i in range(n)]
@@ -118,13 +115,10 @@ class RolloutSelector:
                         reasoning=f"continuation to {100 * level:.1f}% coverage: {costs[best]:.1f} m "
                                   f"(others {', '.join(f'{c:.1f}' for i, c in enumerate(costs) if i != best)})",
                         record=record)
-        if self.capture is not None:
-            self.capture.after(choice)
         return choice
 
     def outcome(self, record: DecisionRecord) -> None:
-        if self.capture is not None:
-            self.capture.outcome(record)
+        pass
 
     def close(self) -> None:
         pass
@@ -136,12 +130,4 @@ class RolloutSelector:
 
 def make_selector(cfg: Config, rng: np.random.Generator, out_dir: Path | None = None) -> RolloutSelector:
     rc = cfg.rollout
-    capture = None
-    if rc.capture:
-        if out_dir is None:
-            raise UserError("rollout.capture needs an episode folder to write the decisions into")
-        from vlmexplore.decisions.make import DecisionCapture
-
-        capture = DecisionCapture(Path(out_dir), cfg, rc.image_format)
-    return RolloutSelector(cfg, rng, base=rc.base, target=rc.target_coverage, horizon_m=rc.horizon_m,
-                           capture=capture)
+    return RolloutSelector(cfg, rng, base=rc.base, target=rc.target_coverage, horizon_m=rc.horizon_m)
