@@ -8,6 +8,9 @@
 - ``files``: ``read_text_capped`` / ``check_regular_file`` (size cap, file type checked before opening)
   and ``safe_yaml_load`` (no alias bombs), with one-line errors
 - ``text``: ``clip``, a value shown in a message, never whole
+- ``stats``: ``mean_ci`` / ``median_ci`` / ``share_ci`` / ``paired_difference`` /
+  ``decisions_needed`` (SciPy's bootstrap, permutation test and Wilson interval) and
+  ``penalize_failures``, the one rule for runs that never reach their target
 
 Nothing here imports another part of the package: every other package may import util.
 """
