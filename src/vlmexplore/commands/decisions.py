@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import shlex
 import sys
 from pathlib import Path
 
@@ -19,8 +20,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     m = sub.add_parser("make", help="run rollout episodes and write a decision set",
                        description="Run the paper's loop with the privileged rollout reference on each world and "
                        "seed, keep every decision point exactly as a VLM would be asked it, and write a versioned set.")
-    m.add_argument("--worlds", default="office,apartment", help="comma-separated worlds (catalogue names, files or sets)")
-    m.add_argument("--seeds", default="1", help="N (seeds 0..N-1) or a comma-separated list")
+    m.add_argument("--worlds", default=None, help="comma-separated worlds (catalogue names, files or sets)")
+    m.add_argument("--seeds", default=None, help="N (seeds 0..N-1) or a comma-separated list")
     m.add_argument("--out", required=True, help="folder of the new set")
     m.add_argument("--preset", default="default", choices=("default", "paper"), help="config preset of the episodes")
     m.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
@@ -29,14 +30,21 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
                    help="frontier images as the PNG bytes a VLM is sent, or JPEG (smaller sets)")
     m.add_argument("--random-start", action="store_true",
                    help="each seed chooses its own start (seeded) instead of the world's start")
-    m.add_argument("--force", action="store_true", help="replace --out if it exists")
+    m.add_argument("--standard", action="store_true",
+                   help="the standard set's episodes (33 worlds x 2 random starts, default preset); "
+                   "--worlds, --seeds, --preset, --set and --random-start must then be left out")
+    m.add_argument("--workers", type=int, default=1, help="episodes run in parallel (processes)")
+    m.add_argument("--force", action="store_true",
+                   help="write into a non-empty --out, replacing only the files a set is made of")
+    m.add_argument("-q", "--quiet", action="store_true", help="no progress output")
     m.set_defaults(func=cmd_make)
 
     s = sub.add_parser("score", help="score selectors or VLMs on a decision set",
-                       description="Put every decision of SET to each contender, one chat per episode in order as "
-                       "in a run, and write per-decision rows and a summary of the regret in metres. Off-policy: "
-                       "the chat is told what the recorded robot did, which may differ from the contender's choice.")
-    s.add_argument("set", nargs="?", default=None, help="decision set folder (default: the built-in set)")
+                       description="Put every decision of SET to each contender, each in a fresh chat with its "
+                       "candidates shuffled, and write per-decision rows and a summary of the regret in metres "
+                       "with bootstrap intervals and the paired difference to nearest. Off-policy: every "
+                       "decision comes from the recorded episode.")
+    s.add_argument("set", nargs="?", default=None, help="decision set folder (default: the standard set)")
     s.add_argument("--selector", action="append", default=[],
                    help="selector(s) to score, comma-separated or repeated: nearest, random, gain, vlm")
     s.add_argument("--vlm-provider", default=None, help="gemini, openai, anthropic or replay")
@@ -45,8 +53,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     s.add_argument("--vlm-replay", default=None, help="a previous score output folder of a VLM contender to replay")
     s.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="config override for every contender (repeatable)")
-    s.add_argument("--fresh-chat", action="store_true", help="a new chat for every decision instead of one per episode")
-    s.add_argument("--seed", type=int, default=0, help="seed of the random selector")
+    s.add_argument("--chat", default="fresh", choices=("fresh", "episode"),
+                   help="fresh: a new chat for every decision (default); episode: one chat per episode, in order, "
+                   "told nothing of what happened after each answer")
+    s.add_argument("--seed", type=int, default=0, help="seed of the random selector and of the bootstrap")
+    s.add_argument("--shuffle-seed", type=int, default=0,
+                   help="seed of the candidates' shuffled numbering (the same for every contender)")
+    s.add_argument("--sample", type=int, default=0, metavar="N",
+                   help="put only N of the scored decisions (drawn by --seed) to each contender: a quick look")
     s.add_argument("--out", default=None, help="output folder (reused to resume; default: runs/decisions-score)")
     s.add_argument("-q", "--quiet", action="store_true", help="no progress output")
     s.set_defaults(func=cmd_score)
@@ -79,8 +93,22 @@ def _worlds(text: str) -> list[str]:
 def cmd_make(args: argparse.Namespace) -> int:
     from vlmexplore.decisions.make import make_set
 
-    header = make_set(_worlds(args.worlds), _seeds(args.seeds), Path(args.out), args.preset, args.overrides,
-                      "jpeg" if args.image_format == "jpeg" else "png", args.force, random_start=args.random_start)
+    if args.standard:
+        from vlmexplore.decisions import standard
+
+        given = [f for f, v in (("--worlds", args.worlds), ("--seeds", args.seeds), ("--set", args.overrides),
+                                ("--random-start", args.random_start), ("--preset", args.preset != "default")) if v]
+        if given:
+            raise UserError(f"--standard fixes the episodes; leave out {', '.join(given)}")
+        worlds, seeds, preset, random_start = standard.WORLDS, standard.SEEDS, standard.PRESET, standard.RANDOM_START
+        command = standard.COMMAND
+    else:
+        worlds, seeds = _worlds(args.worlds or "office,apartment"), _seeds(args.seeds or "1")
+        preset, random_start = args.preset, args.random_start
+        command = "vlmexplore decisions make " + " ".join(shlex.quote(a) for a in sys.argv[3:]) if len(sys.argv) > 3 else ""
+    header = make_set(worlds, seeds, Path(args.out), preset, args.overrides,
+                      "jpeg" if args.image_format == "jpeg" else "png", args.force, progress=not args.quiet,
+                      random_start=random_start, workers=args.workers, command=command)
     print(f"decision set: {header['decisions']} decisions from {len(header['episodes'])} episodes -> {args.out}")
     return 0
 
@@ -112,12 +140,12 @@ def contenders_from(args: argparse.Namespace) -> list:  # type: ignore[type-arg]
         if args.vlm_base_url:
             vlm.append(f"vlm.base_url={args.vlm_base_url}")
         if args.vlm_replay:
-            out.append(Contender(label=f"vlm-replay:{Path(args.vlm_replay).name}", selector="vlm", overrides=vlm,
+            out.append(Contender(label=f"vlm-replay-{Path(args.vlm_replay).name}", selector="vlm", overrides=vlm,
                                  replay_dir=args.vlm_replay))
             continue
         models = args.vlm_model or [""]
         for model in models:
-            label = f"vlm:{args.vlm_provider or 'default'}:{model or 'default'}".replace("/", "_")
+            label = f"vlm-{args.vlm_provider or 'default'}-{model or 'default'}".replace("/", "_")
             out.append(Contender(label=label, selector="vlm", overrides=vlm + ([f"vlm.model={model}"] if model else [])))
     return out
 
@@ -125,35 +153,38 @@ def contenders_from(args: argparse.Namespace) -> list:  # type: ignore[type-arg]
 def check_providers(path: Path, contenders: list) -> None:  # type: ignore[type-arg]
     """Every VLM contender's provider, checked before the first decision is scored
     (:func:`vlmexplore.vlm.preflight.check`: an unreachable server, an unknown model or a refused
-    key is one line naming the flag); a replay's record is read when its episodes are."""
-    from vlmexplore.core.config import config_from_dict, set_value
+    key is one line naming the flag); a replay's record is read when its episodes are. The config
+    is the user's (the set's preset by name, then the flags): nothing of the set's config is used."""
     from vlmexplore.decisions.fmt import read_set
+    from vlmexplore.decisions.score import scoring_config
     from vlmexplore.vlm.preflight import check
 
     vlm = [c for c in contenders if c.selector == "vlm" and not c.replay_dir]
     if not vlm:
         return
-    header = read_set(path).header
+    ds = read_set(path)
     for c in vlm:
-        cfg = config_from_dict(header.get("config") or {})
-        cfg.vlm.replay_file = ""
-        for item in c.overrides:
-            key, _, value = item.partition("=")
-            set_value(cfg, key.strip(), value.strip())
-        check(cfg.vlm)
+        check(scoring_config(ds, c).vlm)
 
 
 def cmd_score(args: argparse.Namespace) -> int:
-    from vlmexplore.decisions.fmt import builtin_set
-    from vlmexplore.decisions.score import OFF_POLICY, score_set, table
+    from vlmexplore.decisions.fmt import builtin_set, read_set
+    from vlmexplore.decisions.score import NOTE, score_set, stale_note, table
+    from vlmexplore.runner.outdir import check_out_dir
 
     path = Path(args.set) if args.set else builtin_set()
     contenders = contenders_from(args)
-    check_providers(path, contenders)
+    stale = stale_note(read_set(path))  # a broken set is one line before anything is written
+    if stale:
+        print(stale, file=sys.stderr)
     out = Path(args.out) if args.out else Path("runs") / "decisions-score"
-    summary = score_set(path, contenders, out, fresh_chat=args.fresh_chat, seed=args.seed, progress=not args.quiet)
+    check_out_dir(out, force=True)
+    check_providers(path, contenders)
+    summary = score_set(path, contenders, out, chat=args.chat, seed=args.seed, shuffle_seed=args.shuffle_seed,
+                        progress=not args.quiet, sample=args.sample)
     print(table(summary["contenders"] + summary["references"]))
-    print(f"{summary['decisions']} decisions from {summary['episodes']} episodes of {path}; {summary['chat']}.")
-    print(OFF_POLICY + ".")
+    print(f"{summary['scored']}, from {summary['episodes']} episodes of {path}; "
+          f"{'a fresh chat per decision' if args.chat == 'fresh' else 'one chat per episode'}.")
+    print(NOTE + ".")
     print(f"-> {out}", file=sys.stderr)
     return 0

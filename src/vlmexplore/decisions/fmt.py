@@ -311,7 +311,7 @@ def _check_decision(c: _Check, d: Any, header: dict[str, Any], eps: dict[str, Ep
     h, w = (c.int_(x, f"grid.shape[{i}]", 1, 100_000) for i, x in enumerate(c.list_(c.get(g, "shape", "grid.shape"), "grid.shape", 2, 2)))
     if h * w > MAX_GRID_CELLS:
         raise c.fail("grid.shape", f"{h}x{w} cells; the limit is {MAX_GRID_CELLS}")
-    c.point(c.get(g, "origin", "grid.origin"), "grid.origin")
+    c.point(c.get(g, "origin", "grid.origin"), "grid.origin", 3)
     c.num(c.get(g, "resolution", "grid.resolution"), "grid.resolution", 1e-3, 10)
     _span(c, g, "grid", h * w, size)
     t = c.obj(c.get(d, "trajectory"), "trajectory")

@@ -79,7 +79,7 @@ class DecisionCapture:
             "blacklist": [[_r(p[0]), _r(p[1])] for p in ctx.blacklist],
             "scan_points": [[_r(p[0]), _r(p[1])] for p in ctx.scan_points],
             "grid": {"offset": self._put(grid), "shape": list(grid.shape),
-                     "origin": [float(ctx.grid.origin[0]), float(ctx.grid.origin[1])],
+                     "origin": [float(v) for v in (tuple(ctx.grid.origin) + (0.0, 0.0, 0.0))[:3]],
                      "resolution": float(ctx.grid.resolution)},
             "trajectory": {"offset": self._put(traj), "n": len(traj)},
             "contours": {"offset": self._put(np.concatenate(contours) if contours else np.zeros((0, 2), "<f4")),

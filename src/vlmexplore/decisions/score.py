@@ -116,7 +116,8 @@ def make_context(ds: DecisionSet, d: Decision, order: list[int], rng: np.random.
     """What a selector is shown at decision ``d``, candidates numbered in ``order``."""
     a = ds.arrays(d)
     g = d.raw["grid"]
-    grid = OccupancyGrid(np.array(a["grid"]), float(g["resolution"]), (float(g["origin"][0]), float(g["origin"][1])))
+    ox, oy, oyaw = (float(v) for v in g["origin"])
+    grid = OccupancyGrid(np.array(a["grid"]), float(g["resolution"]), (ox, oy, oyaw))
     shown, others = _frontiers(d, order, a["contours"])
     pd = [float(d.candidates[i]["path_m"]) for i in order]
     x, y, yaw = d.pose
@@ -191,11 +192,25 @@ class _Progress:
             self.bar.close()
 
 
-def contender_key(ds: DecisionSet, c: Contender, cfg: Config, chat: str, seed: int, shuffle_seed: int) -> dict[str, Any]:
+def sampled(ds: DecisionSet, n: int, seed: int) -> list[Decision]:
+    """The decisions a run puts to its contenders: all of them (``n`` = 0), or ``n`` of the scored
+    ones drawn by ``seed``, in set order (a quick look at a model)."""
+    if n <= 0:
+        return list(ds.decisions)
+    scored = [d for d in ds.decisions if not scored_candidates(d)[1]]
+    if n >= len(scored):
+        return scored
+    pick = set(np.random.default_rng([seed, 7]).choice(len(scored), size=n, replace=False).tolist())
+    return [d for i, d in enumerate(scored) if i in pick]
+
+
+def contender_key(ds: DecisionSet, c: Contender, cfg: Config, chat: str, seed: int, shuffle_seed: int,
+                  sample: int = 0) -> dict[str, Any]:
     """Every setting that changes a contender's answers (a score folder is keyed on it)."""
     v = cfg.vlm
     key: dict[str, Any] = {"set": ds.content_hash, "contender": c.label, "selector": c.selector, "chat": chat,
-                           "seed": seed, "shuffle_seed": shuffle_seed, "overrides": sorted(c.overrides)}
+                           "seed": seed, "shuffle_seed": shuffle_seed, "sample": sample,
+                           "overrides": sorted(c.overrides)}
     if c.selector == "vlm":
         key.update(provider=v.provider, model=v.model, base_url=v.base_url, prompt=v.prompt,
                    replay=c.replay_dir and str(Path(c.replay_dir).name))
@@ -235,14 +250,17 @@ def _count(events: list[dict[str, Any]], name: str) -> int:
 
 
 def score_contender(ds: DecisionSet, c: Contender, out: Path, chat: str = "fresh", seed: int = 0,
-                    shuffle_seed: int = 0, progress: bool = True) -> list[dict[str, Any]]:
+                    shuffle_seed: int = 0, progress: bool = True, sample: int = 0) -> list[dict[str, Any]]:
     """Score ``c`` on every decision of ``ds`` (resuming from ``out/<label>``); its rows in set order."""
     cfg = scoring_config(ds, c)
     folder = out / c.folder_name
-    _check_key(folder, contender_key(ds, c, cfg, chat, seed, shuffle_seed))
+    _check_key(folder, contender_key(ds, c, cfg, chat, seed, shuffle_seed, sample))
     rows_path = folder / SCORES
     done = _read_rows(rows_path)
-    groups = ds.episodes()
+    position = {d.id: i for i, d in enumerate(ds.decisions)}
+    chosen = {d.id for d in sampled(ds, sample, seed)}
+    groups = [[d for d in g if d.id in chosen] for g in ds.episodes()]
+    groups = [g for g in groups if g]
     units: list[list[Decision]] = groups if chat == "episode" else [[d] for g in groups for d in g]
     kept = [done[d.id] for u in units if all(d.id in done for d in u) for d in u]
     todo = [u for u in units if not all(d.id in done for d in u)]
@@ -269,7 +287,7 @@ def score_contender(ds: DecisionSet, c: Contender, out: Path, chat: str = "fresh
                 if c.replay_dir:
                     ucfg = make_config(ds.preset, None, list(c.overrides) + ["vlm.provider=replay"])
                     ucfg.vlm.replay_file = str(replay_path(Path(c.replay_dir), c.folder_name, unit_name))
-                rng = np.random.default_rng([seed, ds.decisions.index(unit[0])])
+                rng = np.random.default_rng([seed, position[unit[0].id]])
                 sel: Selector | None = None
                 for d in unit:
                     offered, excluded = scored_candidates(d)
@@ -313,8 +331,7 @@ def score_contender(ds: DecisionSet, c: Contender, out: Path, chat: str = "fresh
                     sel.close()
     finally:
         bar.close()
-    index = {d.id: i for i, d in enumerate(ds.decisions)}
-    return sorted(rows, key=lambda r: index.get(r["id"], 0))
+    return sorted(rows, key=lambda r: position.get(r["id"], 0))
 
 
 def replay_path(replay_dir: Path, folder_name: str, unit: str) -> Path:
@@ -352,9 +369,10 @@ def summarise(label: str, rows: list[dict[str, Any]], seed: int = 0) -> dict[str
         out["median_regret_m"] = _interval(stats.median_ci(regrets, rng))
         out["best_share"] = _interval(stats.share_ci(int(sum(bool(r["best"]) for r in scored)), len(scored)))
         diff = stats.paired_difference(regrets, near, rng)
-        out["vs_nearest"] = {"mean_difference_m": _interval(diff.difference), "p_value": _round(diff.p_value, 4),
+        need = stats.decisions_needed(regrets - near)
+        out["vs_nearest"] = {"mean_difference_m": _interval(diff.diff), "p_value": _round(diff.p_value, 4),
                              "differing": diff.n_differing,
-                             "decisions_needed": stats.decisions_needed(regrets - near)}
+                             "decisions_needed": int(need) if math.isfinite(need) else None}
     for k in ("calls", "invalid_replies", "corrections", "retries", "tokens_in", "tokens_out"):
         out[k] = int(sum(int(r.get(k) or 0) for r in scored))
     out["fallbacks"] = int(sum(bool(r.get("fallback")) for r in scored))
@@ -366,13 +384,14 @@ def summarise(label: str, rows: list[dict[str, Any]], seed: int = 0) -> dict[str
     return out
 
 
-def references(ds: DecisionSet, seed: int = 0) -> list[dict[str, Any]]:
+def references(ds: DecisionSet, seed: int = 0, decisions: list[Decision] | None = None) -> list[dict[str, Any]]:
     """``nearest`` (the shortest path), ``random`` (its expected regret) and ``rollout`` (0 by
     construction) on the same scored decisions, with the same statistics."""
-    rows_near, rows_rand = [], []
-    for d in ds.decisions:
+    rows_near: list[dict[str, Any]] = []
+    rows_rand: list[dict[str, Any]] = []
+    for d in ds.decisions if decisions is None else decisions:
         offered, excluded = scored_candidates(d)
-        base = {"id": d.id, "excluded": excluded}
+        base: dict[str, Any] = {"id": d.id, "excluded": excluded}
         if excluded:
             rows_near.append(base)
             rows_rand.append(base)
@@ -438,7 +457,7 @@ def stale_note(ds: DecisionSet) -> str:
 
 
 def score_set(set_path: str | Path, contenders: list[Contender], out: str | Path, chat: str = "fresh",
-              seed: int = 0, shuffle_seed: int = 0, progress: bool = True) -> dict[str, Any]:
+              seed: int = 0, shuffle_seed: int = 0, progress: bool = True, sample: int = 0) -> dict[str, Any]:
     """Score every contender and write ``summary.json`` and ``table.md`` over every contender the
     folder holds for this set (earlier ones are kept)."""
     if chat not in CHATS:
@@ -452,33 +471,42 @@ def score_set(set_path: str | Path, contenders: list[Contender], out: str | Path
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise UserError(f"--out {out}: cannot create it ({exc.strerror})") from None
+    if sample < 0:
+        raise UserError(f"--sample must be 0 (every decision) or a positive number, got {sample}")
     for c in contenders:
-        score_contender(ds, c, out, chat, seed, shuffle_seed, progress)
-    return write_summary(ds, out, chat, seed, shuffle_seed)
+        score_contender(ds, c, out, chat, seed, shuffle_seed, progress, sample)
+    return write_summary(ds, out, chat, seed, shuffle_seed, sample)
 
 
-def write_summary(ds: DecisionSet, out: Path, chat: str, seed: int, shuffle_seed: int) -> dict[str, Any]:
+def write_summary(ds: DecisionSet, out: Path, chat: str, seed: int, shuffle_seed: int, sample: int = 0) -> dict[str, Any]:
+    """``summary.json`` and ``table.md`` of every finished contender in ``out`` scored on this set
+    with the same sample; the references on the same decisions."""
+    wanted = sampled(ds, sample, seed)
+    wanted_ids = {d.id for d in wanted}
     summaries = []
     for key_file in sorted(out.glob(f"*/{KEY_FILE}")):
         try:
             key = json.loads(key_file.read_text(encoding="utf-8"))
         except (OSError, ValueError):
             continue
-        if not isinstance(key, dict) or key.get("set") != ds.content_hash:
+        if not isinstance(key, dict) or key.get("set") != ds.content_hash or int(key.get("sample") or 0) != sample:
             continue
-        rows = list(_read_rows(key_file.parent / SCORES).values())
-        if len(rows) < len(ds.decisions):
+        rows = [r for r in _read_rows(key_file.parent / SCORES).values() if r.get("id") in wanted_ids]
+        if len(rows) < len(wanted):
             continue  # interrupted: resumes on the next run
         summaries.append(summarise(str(key.get("contender")), rows, seed))
-    refs = references(ds, seed)
+    refs = references(ds, seed, wanted)
     if any(s["contender"] == "nearest" for s in summaries):
         refs = [r for r in refs if r["contender"] != "nearest"]
-    summary = {"set": str(ds.root), "set_hash": ds.content_hash, "set_version": ds.header.get("version"),
+    scored_line = excluded_line(references(ds, seed)[0], len(ds.decisions))
+    if sample:
+        scored_line += f"; a sample of {len(wanted)} of them put to each contender (seed {seed})"
+    summary: dict[str, Any] = {"set": str(ds.root), "set_hash": ds.content_hash, "set_version": ds.header.get("version"),
                "loop_config_hash": ds.header.get("loop_config_hash"), "stale": stale_note(ds),
                "decisions": len(ds.decisions), "episodes": len(ds.episodes()),
-               "chat": chat, "shuffle_seed": shuffle_seed, "bootstrap_seed": seed, "note": NOTE,
-               "best_within_m": BEST_WITHIN_M, "scored": excluded_line(references(ds, seed)[0], len(ds.decisions)),
+               "chat": chat, "shuffle_seed": shuffle_seed, "sample": sample, "bootstrap_seed": seed, "note": NOTE,
+               "best_within_m": BEST_WITHIN_M, "scored": scored_line,
                "contenders": summaries, "references": refs}
     atomic_write(out / "summary.json", json.dumps(jsonable(summary), indent=1))
-    atomic_write(out / "table.md", table(summaries + refs) + "\n\n" + summary["scored"] + ".\n" + NOTE + ".\n")
+    atomic_write(out / "table.md", table(summaries + refs) + "\n\n" + scored_line + ".\n" + NOTE + ".\n")
     return summary

@@ -10,8 +10,9 @@ a base policy (Bertsekas): on average it does no worse than its base.
 
 The cost of candidate i is the distance its copy drove until coverage first reached the level L:
 the target, or the best final coverage any copy reached when that is lower (minus 0.2 %). A copy
-that never reaches L costs its whole distance plus the cheapest cost of the copies that did (a
-stated penalty: it would still have to cover what it left). Every candidate's cost, distance,
+that never reaches L is counted by the project's one failure rule
+(:data:`vlmexplore.util.stats.FAILURE_RULE`: 1.5 times the largest distance any copy of the
+decision drove towards L), the same rule the episode tables apply. Every candidate's cost, distance,
 time, final coverage and termination go into the decision's line of ``decisions.jsonl``
 (``rollout``), with ``regret_m`` (cost minus the best). Forks write nothing and draw from copies
 of the random generators, so the episode is the same with or without the look-ahead's cost.
@@ -29,6 +30,7 @@ import numpy as np
 from vlmexplore.core.config import Config
 from vlmexplore.core.errors import UserError
 from vlmexplore.core.ports import Choice, Continuation, DecisionContext, DecisionRecord, Selector
+from vlmexplore.util.stats import penalize_failures
 
 BASES = ("nearest", "random", "gain")
 LEVEL_SLACK = 0.002  # a copy counts as reaching the best final coverage within 0.2 %
@@ -39,10 +41,9 @@ def rollout_costs(conts: list[Continuation], target: float) -> tuple[float, list
     top = max(c.final_coverage for c in conts)
     level = target if top >= target else top - LEVEL_SLACK
     reach = [c.distance_to(level) for c in conts]
-    finite = [d for d in reach if math.isfinite(d)]
-    best = min(finite) if finite else 0.0
-    costs = [d if math.isfinite(d) else c.distance_m + best for d, c in zip(reach, conts, strict=True)]
-    return level, costs
+    reached = [math.isfinite(d) for d in reach]
+    values = [d if ok else c.distance_m for d, ok, c in zip(reach, reached, conts, strict=True)]
+    return level, [float(x) for x in penalize_failures(values, reached)]
 
 
 def make_base(name: str, cfg: Config, rng: np.random.Generator) -> Selector:

@@ -20,8 +20,11 @@ import json
 from pathlib import Path
 from typing import Any
 
+from vlmexplore.core.errors import UserError
 from vlmexplore.util.atomic import atomic_write
 from vlmexplore.util.redact import redact
+from vlmexplore.util.text import clip
+from vlmexplore.util.untrusted import UntrustedFolder, finite
 from vlmexplore.vlm.chat import ImagePart, ProviderError, RateLimited, Reply, TextPart, Turn
 
 
@@ -99,21 +102,62 @@ class ExchangeLog:
             self._fh = None
 
 
+MAX_RECORD_BYTES = 256 * 1024 * 1024
+MAX_REPLY_CHARS = 1_000_000
+
+
+class RecordError(UserError):
+    """A VLM record that cannot be replayed (one line naming the file, line and field)."""
+
+
 def find_exchanges(path: str | Path) -> Path:
     """``exchanges.jsonl`` from an episode folder, its ``vlm/`` folder, or the file itself."""
     p = Path(path).expanduser()
     for cand in (p, p / "exchanges.jsonl", p / "vlm" / "exchanges.jsonl"):
-        if cand.is_file():
+        if cand.is_file() or (cand.exists() and cand.name == "exchanges.jsonl"):
             return cand
     raise FileNotFoundError(str(p))
 
 
+def _check_exchange(e: Any, where: str) -> dict[str, Any]:
+    """One recorded exchange, every field a replay reads of the type it must have."""
+    if not isinstance(e, dict):
+        raise RecordError(f"{where}: an exchange must be an object")
+
+    def bad(fld: str, what: str) -> RecordError:
+        return RecordError(f"{where}, field {fld}: {what}")
+
+    for fld in ("seq", "step", "tokens_in", "tokens_out"):
+        v = e.get(fld, 0)
+        if v is not None and (not isinstance(v, int) or isinstance(v, bool) or not 0 <= v <= 10**9):
+            raise bad(fld, "must be an integer in [0, 1e9]")
+    for fld in ("last_user_text", "model", "finish"):
+        v = e.get(fld, "")
+        if v is not None and (not isinstance(v, str) or len(v) > MAX_REPLY_CHARS):
+            raise bad(fld, "must be a string")
+    reply = e.get("reply")
+    if reply is not None and (not isinstance(reply, str) or len(reply) > MAX_REPLY_CHARS):
+        raise bad("reply", f"must be a string of at most {MAX_REPLY_CHARS} characters")
+    imgs = e.get("last_user_images", [])
+    if not isinstance(imgs, list) or len(imgs) > 1000 or not all(isinstance(x, str) for x in imgs):
+        raise bad("last_user_images", "must be a list of strings")
+    lat = e.get("latency_s", 0.0)
+    if lat is not None and not (finite(lat) and 0 <= float(lat) <= 1e6):
+        raise bad("latency_s", "must be a finite number of seconds")
+    err = e.get("error")
+    if err is not None:
+        if not isinstance(err, dict) or not isinstance(err.get("kind", ""), str) \
+                or not isinstance(err.get("message", ""), str):
+            raise bad("error", "must be an object with a kind and a message")
+        ra = err.get("retry_after")
+        if ra is not None and not (finite(ra) and 0 <= float(ra) <= 1e6):
+            raise bad("error.retry_after", "must be a finite number of seconds")
+    return e
+
+
 def read_exchanges(path: str | Path) -> list[dict[str, Any]]:
+    """The exchanges of a record, read as untrusted data (:mod:`vlmexplore.util.untrusted`): a
+    regular file of bounded size inside the folder named, each line checked."""
     f = find_exchanges(path)
-    out = []
-    with f.open(encoding="utf-8") as fh:
-        for line in fh:
-            line = line.strip()
-            if line:
-                out.append(json.loads(line))
-    return out
+    folder = UntrustedFolder(f.parent, f"VLM record {clip(str(f.parent), 80)}", RecordError)
+    return [_check_exchange(e, f"{f.name} line {no}") for no, e in folder.read_jsonl(f.name, MAX_RECORD_BYTES)]

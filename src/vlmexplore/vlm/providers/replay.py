@@ -9,7 +9,6 @@ machines (rendering); a mismatch there is logged, not fatal.
 
 from __future__ import annotations
 
-import json
 import logging
 from typing import Any
 
@@ -37,7 +36,7 @@ class ReplayProvider:
             self._ex = [e for e in read_exchanges(cfg.replay_file)]
         except FileNotFoundError:
             raise ProviderSetupError(f"no VLM record (vlm/exchanges.jsonl) at {cfg.replay_file}") from None
-        except (OSError, json.JSONDecodeError) as exc:
+        except OSError as exc:
             raise ProviderSetupError(f"cannot read VLM record {cfg.replay_file}: {exc.__class__.__name__}") from None
         self._i = 0
         self.model = str(self._ex[0].get("model", "")) if self._ex else (cfg.model or "")
