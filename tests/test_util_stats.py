@@ -7,14 +7,15 @@ import numpy as np
 import pytest
 from scipy import stats as sps
 
-from vlmexplore.core.errors import UserError
 from vlmexplore.util.stats import (
     FAILURE_FACTOR,
+    StatsError,
     decisions_needed,
     mean_ci,
     median_ci,
     paired_difference,
     penalize_failures,
+    ratio_ci,
     share_ci,
 )
 
@@ -70,13 +71,13 @@ def test_degenerate_inputs_are_defined():
     assert one.estimate == 2.5 and math.isnan(one.low) and math.isnan(one.high) and one.n == 1
     same = median_ci([4.0] * 30, rng)
     assert (same.estimate, same.low, same.high, same.method) == (4.0, 4.0, 4.0, "point")
-    with pytest.raises(UserError, match="1 of 3 are NaN"):
+    with pytest.raises(StatsError, match="1 of 3 are NaN"):
         mean_ci([1.0, float("nan"), 2.0], rng)
-    with pytest.raises(UserError, match="infinite"):
+    with pytest.raises(StatsError, match="infinite"):
         paired_difference([1.0, 2.0], [1.0, float("inf")], rng)
-    with pytest.raises(UserError, match="unknown bootstrap method"):
+    with pytest.raises(StatsError, match="unknown bootstrap method"):
         mean_ci([1.0, 2.0], rng, method="bias")
-    with pytest.raises(UserError, match="equal lengths"):
+    with pytest.raises(StatsError, match="equal lengths"):
         paired_difference([1.0, 2.0], [1.0], rng)
 
 
@@ -131,6 +132,8 @@ def test_paired_difference_when_nothing_differs():
     res = paired_difference([1.0, 2.0, 3.0], [1.0, 2.0, 3.0], np.random.default_rng(0))
     assert res.p_value == 1.0 and res.n_differing == 0
     assert (res.diff.estimate, res.diff.low, res.diff.high) == (0.0, 0.0, 0.0)
+    one = paired_difference([1.0, 2.0, 5.0], [1.0, 2.0, 3.0], np.random.default_rng(0))
+    assert (one.p_value, one.n_differing, one.a_lower, one.b_lower) == (1.0, 1, 0, 1)
     none = paired_difference([], [], np.random.default_rng(0))
     assert none.n == 0 and math.isnan(none.p_value)
 
@@ -145,7 +148,7 @@ def test_share_interval_is_wilson():
     assert (ci.low, ci.high) == (pytest.approx(centre - half), pytest.approx(centre + half))
     assert share_ci(0, 10).low == 0.0 and share_ci(10, 10).high == pytest.approx(1.0)
     assert math.isnan(share_ci(0, 0).estimate)
-    with pytest.raises(UserError):
+    with pytest.raises(StatsError):
         share_ci(11, 10)
 
 
@@ -175,7 +178,24 @@ def test_failure_rule_counts_failures_worse_than_every_success_of_their_group():
     # Nobody reached it: all tie.
     assert penalize_failures([10.0, 40.0], [False, False]).tolist() == [60.0, 60.0]
     assert penalize_failures([3.0], [True]).tolist() == [3.0]
-    with pytest.raises(UserError, match="one flag per distance"):
+    with pytest.raises(StatsError, match="one flag per distance"):
         penalize_failures([1.0, 2.0], [True])
-    with pytest.raises(UserError, match="NaN"):
+    with pytest.raises(StatsError, match="NaN"):
         penalize_failures([float("nan")], [False])
+
+
+def test_ratio_interval_resamples_pairs_together():
+    rng = np.random.default_rng(11)
+    b = rng.uniform(20.0, 120.0, size=80)  # distances of very different worlds
+    a = 1.1 * b * rng.normal(1.0, 0.03, size=80)
+    ci = ratio_ci(a, b, rng)
+    assert ci.estimate == pytest.approx(a.mean() / b.mean())
+    assert 1.08 < ci.low < ci.estimate < ci.high < 1.12
+    # Unpaired, the worlds' spread would swamp the 10 %: pairing is what makes it narrow.
+    unpaired = sps.bootstrap((a, b), lambda x, y, axis: x.mean(axis) / y.mean(axis), n_resamples=999,
+                             vectorized=True, random_state=np.random.default_rng(0)).confidence_interval
+    assert unpaired.high - unpaired.low > 5 * (ci.high - ci.low)
+    zero = ratio_ci([1.0, 2.0], [0.0, 2.0], rng)
+    assert math.isnan(zero.estimate) and zero.method == "none"
+    same = ratio_ci([2.0, 2.0], [1.0, 1.0], rng)
+    assert (same.estimate, same.low, same.high) == (2.0, 2.0, 2.0)

@@ -4,7 +4,9 @@ Every interval here comes from ``scipy.stats.bootstrap`` (BCa by default, the pe
 on request or where BCa is undefined), every paired p-value from ``scipy.stats.permutation_test``
 with ``permutation_type="samples"`` (a sign flip of each pair's difference; exact, over all
 ``2**k`` flips, when that is no more than ``n_resamples``), and proportions from
-``scipy.stats.binomtest(...).proportion_ci`` (Wilson). Nothing resamples by hand.
+``scipy.stats.binomtest(...).proportion_ci`` (Wilson). ``ratio_ci`` bootstraps a ratio of
+means over pairs (``paired=True``: both values of a pair are drawn together). Nothing resamples
+by hand.
 
 Randomness comes only from the ``numpy.random.Generator`` passed in, so a result is
 reproducible from its seed.
@@ -16,8 +18,10 @@ Degenerate inputs give defined results, never a SciPy warning (pytest treats war
 - all values equal: the interval is that point (``low == high == estimate``, method ``"point"``);
 - BCa undefined (e.g. a median whose jackknife values all tie): the percentile interval,
   recorded as method ``"percentile"``;
-- NaN or infinite values: a ``UserError`` saying how many; the caller decides what a missing
-  value means (see ``penalize_failures`` for runs that never reach their target).
+- NaN or infinite values: a ``StatsError`` (a ``ValueError``) saying how many; the caller
+  decides what a missing value means (see ``penalize_failures`` for runs that never reach their
+  target) and checks data from users before (util sits below ``core``, so this is not a
+  ``UserError``: a command that passes user data on catches it or validates first).
 
 The failure rule (``penalize_failures``), one for episode tables and decision scores alike: within
 one group of runs compared with each other (the selectors' episodes on one world, start and seed;
@@ -40,8 +44,6 @@ from typing import Any
 import numpy as np
 from scipy import stats
 
-from vlmexplore.core.errors import UserError
-
 FAILURE_FACTOR = 1.5
 FAILURE_RULE = (
     "a run that never reaches the target counts as 1.5 x the largest distance any run of its "
@@ -51,6 +53,10 @@ N_RESAMPLES = 9999
 # Resamples are drawn in batches of about this many values, so 2000 values x 9999 resamples
 # never hold more than a few MB at once.
 _BATCH_VALUES = 2_000_000
+
+
+class StatsError(ValueError):
+    """Input these statistics cannot take (non-finite values, unequal lengths, a bad level)."""
 
 
 @dataclass(frozen=True)
@@ -97,7 +103,7 @@ def _finite(values: Sequence[float] | np.ndarray, what: str = "values") -> np.nd
     x = np.asarray(values, dtype=float).ravel()
     bad = int(np.count_nonzero(~np.isfinite(x)))
     if bad:
-        raise UserError(f"statistics need finite {what}: {bad} of {x.size} are NaN or infinite")
+        raise StatsError(f"statistics need finite {what}: {bad} of {x.size} are NaN or infinite")
     return x
 
 
@@ -107,33 +113,39 @@ def _rng_kw(func: Callable[..., Any], rng: np.random.Generator) -> dict[str, Any
     return {name: rng}
 
 
-def _degenerate(x: np.ndarray, estimate: float, level: float) -> Interval | None:
-    if x.size == 0:
+def _degenerate(data: tuple[np.ndarray, ...], estimate: float, level: float) -> Interval | None:
+    n = int(data[0].size)
+    if n == 0:
         return Interval(math.nan, math.nan, math.nan, 0, level, "none")
-    if x.size == 1:
+    if n == 1:
         return Interval(estimate, math.nan, math.nan, 1, level, "none")
-    if np.all(x == x[0]):
-        return Interval(estimate, estimate, estimate, int(x.size), level, "point")
+    if all(np.all(x == x[0]) for x in data):
+        return Interval(estimate, estimate, estimate, n, level, "point")
     return None
 
 
 def _bootstrap(
-    x: np.ndarray,
+    data: tuple[np.ndarray, ...],
     statistic: Callable[..., Any],
     rng: np.random.Generator,
     level: float,
     method: str,
     n_resamples: int,
 ) -> Interval:
+    """``scipy.stats.bootstrap`` of ``statistic`` over one sample, or over pairs (rows resampled
+    together) when ``data`` holds two; BCa falls back to percentile where SciPy finds it undefined."""
     if method not in ("BCa", "percentile", "basic"):
-        raise UserError(f"unknown bootstrap method {method!r}: BCa, percentile or basic")
+        raise StatsError(f"unknown bootstrap method {method!r}: BCa, percentile or basic")
     if not 0 < level < 1:
-        raise UserError(f"the confidence level must be between 0 and 1, got {level}")
-    estimate = float(statistic(x, axis=-1)) if x.size else math.nan
-    degenerate = _degenerate(x, estimate, level)
+        raise StatsError(f"the confidence level must be between 0 and 1, got {level}")
+    n = int(data[0].size)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # an empty mean is NaN, as documented
+        estimate = float(statistic(*data, axis=-1)) if n else math.nan
+    degenerate = _degenerate(data, estimate, level)
     if degenerate is not None:
         return degenerate
-    batch = max(1, _BATCH_VALUES // x.size)
+    batch = max(1, _BATCH_VALUES // n)
     methods = [method] if method == "percentile" else [method, "percentile"]
     for m in methods:
         with warnings.catch_warnings():
@@ -141,11 +153,12 @@ def _bootstrap(
             warnings.simplefilter("error", RuntimeWarning)
             try:
                 res = stats.bootstrap(
-                    (x,),
+                    data,
                     statistic,
                     n_resamples=n_resamples,
                     batch=batch,
                     vectorized=True,
+                    paired=len(data) > 1,
                     confidence_level=level,
                     method=m,
                     **_rng_kw(stats.bootstrap, rng),
@@ -154,9 +167,9 @@ def _bootstrap(
                 continue
         low, high = float(res.confidence_interval.low), float(res.confidence_interval.high)
         if math.isfinite(low) and math.isfinite(high):
-            return Interval(estimate, low, high, int(x.size), level, m)
+            return Interval(estimate, low, high, n, level, m)
     # Unreachable for finite data with at least two distinct values; kept defined regardless.
-    return Interval(estimate, math.nan, math.nan, int(x.size), level, "none")
+    return Interval(estimate, math.nan, math.nan, n, level, "none")
 
 
 def mean_ci(
@@ -167,7 +180,7 @@ def mean_ci(
     n_resamples: int = N_RESAMPLES,
 ) -> Interval:
     """The mean with a bootstrap interval (``scipy.stats.bootstrap``, BCa unless told otherwise)."""
-    return _bootstrap(_finite(values), np.mean, rng, level, method, n_resamples)
+    return _bootstrap((_finite(values),), np.mean, rng, level, method, n_resamples)
 
 
 def median_ci(
@@ -178,16 +191,16 @@ def median_ci(
     n_resamples: int = N_RESAMPLES,
 ) -> Interval:
     """The median with a bootstrap interval (BCa falls back to percentile on tied jackknives)."""
-    return _bootstrap(_finite(values), np.median, rng, level, method, n_resamples)
+    return _bootstrap((_finite(values),), np.median, rng, level, method, n_resamples)
 
 
 def share_ci(successes: int, n: int, level: float = 0.95) -> Interval:
     """A proportion ``successes / n`` with its Wilson interval (``scipy.stats.binomtest``)."""
     if isinstance(successes, bool) or isinstance(n, bool):
-        raise UserError("share_ci takes counts, not booleans")
+        raise StatsError("share_ci takes counts, not booleans")
     k, total = int(successes), int(n)
     if total < 0 or not 0 <= k <= max(total, 0):
-        raise UserError(f"share_ci needs 0 <= successes <= n, got {successes} of {n}")
+        raise StatsError(f"share_ci needs 0 <= successes <= n, got {successes} of {n}")
     if total == 0:
         return Interval(math.nan, math.nan, math.nan, 0, level, "none")
     ci = stats.binomtest(k, total).proportion_ci(confidence_level=level, method="wilson")
@@ -214,7 +227,7 @@ def paired_difference(
     ``n_resamples``)."""
     x, y = _finite(a, "values of a"), _finite(b, "values of b")
     if x.shape != y.shape:
-        raise UserError(f"paired values need equal lengths, got {x.size} and {y.size}")
+        raise StatsError(f"paired values need equal lengths, got {x.size} and {y.size}")
     d = x - y
     diff = mean_ci(d, rng, level=level, method=method, n_resamples=n_resamples)
     differ = d != 0
@@ -224,6 +237,8 @@ def paired_difference(
         return PairedResult(diff, math.nan, 0, 0, 0, 0, True)
     if k == 0:
         return PairedResult(diff, 1.0, int(d.size), 0, 0, 0, True)
+    if k == 1:  # two flips, +d and -d: each one-sided p is 1/2 or 1, so the two-sided p is 1
+        return PairedResult(diff, 1.0, int(d.size), 1, lower_a, lower_b, True)
     exact = 2**k <= n_resamples
     with warnings.catch_warnings():
         warnings.simplefilter("error", RuntimeWarning)
@@ -241,6 +256,28 @@ def paired_difference(
     return PairedResult(diff, p, int(d.size), k, lower_a, lower_b, exact)
 
 
+def _ratio_of_means(x: np.ndarray, y: np.ndarray, axis: int = -1) -> Any:
+    return np.mean(x, axis=axis) / np.mean(y, axis=axis)
+
+
+def ratio_ci(
+    a: Sequence[float] | np.ndarray,
+    b: Sequence[float] | np.ndarray,
+    rng: np.random.Generator,
+    level: float = 0.95,
+    method: str = "BCa",
+    n_resamples: int = N_RESAMPLES,
+) -> Interval:
+    """``mean(a) / mean(b)`` over pairs, with a paired bootstrap interval (pairs resampled
+    together). Needs every ``b`` positive (distances); otherwise NaN, method ``"none"``."""
+    x, y = _finite(a, "values of a"), _finite(b, "values of b")
+    if x.shape != y.shape:
+        raise StatsError(f"paired values need equal lengths, got {x.size} and {y.size}")
+    if x.size and not np.all(y > 0):
+        return Interval(math.nan, math.nan, math.nan, int(x.size), level, "none")
+    return _bootstrap((x, y), _ratio_of_means, rng, level, method, n_resamples)
+
+
 def decisions_needed(
     diffs: Sequence[float] | np.ndarray, alpha: float = 0.05, power: float = 0.8
 ) -> float:
@@ -253,7 +290,7 @@ def decisions_needed(
     spread to estimate)."""
     d = _finite(diffs, "differences")
     if not (0 < alpha < 1 and 0 < power < 1):
-        raise UserError(f"decisions_needed needs 0 < alpha, power < 1, got {alpha}, {power}")
+        raise StatsError(f"decisions_needed needs 0 < alpha, power < 1, got {alpha}, {power}")
     if d.size < 2:
         return math.nan
     mean = float(np.mean(d))
@@ -280,15 +317,15 @@ def penalize_failures(
     x = _finite(values, "distances")
     ok = np.asarray(reached, dtype=bool).ravel()
     if ok.shape != x.shape:
-        raise UserError(f"reached needs one flag per distance, got {ok.size} for {x.size}")
+        raise StatsError(f"reached needs one flag per distance, got {ok.size} for {x.size}")
     if factor < 1:
-        raise UserError(f"the failure factor must be at least 1, got {factor}")
+        raise StatsError(f"the failure factor must be at least 1, got {factor}")
     if np.any(x < 0):
-        raise UserError("distances must not be negative")
+        raise StatsError("distances must not be negative")
     out = x.copy()
     keys = np.zeros(x.size, dtype=int) if groups is None else np.asarray(list(groups), dtype=object)
     if keys.shape != x.shape:
-        raise UserError(f"groups needs one key per distance, got {keys.size} for {x.size}")
+        raise StatsError(f"groups needs one key per distance, got {keys.size} for {x.size}")
     for key in dict.fromkeys(keys.tolist()):
         member = np.array([k == key for k in keys.tolist()], dtype=bool)
         fail = member & ~ok
