@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import shlex
 import sys
 from pathlib import Path
 
@@ -45,6 +46,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     b.add_argument("--ray-address", default=None, help="Ray cluster address (default: $RAY_ADDRESS, else a local Ray)")
     b.add_argument("--retry-failed", action="store_true", help="run failed episodes again")
     b.add_argument("--no-report", action="store_true", help="skip results/table/plots/report")
+    b.add_argument("--paired-to", default=None, metavar="METHOD",
+                   help="also paired.csv, pairs.csv and paired.md: every method's distance to 95 %% and 99 %% "
+                   "against METHOD's (one of --methods) on the same world, start and seed, with bootstrap "
+                   "intervals and paired p-values (docs/evaluation.md)")
     b.add_argument("--no-animation", action="store_true", help="report without the GIFs")
     b.add_argument("--embed", action="store_true", help="inline every image in report.html (one self-contained file)")
     b.add_argument("-q", "--quiet", action="store_true", help="no progress bar or progress lines")
@@ -63,18 +68,23 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     r.add_argument("--force", action="store_true",
                    help="write into an --out folder that is not empty and holds no episodes or report")
     r.add_argument("--embed", action="store_true", help="inline every image in report.html")
+    r.add_argument("--paired-to", default=None, metavar="METHOD",
+                   help="also paired.csv, pairs.csv and paired.md: every method against METHOD on the same "
+                   "world, start and seed (docs/evaluation.md)")
     r.add_argument("-q", "--quiet", action="store_true", help="no progress bar or progress lines")
     r.set_defaults(func=_report)
 
 
-def _write_report(root: Path, out: Path | None, animate: bool, embed: bool, progress: bool = True) -> Path:
+def _write_report(root: Path, out: Path | None, animate: bool, embed: bool, progress: bool = True,
+                  paired_to: str | None = None, command: str | None = None) -> Path:
     """The report, its steps shown as a bar on a terminal, else a line every few seconds."""
     from vlmexplore.eval.report import build_report
     from vlmexplore.runner.progress import auto_ticker
 
     ticker = auto_ticker("report", enabled=progress)
     try:
-        made = build_report(root, out, animate=animate, embed=embed, progress=ticker.set)
+        made = build_report(root, out, animate=animate, embed=embed, progress=ticker.set, paired_to=paired_to,
+                            command=command)
     finally:
         ticker.close()
     return Path(made["html"])
@@ -89,6 +99,12 @@ def _bench(args: argparse.Namespace) -> int:
     if given and "vlm" not in [m.strip() for m in args.methods.split(",")]:
         raise UserError(unused_vlm_flags(given, "--methods vlm", f"--methods is {shorten(args.methods, 80)}",
                                          "add vlm to --methods or drop them"))
+    if args.paired_to is not None:
+        if args.no_report:
+            raise UserError("--paired-to is written with the report: drop --no-report")
+        labels = [m.strip() for m in args.methods.split(",") if m.strip()]
+        if args.paired_to not in labels:
+            raise UserError(f"--paired-to {shorten(args.paired_to, 40)} is not one of --methods ({shorten(args.methods, 80)})")
     plan = plan_bench(
         args.worlds, args.methods, args.seeds, args.out, preset=args.preset, config_file=args.config_file,
         overrides=config_overrides(args), max_distance=args.max_distance, retry_failed=args.retry_failed, runner=args.runner,
@@ -101,11 +117,30 @@ def _bench(args: argparse.Namespace) -> int:
         print(f"failed: {line}", file=sys.stderr)
     tail = ""
     if not args.no_report:
-        html = _write_report(plan.out, None, animate=not args.no_animation, embed=args.embed, progress=not args.quiet)
-        tail = f"; report: {html}"
+        html = _write_report(plan.out, None, animate=not args.no_animation, embed=args.embed, progress=not args.quiet,
+                             paired_to=args.paired_to, command=_bench_command(args))
+        tail = f"; report: {html}" + ("; paired: paired.md" if args.paired_to else "")
     print(f"bench: {stats['total']} episodes ({stats['skipped']} already done, {stats['ok']} ok, "
           f"{stats['failed']} failed) in {stats['seconds']:.1f} s on {stats['workers']} workers{tail}")
     return 1 if stats["failed"] else 0
+
+
+def _bench_command(args: argparse.Namespace) -> str:
+    """The bench's command line as it bears on the results (no workers, executor or display flags;
+    the --vlm-* flags appear as the --set overrides they stand for)."""
+    parts = ["vlmexplore", "bench", "--worlds", args.worlds, "--methods", args.methods, "--seeds", str(args.seeds)]
+    if args.preset != "default":
+        parts += ["--preset", args.preset]
+    if args.config_file:
+        parts += ["--config", args.config_file]
+    for item in config_overrides(args):
+        parts += ["--set", item]
+    if args.max_distance is not None:
+        parts += ["--max-distance", f"{args.max_distance:g}"]
+    if args.random_start:
+        parts.append("--random-start")
+    parts += ["--out", args.out, "--paired-to", args.paired_to]
+    return shlex.join(parts)
 
 
 def _report(args: argparse.Namespace) -> int:
@@ -116,7 +151,11 @@ def _report(args: argparse.Namespace) -> int:
         raise UserError(f"not a folder: {root}")
     # the report goes into DIR unless --out: DIR is the user's choice, --out must not hold their files
     check_out_dir(args.out or root, flag="--out" if args.out else "DIR", force=args.force or not args.out, kind="report")
+    command = None
+    if args.paired_to is not None:
+        command = shlex.join(["vlmexplore", "report", args.dir, *(["--out", args.out] if args.out else []),
+                              "--paired-to", args.paired_to])
     html = _write_report(root, Path(args.out) if args.out else None, animate=not args.no_animation, embed=args.embed,
-                         progress=not args.quiet)
+                         progress=not args.quiet, paired_to=args.paired_to, command=command)
     print(f"report: {html}")
     return 0

@@ -281,9 +281,12 @@ figure{margin:12px 0}img{max-width:100%;border:1px solid #eee}figcaption{font-si
 
 def build_report(root: str | Path, out: str | Path | None = None, animate: bool = True, embed: bool = False,
                  max_animations: int | None = None, max_strips: int = MAX_STRIPS,
-                 progress: Callable[[str], None] | None = None) -> dict[str, Any]:
+                 progress: Callable[[str], None] | None = None, paired_to: str | None = None,
+                 command: str | None = None) -> dict[str, Any]:
     """Write results.csv, table.md, figures and report.html for every episode under ``root``;
-    ``progress(text)`` is told each step as it begins."""
+    ``progress(text)`` is told each step as it begins. ``paired_to``: also paired.csv, pairs.csv
+    and paired.md, every method against that one (:mod:`vlmexplore.eval.paired`; ``command`` is
+    the command line written at their top)."""
     step = progress or (lambda text: None)
     t0 = time.perf_counter()
     base = Path(root)
@@ -294,6 +297,7 @@ def build_report(root: str | Path, out: str | Path | None = None, animate: bool 
     if not episodes:
         raise EpisodeError(f"no episode folders (with result.json) under {base}")
     rows = []
+    context: dict[str, dict[str, Any]] = {}
     for ep in episodes:
         row = episode_metrics(ep)
         try:
@@ -301,14 +305,28 @@ def build_report(root: str | Path, out: str | Path | None = None, animate: bool 
         except ValueError:
             row["folder"] = str(ep.path)
         rows.append(row)
+    if paired_to is not None:
+        from vlmexplore.eval.paired import check_baseline, episode_context
+
+        check_baseline(rows, paired_to)  # before anything is written
+        context = {r["folder"]: episode_context(ep.result, ep.labels) for r, ep in zip(rows, episodes, strict=True)}
     order = method_order([str(x["method"]) for x in rows])
     rows.sort(key=lambda r: (str(r["world"]), order.index(str(r["method"])), r["seed"]))
     write_results_csv(rows, dest / "results.csv")
     md = table_markdown(rows)
     (dest / "table.md").write_text(md, encoding="utf-8")
+    paired_md = ""
+    if paired_to is not None:
+        from vlmexplore.eval.paired import write_paired
+
+        step(f"paired differences to {paired_to}")
+        paired_files = write_paired(dest, rows, context, paired_to, command=command)
+        paired_md = paired_files["paired_md"].read_text(encoding="utf-8")
     figs = dest / "figures"
     figs.mkdir(exist_ok=True)
     made: dict[str, Any] = {"results": dest / "results.csv", "table": dest / "table.md", "world_figures": {}}
+    if paired_to is not None:
+        made.update(paired_files)
     ok_rows = [r for r in rows if r["status"] == "ok"]
     if ok_rows:
         step(f"Figures 5 and 6 of {len(episodes)} episodes")
@@ -344,6 +362,8 @@ def build_report(root: str | Path, out: str | Path | None = None, animate: bool 
             f"<a href='{'results.csv' if dest == base else html.escape((dest / 'results.csv').as_posix())}'>results.csv</a> · "
             f"<a href='table.md'>table.md</a></p>"]
     body.append(_md_table_to_html(md))
+    if paired_md:
+        body.append(_md_table_to_html(paired_md))
     if "scatter" in made:
         body.append("<h2>Final exploration vs. distance (Figure 5)</h2>")
         body.append(_img(made["scatter"], dest, embed, "Final exploration % vs. total distance; marker per method, colour per world"))
