@@ -4,6 +4,7 @@ seed, the failure rule, and a real bench whose paired rows are recomputed from i
 from __future__ import annotations
 
 import csv
+import inspect
 import itertools
 import math
 from pathlib import Path
@@ -16,6 +17,12 @@ from vlmexplore.commands.main import main
 from vlmexplore.core.errors import UserError
 from vlmexplore.eval.paired import paired_comparison
 from vlmexplore.util.stats import FAILURE_FACTOR
+
+
+def seeded(seed: int) -> dict:
+    """SciPy >= 1.15 takes ``rng``, older versions the same Generator as ``random_state``."""
+    name = "rng" if "rng" in inspect.signature(sps.bootstrap).parameters else "random_state"
+    return {name: np.random.default_rng(seed)}
 
 
 def row(world: str, method: str, seed: int, d95: float, d99: float, distance: float, status: str = "ok") -> dict:
@@ -128,7 +135,7 @@ def test_bench_paired_to_nearest_matches_its_results_csv(tmp_path: Path, capsys:
             else:
                 # the interval is SciPy's bootstrap of those differences, reproduced from the stated seed
                 ci = sps.bootstrap((d,), np.mean, n_resamples=9999, vectorized=True, method=s["diff_ci"],
-                                   random_state=np.random.default_rng(0)).confidence_interval
+                                   **seeded(0)).confidence_interval
                 assert float(s["diff_low_m"]) == pytest.approx(ci.low, rel=1e-3, abs=1e-5)
                 assert float(s["diff_high_m"]) == pytest.approx(ci.high, rel=1e-3, abs=1e-5)
             mine = [p for p in pairs if p["method"] == method and p["level"] == str(level)]

@@ -1,6 +1,7 @@
 """util/stats.py: intervals that cover, paired tests that detect, the sample-size formula, the
 failure rule and degenerate inputs (no SciPy warning gets through: pytest runs with -W error)."""
 
+import inspect
 import math
 
 import numpy as np
@@ -32,6 +33,12 @@ def test_mean_interval_covers_the_true_mean_about_95_percent_of_the_time(method)
         hits += ci.low <= 3.0 <= ci.high
     # Bootstrap intervals undercover a little at n = 40; 200 trials give a binomial sd of 1.5 %.
     assert 0.88 <= hits / trials <= 0.99
+
+
+def seeded(seed: int) -> dict:
+    """SciPy >= 1.15 takes ``rng``, older versions the same Generator as ``random_state``."""
+    name = "rng" if "rng" in inspect.signature(sps.bootstrap).parameters else "random_state"
+    return {name: np.random.default_rng(seed)}
 
 
 def test_interval_width_shrinks_like_one_over_root_n_and_matches_the_normal_interval():
@@ -193,7 +200,7 @@ def test_ratio_interval_resamples_pairs_together():
     assert 1.08 < ci.low < ci.estimate < ci.high < 1.12
     # Unpaired, the worlds' spread would swamp the 10 %: pairing is what makes it narrow.
     unpaired = sps.bootstrap((a, b), lambda x, y, axis: x.mean(axis) / y.mean(axis), n_resamples=999,
-                             vectorized=True, random_state=np.random.default_rng(0)).confidence_interval
+                             vectorized=True, **seeded(0)).confidence_interval
     assert unpaired.high - unpaired.low > 5 * (ci.high - ci.low)
     zero = ratio_ci([1.0, 2.0], [0.0, 2.0], rng)
     assert math.isnan(zero.estimate) and zero.method == "none"

@@ -87,11 +87,13 @@ def _start_key(start: Any) -> str:
 
 
 def _num(value: Any) -> float:
+    """A results.csv number: a float of episode_metrics or the text of the file; NaN when blank."""
+    if value is None or value == "" or isinstance(value, bool):
+        return math.nan
     try:
-        out = float(value)
+        return float(value)
     except (TypeError, ValueError):
         return math.nan
-    return out
 
 
 def _value(row: dict[str, Any], level: float) -> tuple[float, bool, float]:

@@ -50,6 +50,7 @@ FAILURE_RULE = (
     "group drove towards it (to the target if reached, in total if not)"
 )
 N_RESAMPLES = 9999
+Values = Sequence[float] | np.ndarray
 # Resamples are drawn in batches of about this many values, so 2000 values x 9999 resamples
 # never hold more than a few MB at once.
 _BATCH_VALUES = 2_000_000
@@ -105,6 +106,13 @@ def _finite(values: Sequence[float] | np.ndarray, what: str = "values") -> np.nd
     if bad:
         raise StatsError(f"statistics need finite {what}: {bad} of {x.size} are NaN or infinite")
     return x
+
+
+def _pairs(a: Values, b: Values) -> tuple[np.ndarray, np.ndarray]:
+    x, y = _finite(a, "values of a"), _finite(b, "values of b")
+    if x.shape != y.shape:
+        raise StatsError(f"paired values need equal lengths, got {x.size} and {y.size}")
+    return x, y
 
 
 def _rng_kw(func: Callable[..., Any], rng: np.random.Generator) -> dict[str, Any]:
@@ -225,9 +233,7 @@ def paired_difference(
     not differ leave the statistic unchanged under a flip, so only the differing pairs are
     permuted (same p, and exact over all ``2**n_differing`` flips when that is at most
     ``n_resamples``)."""
-    x, y = _finite(a, "values of a"), _finite(b, "values of b")
-    if x.shape != y.shape:
-        raise StatsError(f"paired values need equal lengths, got {x.size} and {y.size}")
+    x, y = _pairs(a, b)
     d = x - y
     diff = mean_ci(d, rng, level=level, method=method, n_resamples=n_resamples)
     differ = d != 0
@@ -260,19 +266,11 @@ def _ratio_of_means(x: np.ndarray, y: np.ndarray, axis: int = -1) -> Any:
     return np.mean(x, axis=axis) / np.mean(y, axis=axis)
 
 
-def ratio_ci(
-    a: Sequence[float] | np.ndarray,
-    b: Sequence[float] | np.ndarray,
-    rng: np.random.Generator,
-    level: float = 0.95,
-    method: str = "BCa",
-    n_resamples: int = N_RESAMPLES,
-) -> Interval:
+def ratio_ci(a: Values, b: Values, rng: np.random.Generator, level: float = 0.95, method: str = "BCa",
+             n_resamples: int = N_RESAMPLES) -> Interval:
     """``mean(a) / mean(b)`` over pairs, with a paired bootstrap interval (pairs resampled
     together). Needs every ``b`` positive (distances); otherwise NaN, method ``"none"``."""
-    x, y = _finite(a, "values of a"), _finite(b, "values of b")
-    if x.shape != y.shape:
-        raise StatsError(f"paired values need equal lengths, got {x.size} and {y.size}")
+    x, y = _pairs(a, b)
     if x.size and not np.all(y > 0):
         return Interval(math.nan, math.nan, math.nan, int(x.size), level, "none")
     return _bootstrap((x, y), _ratio_of_means, rng, level, method, n_resamples)
