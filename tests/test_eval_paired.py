@@ -95,6 +95,9 @@ def test_bench_paired_to_nearest_matches_its_results_csv(tmp_path: Path, capsys:
     assert main(["bench", "--worlds", "tb3_sandbox", "--methods", "random", "--seeds", "2", "--out", str(out),
                  "--paired-to", "nearest"]) == 2
     assert "--paired-to nearest is not one of --methods" in capsys.readouterr().err
+    assert main(["bench", "--worlds", "tb3_sandbox", "--methods", "nearest", "--seeds", "2", "--out", str(out),
+                 "--paired-to", "nearest", "--no-report"]) == 2
+    assert "drop --no-report" in capsys.readouterr().err
     assert not out.exists()
 
     args = ["bench", "--worlds", "tb3_sandbox", "--methods", "nearest,random,rollout", "--seeds", "2",
@@ -107,6 +110,7 @@ def test_bench_paired_to_nearest_matches_its_results_csv(tmp_path: Path, capsys:
     assert "vlmexplore bench --worlds tb3_sandbox --methods nearest,random,rollout --seeds 2 --random-start" in md
     assert "seeds: 0, 1; starts: random, chosen by the seed" in md and "vlmexplore 0.1.0" in md
     assert "tb3_sandbox" in md and "scipy.stats.bootstrap" in md
+    assert "Paired differences to" in (out / "report.html").read_text(encoding="utf-8")
 
     by = {(r["method"], int(r["seed"])): r for r in results}
     assert len(by) == 6
