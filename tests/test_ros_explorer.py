@@ -1,19 +1,18 @@
-"""The ROS explorer's episode pieces, without ROS: its stall measure and the files it writes
+"""The live runner's episode pieces, without ROS: its stall measure and the files it writes
 (through the runner's episode writer, as the simulator's episodes)."""
 
 from __future__ import annotations
 
 import json
-from argparse import Namespace
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from vlmexplore.core.config import make_config
 from vlmexplore.core.grid import FREE, OCCUPIED, UNKNOWN, OccupancyGrid
 from vlmexplore.core.ports import Pose
-from vlmexplore.ros.explorer_node import KnownArea, RosRecorder, write_outputs
+from vlmexplore.ros.recorder import RosRecorder
+from vlmexplore.runner.live import KnownArea, LiveRun, RunSpec, write_live_outputs
 from vlmexplore.runner.writer import EpisodeWriter
 
 
@@ -66,9 +65,9 @@ def test_a_ros_episode_writes_the_simulators_files(tmp_path: Path) -> None:
     rec = RosRecorder(out_dir=tmp_path)
     rec.open()
     rec.close()
-    args = Namespace(selector="nearest", preset="default", seed=4)
-    write_outputs(EpisodeWriter(tmp_path), robot, rec, Pose(1.0, 2.0, 0.0), "rejected", None, 2.0, None, args,
-                  make_config(), "0")
+    spec = RunSpec(selector="nearest", preset="default", seed=4)
+    run = LiveRun(spec, spec.config(), tmp_path, node=None, node_name="n", params={})  # type: ignore[arg-type]
+    write_live_outputs(EpisodeWriter(tmp_path), robot, rec, Pose(1.0, 2.0, 0.0), "rejected", None, 2.0, None, run)
     assert (tmp_path / "trajectory.csv").read_text() == "t,x,y,yaw\n0.0000,1.0000,2.0000,0.0000\n1.5000,1.2500,2.0000,0.1250\n"
     assert (tmp_path / "map.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     res = json.loads((tmp_path / "result.json").read_text())

@@ -23,7 +23,7 @@ INSTALL_HINT = (
 
 
 class RosSetupError(UserError):
-    """A ROS setup problem found at startup (no map, no TF, no move_base, ...): one line, exit 2."""
+    """A ROS setup problem found at startup (no map, no TF, no navigation server, ...): one line, exit 2."""
 
 
 def require_rospy() -> ModuleType:

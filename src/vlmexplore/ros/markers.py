@@ -2,7 +2,7 @@
 points and the blacklist, as one ``visualization_msgs/MarkerArray`` per update.
 
 ``build_specs`` is ROS-free (plain dataclasses, tested without ROS, reusable by a ROS 2 port);
-``to_marker_array`` turns them into ROS 1 messages (imports visualization_msgs lazily);
+``to_marker_array`` turns them into ROS 1 or ROS 2 messages (imports visualization_msgs lazily);
 ``summary`` is what the explorer writes to ``markers.jsonl`` for each array it published, and
 ``summary_from_msg`` reads the same summary back from a received message (for checkers).
 
@@ -104,7 +104,8 @@ def summary(specs: Sequence[MarkerSpec]) -> dict[str, Any]:
 
 
 def to_marker_array(specs: Sequence[MarkerSpec], frame_id: str, stamp: Any) -> Any:
-    """ROS 1 ``visualization_msgs/MarkerArray`` from the specs."""
+    """``visualization_msgs/MarkerArray`` from the specs (ROS 1 or ROS 2: the same fields; ``stamp``
+    is the client library's time message)."""
     from geometry_msgs.msg import Point
     from std_msgs.msg import ColorRGBA
     from visualization_msgs.msg import Marker, MarkerArray
@@ -121,9 +122,9 @@ def to_marker_array(specs: Sequence[MarkerSpec], frame_id: str, stamp: Any) -> A
         m.pose.position.x, m.pose.position.y, m.pose.position.z = s.position
         m.pose.orientation.w = 1.0
         m.scale.x, m.scale.y, m.scale.z = s.scale
-        m.color = ColorRGBA(*s.color)
+        m.color = ColorRGBA(r=s.color[0], g=s.color[1], b=s.color[2], a=s.color[3])
         m.text = s.text
-        m.points = [Point(x, y, z) for x, y, z in s.points]
+        m.points = [Point(x=x, y=y, z=z) for x, y, z in s.points]
         m.frame_locked = False
         arr.markers.append(m)
     return arr

@@ -1,9 +1,10 @@
 """One episode: a world, a simulated robot, a method; its folder of results.
 
 ``run_episode(spec, out_dir)`` is the single entry point used by ``vlmexplore explore`` and by
-the benchmark runner. The ROS node (:mod:`vlmexplore.ros.explorer_node`) runs the same pieces on a
-real robot: the stop rule (:mod:`vlmexplore.runner.stop`), :func:`drive` and the episode writer
-(:mod:`vlmexplore.runner.writer`). Every file is written atomically; Ctrl-C writes what was done so
+the benchmark runner. It runs the episode through the one runner of
+:mod:`vlmexplore.runner.live` (:func:`~vlmexplore.runner.live.run_loop`: the method and selector,
+the stop rule, :func:`drive`), which the ROS nodes run on a live robot; the files go through the
+episode writer (:mod:`vlmexplore.runner.writer`). Every file is written atomically; Ctrl-C writes what was done so
 far with ``termination: interrupted``. The terminations are listed in
 :mod:`vlmexplore.runner.terminations`.
 
@@ -15,7 +16,6 @@ display only reads the robot.
 from __future__ import annotations
 
 import logging
-import math
 import platform
 import time
 from dataclasses import dataclass, field
@@ -25,14 +25,14 @@ from typing import Any
 import numpy as np
 
 from vlmexplore import __version__
-from vlmexplore.core.config import Config, make_config
-from vlmexplore.core.errors import EpisodeStop, UserError
-from vlmexplore.core.ports import Pose, Robot, Selector
+from vlmexplore.core.config import Config
+from vlmexplore.core.errors import UserError
+from vlmexplore.core.ports import Pose
+from vlmexplore.runner.live import RunSpec, build_method, build_selector, drive, make_run_config, run_loop
 from vlmexplore.runner.progress import Display, Progress, auto_progress
-from vlmexplore.runner.record import SELECTOR_KINDS, EpisodeRecorder, StopCheck
-from vlmexplore.runner.registry import METHODS, SELECTORS, method_factory, selector_factory
-from vlmexplore.runner.stop import StopRule
-from vlmexplore.runner.terminations import ERROR, INTERRUPTED, method_termination
+from vlmexplore.runner.record import SELECTOR_KINDS, EpisodeRecorder
+from vlmexplore.runner.registry import METHODS, SELECTORS
+from vlmexplore.runner.terminations import ERROR
 from vlmexplore.runner.writer import EpisodeWriter
 from vlmexplore.util.suggest import unknown_name
 from vlmexplore.worlds.label import world_label
@@ -56,17 +56,9 @@ class EpisodeSpec:
     def config(self) -> Config:
         return make_run_config(self.preset, self.config_file, self.overrides, self.max_distance)
 
-
-def make_run_config(preset: str, config_file: str | None, overrides: list[str],
-                    max_distance: float | None = None) -> Config:
-    """The config of a run: the preset, then the config file, then ``--set`` overrides, then
-    ``--max-distance`` (a UserError when it is not a positive number of metres)."""
-    cfg = make_config(preset, config_file, overrides)
-    if max_distance is not None:
-        if not (max_distance > 0 and math.isfinite(max_distance)):
-            raise UserError(f"--max-distance must be a positive number of metres, got {max_distance}")
-        cfg.limits.max_distance_m = float(max_distance)
-    return cfg
+    def run_spec(self) -> RunSpec:
+        return RunSpec(self.method, self.selector, self.preset, self.seed, self.config_file, list(self.overrides),
+                       self.max_distance)
 
 
 def new_run_dir(name: str, root: Path = Path("runs")) -> Path:
@@ -90,46 +82,6 @@ def validate_names(spec: EpisodeSpec) -> None:
         raise UserError(unknown_name("method", spec.method, METHODS))
     if spec.method == "frontier" and spec.selector not in SELECTORS:
         raise UserError(unknown_name("selector", spec.selector, SELECTORS))
-
-
-def build_selector(name: str, cfg: Config, rng: np.random.Generator, out_dir: Path | None) -> Selector:
-    """The selector ``--selector NAME`` names (see :mod:`vlmexplore.runner.registry`)."""
-    selector: Selector = selector_factory(name)(cfg, rng, out_dir)
-    return selector
-
-
-def build_method(method: str, selector: str, cfg: Config, rng: np.random.Generator, out_dir: Path | None) -> Any:
-    """The Strategy for ``--method``; the paper's loop (``frontier``) gets the selector built here."""
-    factory = method_factory(method)
-    if method == "frontier":
-        return factory(cfg, rng, out_dir, selector=build_selector(selector, cfg, rng, out_dir))
-    return factory(cfg, rng, out_dir)
-
-
-def drive(strategy: Any, robot: Robot, rec: EpisodeRecorder, stop: StopCheck, method: str,
-          interrupts: tuple[type[BaseException], ...] = (KeyboardInterrupt,),
-          known_errors: tuple[type[Exception], ...] = ()) -> tuple[str, str | None]:
-    """Run ``strategy`` to its end; returns (termination, error message or None).
-
-    ``interrupts`` end it ``interrupted``; :class:`~vlmexplore.core.errors.EpisodeStop` ends it with
-    its own termination; a :class:`UserError` propagates (bad input, said in one line); any other
-    exception ends it ``error`` (logged with its traceback, except ``known_errors``: their message
-    says it all). A baseline's ``complete`` becomes ``no_frontiers``."""
-    try:
-        termination = strategy.run(robot, rec, stop)
-    except interrupts:
-        return INTERRUPTED, None
-    except EpisodeStop as exc:
-        return exc.termination, str(exc)
-    except UserError:
-        raise
-    except known_errors as exc:
-        log.error("episode stopped: %s", exc)
-        return ERROR, str(exc)
-    except Exception as exc:  # keep what was done, record the error
-        log.exception("episode failed")
-        return ERROR, f"{type(exc).__name__}: {exc}"
-    return method_termination(termination, method), None
 
 
 def run_episode(
@@ -167,25 +119,16 @@ def run_episode(
     robot = SimRobot(world, cfg, np.random.default_rng([spec.seed, 1]), Pose(*start))
     warm_kernels()
     rec = EpisodeRecorder(out_dir=out_dir)
-    rec.open()
-    rule = StopRule(cfg.limits, robot, lambda: rec.decisions, progress=robot.coverage)
     sink = auto_progress() if progress is True else (progress or None)
     display = Display(sink, robot)
-
-    def stop() -> str | None:
-        reason = rule()
-        display.tick()  # reads the robot only: never changes the episode
-        return reason
-
-    t_cpu0 = time.process_time()
-    try:
-        termination, error = drive(strategy, robot, rec, stop, spec.method)
+    try:  # the display reads the robot only: it never changes the episode
+        res = run_loop(spec.run_spec(), cfg, robot, rec, out_dir, robot.coverage, tick=display.tick,
+                       strategy=strategy)
     finally:
         display.close()
-        rec.close()
-    wall = rule.wall_elapsed()
-    rec.extra["cpu_time_s"] = time.process_time() - t_cpu0
-    return write_outputs(writer, spec, cfg, world, robot, rec, start, termination, wall, error, selector_name)
+    rec.extra["cpu_time_s"] = res.cpu_s
+    return write_outputs(writer, spec, cfg, world, robot, rec, start, res.termination, res.wall_s, res.error,
+                         selector_name)
 
 
 def write_outputs(writer: EpisodeWriter, spec: EpisodeSpec, cfg: Config, world: Any, robot: Any,
