@@ -21,6 +21,7 @@ COMMAND_MODULES = (
     "vlmexplore.commands.evaluate",  # bench, report
     "vlmexplore.commands.decisions",  # decisions make / score
     "vlmexplore.commands.ros",  # ros, ros-sim
+    "vlmexplore.commands.ros2",  # ros2, ros2-sim, ros2-interfaces
 )
 
 
