@@ -29,6 +29,7 @@ class FakeRosRobot:
         self.grid: OccupancyGrid | None = None
         self.goals_sent = 3
         self.goals_rejected = 1
+        self.goals_aborted = 0
         self.rows = [(0.0, 1.0, 2.0, 0.0), (1.5, 1.25, 2.0, 0.125)]
 
     def set_map(self, g: OccupancyGrid) -> None:

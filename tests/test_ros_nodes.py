@@ -10,7 +10,6 @@ from __future__ import annotations
 import json
 import os
 import shutil
-import signal
 import socket
 import subprocess
 import time
@@ -19,6 +18,7 @@ from pathlib import Path
 
 import pytest
 
+from fakes.procs import Procs, jsonl, wait_for
 from vlmexplore.runner.episode import EpisodeSpec, run_episode
 
 pytestmark = pytest.mark.ros
@@ -72,51 +72,6 @@ def _free_port() -> int:
         return int(s.getsockname()[1])
 
 
-class Procs:
-    """Processes started by one test, each in its own session (process group), logs in files."""
-
-    def __init__(self, tmp: Path, env: dict[str, str]) -> None:
-        self.tmp, self.env, self.procs = tmp, env, []
-
-    def start(self, name: str, cmd: list[str]) -> subprocess.Popen:
-        log = (self.tmp / f"{name}.log").open("wb")
-        p = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=self.env, cwd=self.tmp,
-                             start_new_session=True)
-        log.close()
-        p.name = name  # type: ignore[attr-defined]
-        self.procs.append(p)
-        return p
-
-    def log(self, name: str) -> str:
-        path = self.tmp / f"{name}.log"
-        return path.read_text(errors="replace") if path.exists() else ""
-
-    def stop(self, p: subprocess.Popen, timeout: float = 10.0) -> int | None:
-        if p.poll() is None:
-            try:
-                os.killpg(p.pid, signal.SIGINT)
-            except ProcessLookupError:
-                pass
-            try:
-                p.wait(timeout)
-            except subprocess.TimeoutExpired:
-                try:
-                    os.killpg(p.pid, signal.SIGKILL)
-                except ProcessLookupError:
-                    pass
-                p.wait(5)
-        else:  # the leader ended: make sure nothing it started lingers
-            try:
-                os.killpg(p.pid, signal.SIGKILL)
-            except (ProcessLookupError, PermissionError):
-                pass
-        return p.returncode
-
-    def stop_all(self) -> None:
-        for p in reversed(self.procs):
-            self.stop(p)
-
-
 @pytest.fixture
 def ros(tmp_path, ros_python):
     """A roscore on 127.0.0.1:<free port>, and a launcher for vlmexplore ROS nodes."""
@@ -163,14 +118,8 @@ def ros(tmp_path, ros_python):
 
         log = staticmethod(procs.log)
         stop = staticmethod(procs.stop)
-
-        @staticmethod
-        def wait_for(cond, timeout: float, what: str) -> None:
-            deadline = time.monotonic() + timeout
-            while not cond():
-                if time.monotonic() > deadline:
-                    raise AssertionError(f"timed out after {timeout} s waiting for {what}")
-                time.sleep(0.1)
+        wait_for = staticmethod(wait_for)
+        wait_exit = staticmethod(procs.wait_exit)
 
         @staticmethod
         def topics() -> list[str]:
@@ -194,18 +143,6 @@ def _start_sim(ros, out: Path, *extra: str) -> subprocess.Popen:
     return sim
 
 
-def _wait_exit(ros, p: subprocess.Popen, timeout: float, name: str) -> int:
-    try:
-        return p.wait(timeout)
-    except subprocess.TimeoutExpired:
-        ros.stop(p)
-        raise AssertionError(f"{name} did not finish in {timeout} s:\n{ros.log(name)[-3000:]}") from None
-
-
-def _jsonl(path: Path) -> list[dict]:
-    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
-
-
 @pytest.mark.slow
 def test_explores_a_world_over_ros_to_the_simulators_coverage(ros, tmp_path):
     ref = run_episode(EpisodeSpec(world=WORLD, seed=0), tmp_path / "ref")
@@ -215,7 +152,7 @@ def test_explores_a_world_over_ros_to_the_simulators_coverage(ros, tmp_path):
     ros.wait_for(lambda: (tmp_path / "received.jsonl").exists() or echo.poll() is not None, 30, "the marker echo")
     t0 = time.monotonic()
     explorer = ros.node("explorer", "ros", "--seed", "0", "--out", str(tmp_path / "ep"), "--return-to-start")
-    rc = _wait_exit(ros, explorer, 170, "explorer")
+    rc = ros.wait_exit(explorer, 170)
     wall = time.monotonic() - t0
     log = ros.log("explorer")
     assert rc == 0, log[-3000:]
@@ -240,9 +177,9 @@ def test_explores_a_world_over_ros_to_the_simulators_coverage(ros, tmp_path):
 
     # Markers: for every decision, one array whose numbered labels are the decision's candidates
     # at their goal points and whose goal is the chosen one; the same arrays arrived on the wire.
-    decisions = [d for d in _jsonl(tmp_path / "ep" / "decisions.jsonl") if "kind" in d and "candidates" in d]
-    published = _jsonl(tmp_path / "ep" / "markers.jsonl")
-    received = _jsonl(tmp_path / "received.jsonl")
+    decisions = [d for d in jsonl(tmp_path / "ep" / "decisions.jsonl") if "kind" in d and "candidates" in d]
+    published = jsonl(tmp_path / "ep" / "markers.jsonl")
+    received = jsonl(tmp_path / "received.jsonl")
     assert len(decisions) == res["decisions"]
     by_decision = {m["decision"]: m for m in published if m["trigger"] == "decision"}
     assert sorted(by_decision) == [d["decision"] for d in decisions]
@@ -262,7 +199,7 @@ def test_explores_a_world_over_ros_to_the_simulators_coverage(ros, tmp_path):
     # The blacklist shown after each navigation grows with the goals tried (reached or failed; a
     # drive that ended because its goal was seen on the way leaves it off: loop.stop_when_worthless).
     navs = [m for m in published if m["trigger"] == "nav"]
-    tried = [e for e in _jsonl(tmp_path / "ep" / "decisions.jsonl")
+    tried = [e for e in jsonl(tmp_path / "ep" / "decisions.jsonl")
              if e.get("event") == "nav" and e["reason"] not in ("seen_on_the_way", "cancelled")]
     assert navs and len(navs[-1]["blacklist"]) >= len(tried) - 1
 
@@ -272,7 +209,7 @@ def test_wrong_map_topic_is_a_clear_bounded_failure(ros, tmp_path):
     t0 = time.monotonic()
     p = ros.node("explorer", "ros", "--map-topic", "/no_such_map", "--map-timeout", "3", "--out",
                  str(tmp_path / "ep"))
-    rc = _wait_exit(ros, p, 60, "explorer")
+    rc = ros.wait_exit(p, 60)
     log = ros.log("explorer")
     assert rc == 2, log
     assert "no map received on /no_such_map in 3 s; is the mapper running? check ~map_topic" in log
@@ -284,7 +221,7 @@ def test_missing_move_base_is_a_clear_bounded_failure(ros, tmp_path):
     _start_sim(ros, tmp_path / "sim")
     p = ros.node("explorer", "ros", "--move-base-action", "/nowhere/move_base", "--server-timeout", "3",
                  "--out", str(tmp_path / "ep"))
-    rc = _wait_exit(ros, p, 60, "explorer")
+    rc = ros.wait_exit(p, 60)
     log = ros.log("explorer")
     assert rc == 2, log
     assert "move_base action server /nowhere/move_base not available after 3 s; is move_base running?" in log
@@ -294,7 +231,7 @@ def test_missing_move_base_is_a_clear_bounded_failure(ros, tmp_path):
 def test_a_move_base_that_rejects_goals_ends_the_run_with_a_clear_log(ros, tmp_path):
     sim = _start_sim(ros, tmp_path / "sim", "--goal-mode", "reject")
     p = ros.node("explorer", "ros", "--out", str(tmp_path / "ep"))
-    rc = _wait_exit(ros, p, 90, "explorer")
+    rc = ros.wait_exit(p, 90)
     log = ros.log("explorer")
     ros.stop(sim)
     res = json.loads((tmp_path / "ep" / "result.json").read_text())

@@ -175,3 +175,57 @@ def resolve_params(defaults: dict[str, Any], flags: dict[str, Any], get: Any) ->
             value = get(name, default)
         out[name] = coerce_like(value, default if default is not None else "", f"parameter {name}")
     return out
+
+
+# ---------------------------------------------------------------- filling messages (ROS 1 and ROS 2)
+# The message classes of both ROS versions have the same fields; a node builds the message object
+# (and its time stamp) with its own client library, these fill in the rest.
+
+def fill_transform(t: Any, parent: str, child: str, pose: Any, stamp: Any) -> Any:
+    """A geometry_msgs/TransformStamped: ``child``'s planar pose in ``parent``."""
+    t.header.stamp = stamp
+    t.header.frame_id = parent
+    t.child_frame_id = child
+    t.transform.translation.x, t.transform.translation.y = float(pose.x), float(pose.y)
+    r = t.transform.rotation
+    r.x, r.y, r.z, r.w = quaternion_from_yaw(float(pose.yaw))
+    return t
+
+
+def fill_odometry(od: Any, parent: str, child: str, pose: Any, stamp: Any,
+                  cmd: tuple[float, float, float] | None) -> Any:
+    """A nav_msgs/Odometry: the pose, and the last commanded (v, w) as the twist."""
+    od.header.stamp = stamp
+    od.header.frame_id = parent
+    od.child_frame_id = child
+    od.pose.pose.position.x, od.pose.pose.position.y = float(pose.x), float(pose.y)
+    o = od.pose.pose.orientation
+    o.x, o.y, o.z, o.w = quaternion_from_yaw(float(pose.yaw))
+    if cmd is not None:
+        od.twist.twist.linear.x, od.twist.twist.angular.z = float(cmd[0]), float(cmd[1])
+    return od
+
+
+def fill_map(msg: Any, grid: OccupancyGrid, frame: str, stamp: Any, data: Any) -> Any:
+    """A nav_msgs/OccupancyGrid of ``grid``; ``data`` is its cells as the client library wants them."""
+    msg.header.stamp = stamp
+    msg.header.frame_id = frame
+    msg.info.map_load_time = stamp
+    msg.info.resolution = float(grid.resolution)
+    msg.info.width, msg.info.height = int(grid.width), int(grid.height)
+    msg.info.origin.position.x, msg.info.origin.position.y = float(grid.origin[0]), float(grid.origin[1])
+    msg.info.origin.orientation.w = 1.0
+    msg.data = data
+    return msg
+
+
+def fill_image(msg: Any, img: np.ndarray, frame: str, stamp: Any, data: Any) -> Any:
+    """A sensor_msgs/Image (rgb8) of ``img`` (H, W, 3); ``data`` is its bytes as the library wants them."""
+    msg.header.stamp = stamp
+    msg.header.frame_id = frame
+    msg.height, msg.width = int(img.shape[0]), int(img.shape[1])
+    msg.encoding = "rgb8"
+    msg.is_bigendian = 0
+    msg.step = msg.width * 3
+    msg.data = data
+    return msg

@@ -76,7 +76,7 @@ def run_explorer(spec: RunSpec, flags: dict[str, Any], ros_args: list[str], out:
     from vlmexplore.ros.convert import parse_ros_args, resolve_params
     from vlmexplore.ros.live_robot import PauseGate
     from vlmexplore.ros.markers import to_marker_array
-    from vlmexplore.ros.recorder import RosRecorder
+    from vlmexplore.ros.recorder import RosRecorder, resume_handler, robot_xy
     from vlmexplore.ros.robot import RosRobot, RosRobotParams, RosTimeout, Shutdown
     from vlmexplore.runner.live import LiveRun, run_live
 
@@ -102,25 +102,12 @@ def run_explorer(spec: RunSpec, flags: dict[str, Any], ros_args: list[str], out:
     marker_pub = rospy.Publisher(params["marker_topic"], MarkerArray, queue_size=10, latch=True)
     frame = params["global_frame"]
 
-    def xy() -> tuple[float, float] | None:
-        try:
-            pz = robot.pose()
-            return (pz.x, pz.y)
-        except Exception:
-            return None
-
     rec = RosRecorder(out_dir=path, publish=lambda specs: marker_pub.publish(
-        to_marker_array(specs, frame, rospy.get_rostime())), loginfo=rospy.loginfo, robot_xy=xy)
-
-    def on_resume(msg: Any) -> None:
-        if not msg.data and gate.set(False):
-            rospy.loginfo("pause requested: holding before the next goal")
-        elif msg.data:
-            gate.set(True)
+        to_marker_array(specs, frame, rospy.get_rostime())), loginfo=rospy.loginfo, robot_xy=robot_xy(robot))
 
     if params["start_paused"]:
         gate.set(False)
-    rospy.Subscriber(params["resume_topic"], Bool, on_resume, queue_size=10)
+    rospy.Subscriber(params["resume_topic"], Bool, resume_handler(gate, rospy.loginfo), queue_size=10)
     node = RospyLog(rospy)
     try:
         robot.connect()

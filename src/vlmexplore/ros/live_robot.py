@@ -135,6 +135,7 @@ class LiveRobotBase:
         self._stop_sampler = threading.Event()
         self.goals_sent = 0
         self.goals_rejected = 0
+        self.goals_aborted = 0  # ended by the server without reaching the goal (ABORTED, LOST)
         self._rejected_in_row = 0
 
     @property
@@ -507,6 +508,7 @@ class LiveRobotBase:
                                  f"{self._hint(self.server_param)}")
         else:
             self._rejected_in_row = 0
+            self.goals_aborted += int(reason == "no_path")
             if reason != "reached":
                 self.info(f"goal ({x:.2f}, {y:.2f}) ended {st.state}: {st.text} -> {reason}")
         return result(reason == "reached", reason)

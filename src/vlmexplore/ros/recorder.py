@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import logging
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import IO, Any
 
@@ -110,3 +111,28 @@ class RosRecorder(EpisodeRecorder):
                 self.publish(specs)
             except Exception as exc:  # shutting down: publishers are closed
                 log.debug("marker publish failed: %s", exc)
+
+
+def robot_xy(robot: Any) -> Callable[[], tuple[float, float] | None]:
+    """Where the caption marker goes: the robot's position, or None while the pose is unknown."""
+
+    def xy() -> tuple[float, float] | None:
+        try:
+            pz = robot.pose()
+            return (pz.x, pz.y)
+        except Exception:
+            return None
+
+    return xy
+
+
+def resume_handler(gate: Any, info: Callable[[str], None]) -> Callable[[Any], None]:
+    """The resume topic's callback (``std_msgs/Bool``): False pauses before the next goal, True resumes."""
+
+    def on_resume(msg: Any) -> None:
+        if not msg.data and gate.set(False):
+            info("pause requested: holding before the next goal")
+        elif msg.data:
+            gate.set(True)
+
+    return on_resume

@@ -298,3 +298,34 @@ class SimCore:
                     next_wall = time.perf_counter()
         finally:
             self.write_outputs()
+
+
+class SimNodeBase:
+    """What both simulator nodes' plumbing shares: the core, its parameters, the stamp offset
+    (ROS time 0 means "no clock yet": the clock starts at 1 s), and one publishing round."""
+
+    t_offset = 1.0
+
+    def __init__(self, core: SimCore) -> None:
+        self.core = core
+        self.p = core.p
+
+    def publish(self, first: bool) -> None:
+        """After each step: clock, TF and odometry; the map when due (always the first time); an
+        image when due and someone subscribes."""
+        self.publish_state()
+        self.publish_map(first)
+        if self.camera_subscribers() > 0:
+            self.publish_image()
+
+    def publish_state(self) -> None:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def publish_map(self, force: bool = False) -> None:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def publish_image(self) -> None:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def camera_subscribers(self) -> int:  # pragma: no cover - abstract
+        raise NotImplementedError

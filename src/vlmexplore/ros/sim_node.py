@@ -15,20 +15,17 @@ import math
 import sys
 from typing import Any
 
-import numpy as np
-
-from vlmexplore.ros.convert import grid_to_fields, quaternion_from_yaw
-from vlmexplore.ros.sim_core import SIM_DEFAULTS, SimCore, SimOptions
+from vlmexplore.core.ports import Pose
+from vlmexplore.ros.convert import fill_image, fill_map, fill_odometry, fill_transform, grid_to_fields
+from vlmexplore.ros.sim_core import SIM_DEFAULTS, SimCore, SimNodeBase, SimOptions
 
 ROS1_SIM_DEFAULTS: dict[str, Any] = {**SIM_DEFAULTS, "move_base_action": "move_base"}
 
 
-class SimNode:
+class SimNode(SimNodeBase):
     def __init__(self, rospy: Any, core: SimCore) -> None:
+        super().__init__(core)
         self.rospy = rospy
-        self.core = core
-        self.p = core.p
-        self.t_offset = 1.0  # ROS time 0 means "unset": start the clock at 1 s
 
     # ------------------------------------------------------------------ ROS wiring
     def setup(self) -> None:
@@ -48,12 +45,8 @@ class SimNode:
         self.image_pub = rospy.Publisher(p["camera_topic"], Image, queue_size=1)
         self.tf_pub = tf2_ros.TransformBroadcaster()
         self.static_tf = tf2_ros.StaticTransformBroadcaster()
-        st = TransformStamped()
-        st.header.stamp = self._stamp(0.0)
-        st.header.frame_id = p["global_frame"]
-        st.child_frame_id = p["odom_frame"]
-        st.transform.rotation.w = 1.0
-        self.static_tf.sendTransform(st)
+        self.static_tf.sendTransform(fill_transform(TransformStamped(), p["global_frame"], p["odom_frame"],
+                                                    Pose(0.0, 0.0, 0.0), self._stamp(0.0)))
         rospy.Subscriber(p["cmd_vel_topic"], Twist, lambda m: self.core.set_cmd_vel(m.linear.x, m.angular.z),
                          queue_size=1)
         self._start_action_server()
@@ -107,11 +100,8 @@ class SimNode:
             self.server.set_aborted(None, res.reason)
 
     # ------------------------------------------------------------------ publishing
-    def publish(self, first: bool) -> None:
-        self.publish_state()
-        self.publish_map(first)
-        if self.image_pub.get_num_connections() > 0:
-            self.publish_image()
+    def camera_subscribers(self) -> int:
+        return int(self.image_pub.get_num_connections())
 
     def publish_state(self) -> None:
         from geometry_msgs.msg import TransformStamped
@@ -123,61 +113,25 @@ class SimNode:
         stamp = self._stamp(t)
         if p["publish_clock"]:
             self.clock_pub.publish(Clock(clock=stamp))
-        qx, qy, qz, qw = quaternion_from_yaw(pose.yaw)
-        tf = TransformStamped()
-        tf.header.stamp = stamp
-        tf.header.frame_id = p["odom_frame"]
-        tf.child_frame_id = p["base_frame"]
-        tf.transform.translation.x, tf.transform.translation.y = pose.x, pose.y
-        tf.transform.rotation.x, tf.transform.rotation.y, tf.transform.rotation.z, tf.transform.rotation.w = (
-            qx, qy, qz, qw)
-        self.tf_pub.sendTransform(tf)
-        od = Odometry()
-        od.header.stamp = stamp
-        od.header.frame_id = p["odom_frame"]
-        od.child_frame_id = p["base_frame"]
-        od.pose.pose.position.x, od.pose.pose.position.y = pose.x, pose.y
-        o = od.pose.pose.orientation
-        o.x, o.y, o.z, o.w = qx, qy, qz, qw
-        if cv is not None:
-            od.twist.twist.linear.x, od.twist.twist.angular.z = cv[0], cv[1]
-        self.odom_pub.publish(od)
+        self.tf_pub.sendTransform(fill_transform(TransformStamped(), p["odom_frame"], p["base_frame"], pose, stamp))
+        self.odom_pub.publish(fill_odometry(Odometry(), p["odom_frame"], p["base_frame"], pose, stamp, cv))
 
     def publish_map(self, force: bool = False) -> None:
         from nav_msgs.msg import OccupancyGrid as OccupancyGridMsg
 
         due = self.core.map_due(force)
-        if due is None:
-            return
-        t, grid = due
-        fields = grid_to_fields(grid)
-        msg = OccupancyGridMsg()
-        msg.header.stamp = self._stamp(t)
-        msg.header.frame_id = self.p["global_frame"]
-        msg.info.map_load_time = msg.header.stamp
-        msg.info.resolution = fields["resolution"]
-        msg.info.width, msg.info.height = fields["width"], fields["height"]
-        msg.info.origin.position.x, msg.info.origin.position.y = fields["origin"][0], fields["origin"][1]
-        msg.info.origin.orientation.w = 1.0
-        msg.data = fields["data"]
-        self.map_pub.publish(msg)
+        if due is not None:
+            t, grid = due
+            self.map_pub.publish(fill_map(OccupancyGridMsg(), grid, self.p["global_frame"], self._stamp(t),
+                                          grid_to_fields(grid)["data"]))
 
     def publish_image(self) -> None:
         from sensor_msgs.msg import Image
 
         due = self.core.image_due()
-        if due is None:
-            return
-        t, img = due
-        msg = Image()
-        msg.header.stamp = self._stamp(t)
-        msg.header.frame_id = self.p["camera_frame"]
-        msg.height, msg.width = int(img.shape[0]), int(img.shape[1])
-        msg.encoding = "rgb8"
-        msg.is_bigendian = 0
-        msg.step = msg.width * 3
-        msg.data = np.ascontiguousarray(img).tobytes()
-        self.image_pub.publish(msg)
+        if due is not None:
+            t, img = due
+            self.image_pub.publish(fill_image(Image(), img, self.p["camera_frame"], self._stamp(t), img.tobytes()))
 
 
 def run_sim(sim: SimOptions, flags: dict[str, Any], ros_args: list[str]) -> int:

@@ -32,7 +32,7 @@ def run_explorer(spec: RunSpec, flags: dict[str, Any], ros_args: list[str], out:
     from vlmexplore.ros.explorer_node import node_defaults, out_dir_for, robot_params_of
     from vlmexplore.ros.live_robot import PauseGate, RosTimeout, Shutdown
     from vlmexplore.ros.markers import to_marker_array
-    from vlmexplore.ros.recorder import RosRecorder
+    from vlmexplore.ros.recorder import RosRecorder, resume_handler, robot_xy
     from vlmexplore.ros2 import have_nav2_msgs, require_rclpy, require_tf2_msgs
     from vlmexplore.ros2.node import Ros2Node
     from vlmexplore.ros2.robot import GOAL_INTERFACES, Ros2Robot, Ros2RobotParams
@@ -68,25 +68,12 @@ def run_explorer(spec: RunSpec, flags: dict[str, Any], ros_args: list[str], out:
         marker_pub = node.create_publisher(MarkerArray, params["marker_topic"], latched)
         frame = params["global_frame"]
 
-        def xy() -> tuple[float, float] | None:
-            try:
-                pz = robot.pose()
-                return (pz.x, pz.y)
-            except Exception:
-                return None
-
         rec = RosRecorder(out_dir=path, publish=lambda specs: marker_pub.publish(
-            to_marker_array(specs, frame, node.get_clock().now().to_msg())), loginfo=rn.info, robot_xy=xy)
-
-        def on_resume(msg: Any) -> None:
-            if not msg.data and gate.set(False):
-                rn.info("pause requested: holding before the next goal")
-            elif msg.data:
-                gate.set(True)
+            to_marker_array(specs, frame, node.get_clock().now().to_msg())), loginfo=rn.info, robot_xy=robot_xy(robot))
 
         if params["start_paused"]:
             gate.set(False)
-        node.create_subscription(Bool, params["resume_topic"], on_resume, 10)
+        node.create_subscription(Bool, params["resume_topic"], resume_handler(gate, rn.info), 10)
         rn.start()
         try:
             robot.connect()

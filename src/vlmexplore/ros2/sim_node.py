@@ -18,8 +18,9 @@ import array
 import math
 from typing import Any
 
-from vlmexplore.ros.convert import grid_to_fields, quaternion_from_yaw
-from vlmexplore.ros.sim_core import SIM_DEFAULTS, SimCore, SimOptions
+from vlmexplore.core.ports import Pose
+from vlmexplore.ros.convert import fill_image, fill_map, fill_odometry, fill_transform
+from vlmexplore.ros.sim_core import SIM_DEFAULTS, SimCore, SimNodeBase, SimOptions
 
 ROS2_SIM_DEFAULTS: dict[str, Any] = {**SIM_DEFAULTS, "navigate_action": "navigate_to_pose",
                                      "goal_topic": "goal_pose", "feedback_hz": 2.0}
@@ -39,12 +40,10 @@ def duration_msg(t: float) -> Any:
     return Duration(sec=sec, nanosec=nanosec)
 
 
-class Sim2Node:
+class Sim2Node(SimNodeBase):
     def __init__(self, node: Any, core: SimCore) -> None:
+        super().__init__(core)
         self.node = node
-        self.core = core
-        self.p = core.p
-        self.t_offset = 1.0  # ROS time 0 means "no clock yet": start the clock at 1 s
 
     def setup(self) -> None:
         from geometry_msgs.msg import PoseStamped, TransformStamped, Twist
@@ -64,11 +63,8 @@ class Sim2Node:
         self.image_pub = node.create_publisher(Image, p["camera_topic"], 1)
         self.tf_pub = node.create_publisher(TFMessage, "/tf", 100)
         self.tf_static_pub = node.create_publisher(TFMessage, "/tf_static", latched)
-        st = TransformStamped()
-        st.header.stamp = self._stamp(0.0)
-        st.header.frame_id = p["global_frame"]
-        st.child_frame_id = p["odom_frame"]
-        st.transform.rotation.w = 1.0
+        st = fill_transform(TransformStamped(), p["global_frame"], p["odom_frame"], Pose(0.0, 0.0, 0.0),
+                            self._stamp(0.0))
         self.tf_static_pub.publish(TFMessage(transforms=[st]))
         node.create_subscription(Twist, p["cmd_vel_topic"], lambda m: self.core.set_cmd_vel(m.linear.x, m.angular.z),
                                  10)
@@ -158,11 +154,8 @@ class Sim2Node:
         return result
 
     # ------------------------------------------------------------------ publishing
-    def publish(self, first: bool) -> None:
-        self.publish_state()
-        self.publish_map(first)
-        if self.image_pub.get_subscription_count() > 0:
-            self.publish_image()
+    def camera_subscribers(self) -> int:
+        return int(self.image_pub.get_subscription_count())
 
     def publish_state(self) -> None:
         from geometry_msgs.msg import TransformStamped
@@ -175,61 +168,27 @@ class Sim2Node:
         stamp = self._stamp(t)
         if p["publish_clock"]:
             self.clock_pub.publish(Clock(clock=stamp))
-        qx, qy, qz, qw = quaternion_from_yaw(pose.yaw)
-        tf = TransformStamped()
-        tf.header.stamp = stamp
-        tf.header.frame_id = p["odom_frame"]
-        tf.child_frame_id = p["base_frame"]
-        tf.transform.translation.x, tf.transform.translation.y = pose.x, pose.y
-        r = tf.transform.rotation
-        r.x, r.y, r.z, r.w = qx, qy, qz, qw
+        tf = fill_transform(TransformStamped(), p["odom_frame"], p["base_frame"], pose, stamp)
         self.tf_pub.publish(TFMessage(transforms=[tf]))
-        od = Odometry()
-        od.header.stamp = stamp
-        od.header.frame_id = p["odom_frame"]
-        od.child_frame_id = p["base_frame"]
-        od.pose.pose.position.x, od.pose.pose.position.y = pose.x, pose.y
-        o = od.pose.pose.orientation
-        o.x, o.y, o.z, o.w = qx, qy, qz, qw
-        if cv is not None:
-            od.twist.twist.linear.x, od.twist.twist.angular.z = float(cv[0]), float(cv[1])
-        self.odom_pub.publish(od)
+        self.odom_pub.publish(fill_odometry(Odometry(), p["odom_frame"], p["base_frame"], pose, stamp, cv))
 
     def publish_map(self, force: bool = False) -> None:
         from nav_msgs.msg import OccupancyGrid as OccupancyGridMsg
 
         due = self.core.map_due(force)
-        if due is None:
-            return
-        t, grid = due
-        fields = grid_to_fields(grid)
-        msg = OccupancyGridMsg()
-        msg.header.stamp = self._stamp(t)
-        msg.header.frame_id = self.p["global_frame"]
-        msg.info.map_load_time = msg.header.stamp
-        msg.info.resolution = float(fields["resolution"])
-        msg.info.width, msg.info.height = int(fields["width"]), int(fields["height"])
-        msg.info.origin.position.x, msg.info.origin.position.y = float(fields["origin"][0]), float(fields["origin"][1])
-        msg.info.origin.orientation.w = 1.0
-        msg.data = array.array("b", grid.data.astype("int8").tobytes())
-        self.map_pub.publish(msg)
+        if due is not None:
+            t, grid = due
+            data = array.array("b", grid.data.astype("int8").tobytes())
+            self.map_pub.publish(fill_map(OccupancyGridMsg(), grid, self.p["global_frame"], self._stamp(t), data))
 
     def publish_image(self) -> None:
         from sensor_msgs.msg import Image
 
         due = self.core.image_due()
-        if due is None:
-            return
-        t, img = due
-        msg = Image()
-        msg.header.stamp = self._stamp(t)
-        msg.header.frame_id = self.p["camera_frame"]
-        msg.height, msg.width = int(img.shape[0]), int(img.shape[1])
-        msg.encoding = "rgb8"
-        msg.is_bigendian = 0
-        msg.step = msg.width * 3
-        msg.data = array.array("B", img.tobytes())
-        self.image_pub.publish(msg)
+        if due is not None:
+            t, img = due
+            self.image_pub.publish(fill_image(Image(), img, self.p["camera_frame"], self._stamp(t),
+                                              array.array("B", img.tobytes())))
 
 
 def run_sim(sim: SimOptions, flags: dict[str, Any], ros_args: list[str]) -> int:

@@ -15,7 +15,8 @@ nodes' publishes markers), a :class:`NodeLog`, connects, and calls :func:`run_li
 imports a ROS client library.
 
 Exit status of :func:`run_live`: 0 when exploration ended (``complete``, a limit), 1 for
-``stuck``, ``rejected`` or ``error``, 130 when interrupted (Ctrl-C, SIGTERM, the node shut down).
+``stuck`` (also when the server failed every goal it was sent: none reached), ``rejected`` or
+``error``, 130 when interrupted (Ctrl-C, SIGTERM, the node shut down).
 """
 
 from __future__ import annotations
@@ -38,7 +39,7 @@ from vlmexplore.core.ports import NavResult, Pose, Robot, Selector
 from vlmexplore.runner.record import EpisodeRecorder, StopCheck
 from vlmexplore.runner.registry import method_factory, selector_factory
 from vlmexplore.runner.stop import COVERAGE_MIN_GAIN, StopRule
-from vlmexplore.runner.terminations import ERROR, INTERRUPTED, REJECTED, STUCK, method_termination
+from vlmexplore.runner.terminations import ERROR, FINISHED, INTERRUPTED, REJECTED, STUCK, method_termination
 from vlmexplore.runner.writer import EpisodeWriter
 
 log = logging.getLogger(__name__)
@@ -190,6 +191,7 @@ class LiveRobot(Robot, Protocol):
 
     goals_sent: int
     goals_rejected: int
+    goals_aborted: int
 
     def last_map(self) -> OccupancyGrid | None: ...
 
@@ -252,10 +254,15 @@ def run_live(run: LiveRun, robot: LiveRobot, rec: EpisodeRecorder) -> int:
     termination, error = res.termination, res.error
     if termination == ERROR:
         node.error(f"exploration stopped: {error}")
-    if robot.goals_sent > 0 and robot.goals_rejected == robot.goals_sent and termination != INTERRUPTED:
-        node.error(f"{run.server} rejected every goal ({robot.goals_rejected} of {robot.goals_sent}); the robot "
-                   f"never moved: check {run.server} and {run.server_param}")
+    sent, rejected, aborted = robot.goals_sent, robot.goals_rejected, robot.goals_aborted
+    if sent > 0 and rejected == sent and termination != INTERRUPTED:
+        node.error(f"{run.server} rejected every goal ({rejected} of {sent}); the robot never moved: check "
+                   f"{run.server} and {run.server_param}")
         termination = REJECTED
+    elif sent > 0 and rejected + aborted == sent and termination in FINISHED:
+        node.error(f"{run.server} failed every goal ({aborted} aborted, {rejected} rejected of {sent}); the robot "
+                   f"reached none: check {run.server} and {run.server_param}")
+        termination = STUCK
     node.info(f"exploration ended: {termination} after {rec.decisions} decisions, {robot.odometer():.1f} m")
     returned: bool | None = None
     if run.return_to_start and termination not in (INTERRUPTED, ERROR):
@@ -303,6 +310,7 @@ def write_live_outputs(writer: EpisodeWriter, robot: LiveRobot, rec: EpisodeReco
         "sim_time_s": last[0], "wall_time_s": wall, "ros_time_s": last[0],
         "final_pose": [last[1], last[2], last[3]], "returned_to_start": returned,
         "goals_sent": robot.goals_sent, "goals_rejected": robot.goals_rejected,
+        "goals_aborted": robot.goals_aborted,
         "markers_published": getattr(rec, "published", 0), "scan_points": [list(p) for p in rec.scan_points],
         "known_free_m2": free_area(grid), "vlm_calls": rec.vlm.calls, "vlm_wait_s": rec.vlm.wait_s,
         "vlm_tokens_in": rec.vlm.tokens_in, "vlm_tokens_out": rec.vlm.tokens_out,
