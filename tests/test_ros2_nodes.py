@@ -169,7 +169,9 @@ def test_setup_failures_and_failing_servers_end_with_one_line_and_a_bounded_exit
     dds.sim("sim", d_reject, "--goal-mode", "reject")
     dds.sim("sim_abort", d_abort, "--goal-mode", "abort")
     t0 = time.monotonic()
-    no_map = dds.explorer("no_map", d_reject, ros_args=("-p", "map_topic:=/no_such_map", "-p", "map_timeout_s:=3"))
+    params = tmp_path / "explorer.yaml"  # parameters from a params file, as a launch file would pass them
+    params.write_text("vlmexplore_explorer:\n  ros__parameters:\n    map_topic: /no_such_map\n    map_timeout_s: 3\n")
+    no_map = dds.explorer("no_map", d_reject, ros_args=("--params-file", str(params)))
     no_server = dds.explorer("no_server", d_reject, ros_args=(
         "-p", "navigate_action:=/nowhere/navigate_to_pose", "-p", "server_timeout_s:=3"))
     rejected = dds.explorer("rejected", d_reject)

@@ -2,8 +2,10 @@
 behind the same topics (``vlmexplore ros-sim``). See docs/ros.md.
 
 rospy is optional and imported lazily, only inside this package: the rest of vlmexplore installs
-and runs without ROS. ``convert`` and ``markers.build_specs`` are ROS-free (shared with a ROS 2
-port and unit-tested without ROS).
+and runs without ROS. Shared with the ROS 2 nodes (:mod:`vlmexplore.ros2`) and ROS-free:
+``convert`` (message fields, controllers), ``markers.build_specs``, ``live_robot`` (the Robot port's
+logic over any client library), ``recorder`` (markers per decision) and ``sim_core`` (the
+simulator behind ROS).
 """
 
 from __future__ import annotations
