@@ -2,8 +2,7 @@
 simulator) over a ``RosRobot``, run by the live runner (:func:`vlmexplore.runner.live.run_live`).
 
 This module is the ROS 1 plumbing only: the node, its private parameters (one system: the
-fields of :class:`~vlmexplore.ros.robot.RosRobotParams` plus :data:`NODE_DEFAULTS`, each a flag
-or ``~name``), the marker publisher (``~markers``, latched) and the ``~resume`` subscriber
+fields of :class:`~vlmexplore.ros.robot.RosRobotParams`, each ``~name``, most also a flag), the marker publisher (``~markers``, latched) and the ``~resume`` subscriber
 (``std_msgs/Bool``: False holds before the next goal, True resumes, as explore_lite's ROS 2 port).
 The episode, its files (``decisions.jsonl``, ``markers.jsonl``, ``trajectory.csv``, ``map.png``,
 ``config.yaml``, ``result.json``), the return to start and the exit status are the live
@@ -15,30 +14,18 @@ saying what to check), 130 on Ctrl-C.
 from __future__ import annotations
 
 import sys
-from dataclasses import asdict, fields
+from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
 from vlmexplore.runner.live import RunSpec
 
-NODE_DEFAULTS: dict[str, Any] = {
-    "marker_topic": "~markers",
-    "resume_topic": "~resume",
-    "return_to_start": False,
-    "start_paused": False,
-}
 
-
-def node_defaults(cfg: Any, robot_params: type, extra: dict[str, Any]) -> dict[str, Any]:
-    """Every parameter of an explorer node with its default: the robot's (the stuck checks and
-    the turn rate from the config) and the node's own."""
-    base = robot_params(progress_window_s=cfg.nav.progress_window_s, progress_min_m=cfg.nav.progress_min_m,
-                        goal_timeout_s=cfg.nav.goal_timeout_s, max_yaw_rate=cfg.sim.max_yaw_rate_rps)
-    return {**asdict(base), **extra}
-
-
-def robot_params_of(params: dict[str, Any], robot_params: type) -> Any:
-    return robot_params(**{f.name: params[f.name] for f in fields(robot_params)})
+def param_defaults(cfg: Any, params_class: type) -> dict[str, Any]:
+    """Every parameter of an explorer node (the fields of ``params_class``) with its default; the
+    stuck checks and the turn rate default to the config's."""
+    return asdict(params_class(progress_window_s=cfg.nav.progress_window_s, progress_min_m=cfg.nav.progress_min_m,
+                               goal_timeout_s=cfg.nav.goal_timeout_s, max_yaw_rate=cfg.sim.max_yaw_rate_rps))
 
 
 def out_dir_for(out: str | None, label: str, force: bool) -> Path:
@@ -92,13 +79,12 @@ def run_explorer(spec: RunSpec, flags: dict[str, Any], ros_args: list[str], out:
     path = out_dir_for(out, f"ros-{spec.selector}", force)
 
     rospy.init_node(node_name, argv=[sys.argv[0], *ros_args])
-    defaults = node_defaults(cfg, RosRobotParams, NODE_DEFAULTS)
     try:
-        params = resolve_params(defaults, flags, lambda n, d: rospy.get_param("~" + n, d))
+        params = resolve_params(param_defaults(cfg, RosRobotParams), flags, lambda n, d: rospy.get_param("~" + n, d))
     except ValueError as exc:
         raise UserError(str(exc)) from None
     gate = PauseGate()
-    robot = RosRobot(robot_params_of(params, RosRobotParams), gate)
+    robot = RosRobot(RosRobotParams(**params), gate)
     marker_pub = rospy.Publisher(params["marker_topic"], MarkerArray, queue_size=10, latch=True)
     frame = params["global_frame"]
 

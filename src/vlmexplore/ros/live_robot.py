@@ -78,7 +78,8 @@ class PauseGate:
 
 @dataclass
 class LiveRobotParams:
-    """The robot parameters both ROS nodes declare (names as parameters; see docs/ros.md)."""
+    """The parameters of an explorer node, the one system both ROS nodes declare (each field a
+    parameter of that name; see docs/ros.md): the robot's, then the node's own (last four)."""
 
     map_topic: str = "/map"
     odom_topic: str = "/odom"
@@ -106,6 +107,10 @@ class LiveRobotParams:
     progress_min_m: float = 0.1
     goal_timeout_s: float = 300.0
     max_rejections: int = 5  # this many goals rejected in a row ends the run (RosTimeout)
+    marker_topic: str = "~markers"
+    resume_topic: str = "~resume"
+    return_to_start: bool = False
+    start_paused: bool = False
 
 
 class LiveRobotBase:

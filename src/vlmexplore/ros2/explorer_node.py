@@ -2,7 +2,7 @@
 (:func:`vlmexplore.runner.live.run_live`, the same runner as the simulator's and the ROS 1 node).
 
 This module is the ROS 2 plumbing only: the node and its declared parameters (the fields of
-:class:`~vlmexplore.ros2.robot.Ros2RobotParams` plus :data:`NODE_DEFAULTS`; ``--ros-args -p
+:class:`~vlmexplore.ros2.robot.Ros2RobotParams`, one system; ``--ros-args -p
 name:=value`` or ``--params-file``), the marker publisher (``explore/markers``, TRANSIENT_LOCAL)
 and the ``explore/resume`` subscriber (``std_msgs/Bool``, as explore_lite's ROS 2 port: False holds
 before the next goal, True resumes). Files, terminations and exit status are those of the ROS 1
@@ -16,20 +16,13 @@ from typing import Any
 
 from vlmexplore.runner.live import RunSpec
 
-NODE_DEFAULTS: dict[str, Any] = {
-    "marker_topic": "explore/markers",
-    "resume_topic": "explore/resume",
-    "return_to_start": False,
-    "start_paused": False,
-}
-
 
 def run_explorer(spec: RunSpec, flags: dict[str, Any], ros_args: list[str], out: str | None = None,
                  force: bool = False, node_name: str = "vlmexplore_explorer") -> int:
     """``vlmexplore ros2``: ``flags`` are the parameters given as flags (None: not given)."""
     from vlmexplore.core.errors import UserError
     from vlmexplore.ros import RosSetupError
-    from vlmexplore.ros.explorer_node import node_defaults, out_dir_for, robot_params_of
+    from vlmexplore.ros.explorer_node import out_dir_for, param_defaults
     from vlmexplore.ros.live_robot import PauseGate, RosTimeout, Shutdown
     from vlmexplore.ros.markers import to_marker_array
     from vlmexplore.ros.recorder import RosRecorder, resume_handler, robot_xy
@@ -48,7 +41,7 @@ def run_explorer(spec: RunSpec, flags: dict[str, Any], ros_args: list[str], out:
     path = out_dir_for(out, f"ros2-{spec.selector}", force)
     rn = Ros2Node(node_name, list(ros_args))
     try:
-        params = rn.declare(node_defaults(cfg, Ros2RobotParams, NODE_DEFAULTS), flags)
+        params = rn.declare(param_defaults(cfg, Ros2RobotParams), flags)
         mode = params["goal_interface"]
         if mode not in GOAL_INTERFACES:
             raise UserError(f"goal_interface must be one of {', '.join(GOAL_INTERFACES)}, got {mode!r}")
@@ -62,7 +55,7 @@ def run_explorer(spec: RunSpec, flags: dict[str, Any], ros_args: list[str], out:
             rn.info(f"goals on {params['goal_topic']}, followed on {params['navigate_action']}/_action/status"
                     + ("" if mode == "topic" else " (nav2_msgs is not installed)"))
         gate = PauseGate()
-        robot = Ros2Robot(node, robot_params_of(params, Ros2RobotParams), rn.stopping, gate, use_action)
+        robot = Ros2Robot(node, Ros2RobotParams(**params), rn.stopping, gate, use_action)
         latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
                              reliability=ReliabilityPolicy.RELIABLE)
         marker_pub = node.create_publisher(MarkerArray, params["marker_topic"], latched)

@@ -61,6 +61,8 @@ class Ros2RobotParams(LiveRobotParams):
     goal_interface: str = "auto"  # action (nav2_msgs), topic (goal_pose + status + cancel), auto
     goal_topic: str = "goal_pose"
     goal_accept_timeout_s: float = 5.0  # wall seconds for a goal sent on goal_topic to appear in the status
+    marker_topic: str = "explore/markers"  # explore_lite's ROS 2 names
+    resume_topic: str = "explore/resume"
 
 
 class _Goal:
