@@ -228,7 +228,7 @@ def test_a_killed_score_resumes_each_decision_once_and_its_folder_replays(small_
         with pytest.raises(KeyboardInterrupt):
             score_set(small_set, [c], out, progress=False)
         monkeypatch.setattr(score, "_choose", real)
-        assert len(_rows(out / "vlm")) == 2
+        assert sum(not r["excluded"] for r in _rows(out / "vlm")) == 2
         score_set(small_set, [c], out, progress=False)
     rows = _rows(out / "vlm")
     ids = [r["id"] for r in rows]

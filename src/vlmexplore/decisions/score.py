@@ -288,50 +288,64 @@ def score_contender(ds: DecisionSet, c: Contender, out: Path, chat: str = "fresh
                     ucfg = make_config(ds.preset, None, list(c.overrides) + ["vlm.provider=replay"])
                     ucfg.vlm.replay_file = str(replay_path(Path(c.replay_dir), c.folder_name, unit_name))
                 rng = np.random.default_rng([seed, position[unit[0].id]])
-                sel: Selector | None = None
-                for d in unit:
-                    offered, excluded = scored_candidates(d)
-                    row: dict[str, Any] = {"id": d.id, "episode": d.episode, "kind": d.kind, "contender": c.label,
-                                           "excluded": excluded, "candidates": len(offered)}
-                    if not excluded:
-                        order = shuffled(d, offered, shuffle_seed)
-                        if sel is None:
-                            sel = _make_selector(c, ucfg, rng, x_dir)
-                        ctx = make_context(ds, d, order, rng, ucfg.sim.robot_radius_m, views.get(ep.name))
-                        choice = _choose(sel, ctx)
-                        least = min(d.cost_m[i] for i in offered)
-                        worst = max(d.cost_m[i] for i in offered) - least
-                        valid = 0 <= choice.index < len(order)
-                        picked = order[choice.index] if valid else -1
-                        regret = d.cost_m[picked] - least if valid else worst
-                        near = nearest_pick(d, offered)
-                        row.update({
-                            "shown": order, "choice": choice.index, "picked": picked, "valid": valid,
-                            "regret_m": round(regret, 4), "best": valid and regret <= BEST_WITHIN_M,
-                            "nearest_regret_m": round(d.cost_m[near] - least, 4),
-                            "random_regret_m": round(expected_random(d, offered), 4),
-                            "random_best": round(sum(d.cost_m[i] - least <= BEST_WITHIN_M for i in offered) / len(offered), 4),
-                            "reason": choice.reason, "fallback": choice.fallback, "calls": choice.calls,
-                            "invalid_replies": _count(choice.events, "invalid_reply"),
-                            "corrections": _count(choice.events, "corrective_turn"),
-                            "retries": _count(choice.events, "retry"),
-                            "tokens_in": choice.tokens_in, "tokens_out": choice.tokens_out,
-                            "wait_s": round(choice.latency_s, 3), "model": str(getattr(choice, "model", "") or ""),
-                            "reasoning": choice.reasoning[:500],
-                        })
-                    row = redact(jsonable(row), secrets)
-                    fh.write(json.dumps(row) + "\n")
-                    fh.flush()
-                    rows.append(row)
-                    bar.step()
-                    if chat == "fresh" and sel is not None:
-                        sel.close()
-                        sel = None
-                if sel is not None:
-                    sel.close()
+                _score_unit(ds, c, unit, ucfg, rng, x_dir, views.get(ep.name), secrets, chat, shuffle_seed, fh, rows, bar)
     finally:
         bar.close()
     return sorted(rows, key=lambda r: position.get(r["id"], 0))
+
+
+def _score_unit(ds: DecisionSet, c: Contender, unit: list[Decision], ucfg: Config, rng: np.random.Generator,
+                x_dir: Path, view: Any, secrets: list[str], chat: str, shuffle_seed: int, fh: Any,
+                rows: list[dict[str, Any]], bar: _Progress) -> None:
+    """Ask one chat's decisions (one in a fresh chat, an episode's in chat mode), appending their
+    rows; the selector is closed however this ends (an interrupt included)."""
+    sel: Selector | None = None
+    try:
+        for d in unit:
+            offered, excluded = scored_candidates(d)
+            row: dict[str, Any] = {"id": d.id, "episode": d.episode, "kind": d.kind, "contender": c.label,
+                                   "excluded": excluded, "candidates": len(offered)}
+            if not excluded:
+                order = shuffled(d, offered, shuffle_seed)
+                if sel is None:
+                    sel = _make_selector(c, ucfg, rng, x_dir)
+                ctx = make_context(ds, d, order, rng, ucfg.sim.robot_radius_m, view)
+                row.update(_row(d, offered, order, _choose(sel, ctx)))
+            row = redact(jsonable(row), secrets)
+            fh.write(json.dumps(row) + "\n")
+            fh.flush()
+            rows.append(row)
+            bar.step()
+            if chat == "fresh" and sel is not None:
+                sel.close()
+                sel = None
+    finally:
+        if sel is not None:
+            sel.close()
+
+
+def _row(d: Decision, offered: list[int], order: list[int], choice: Choice) -> dict[str, Any]:
+    """What a contender's answer to ``d`` scores (its candidates shown in ``order``)."""
+    least = min(d.cost_m[i] for i in offered)
+    worst = max(d.cost_m[i] for i in offered) - least
+    valid = 0 <= choice.index < len(order)
+    picked = order[choice.index] if valid else -1
+    regret = d.cost_m[picked] - least if valid else worst
+    near = nearest_pick(d, offered)
+    return {
+        "shown": order, "choice": choice.index, "picked": picked, "valid": valid,
+        "regret_m": round(regret, 4), "best": valid and regret <= BEST_WITHIN_M,
+        "nearest_regret_m": round(d.cost_m[near] - least, 4),
+        "random_regret_m": round(expected_random(d, offered), 4),
+        "random_best": round(sum(d.cost_m[i] - least <= BEST_WITHIN_M for i in offered) / len(offered), 4),
+        "reason": choice.reason, "fallback": choice.fallback, "calls": choice.calls,
+        "invalid_replies": _count(choice.events, "invalid_reply"),
+        "corrections": _count(choice.events, "corrective_turn"),
+        "retries": _count(choice.events, "retry"),
+        "tokens_in": choice.tokens_in, "tokens_out": choice.tokens_out,
+        "wait_s": round(choice.latency_s, 3), "model": str(getattr(choice, "model", "") or ""),
+        "reasoning": choice.reasoning[:500],
+    }
 
 
 def replay_path(replay_dir: Path, folder_name: str, unit: str) -> Path:

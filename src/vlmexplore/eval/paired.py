@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 
 from vlmexplore import __version__
+from vlmexplore.core.config import loop_config_hash
 from vlmexplore.core.errors import UserError
 from vlmexplore.eval.plots import method_order
 from vlmexplore.util.atomic import atomic_write
@@ -74,6 +75,7 @@ def episode_context(result: dict[str, Any], labels: dict[str, Any]) -> dict[str,
         "start": result.get("start"),
         "overrides": labels.get("overrides") or [],
         "random_start": labels.get("random_start"),
+        "loop_config_hash": loop_config_hash(result["config"]) if isinstance(result.get("config"), dict) else "",
     }
 
 
@@ -256,6 +258,8 @@ def paired_markdown(table: PairedTable, header: dict[str, Any]) -> str:
     out.append(f"- command: `{header.get('command') or 'build_report(..., paired_to=...)'}`")
     out.append(f"- vlmexplore {__version__}; presets: {', '.join(header.get('presets') or []) or '–'}; "
                f"overrides: {', '.join(header.get('overrides') or []) or 'none'}")
+    out.append(f"- loop configuration (vlmexplore.core.config.loop_config_hash; every episode's full config is in "
+               f"its result.json): {', '.join(header.get('loop_config_hashes') or []) or 'unknown'}")
     out.append(f"- worlds ({len(header.get('worlds') or [])}): {', '.join(header.get('worlds') or [])}")
     out.append(f"- seeds: {', '.join(map(str, header.get('seeds') or []))}; starts: {header.get('starts')}; "
                f"methods: {', '.join(header.get('methods') or [])}")
@@ -317,6 +321,7 @@ def write_paired(dest: Path, rows: Sequence[dict[str, Any]], context: dict[str, 
         "methods": method_order(sorted({str(r["method"]) for r in rows})),
         "presets": sorted({str(r.get("preset") or "") for r in rows}),
         "overrides": sorted({str(o) for c in ctx for o in c.get("overrides") or []}),
+        "loop_config_hashes": sorted({str(c.get("loop_config_hash")) for c in ctx if c.get("loop_config_hash")}),
         "starts": "random, chosen by the seed" if randoms == {True} else
                   "the world's start" if randoms <= {False, None} else "mixed (random and the world's)",
     }
