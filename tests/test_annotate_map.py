@@ -16,12 +16,6 @@ from vlmexplore.core.grid import OccupancyGrid
 from vlmexplore.core.ports import DecisionContext, Frontier, Pose
 from vlmexplore.draw import colours
 from vlmexplore.draw.annotate import (
-    BLUE,
-    GREEN,
-    MAGENTA,
-    ORANGE,
-    RED,
-    YELLOW,
     annotate_map,
     annotate_map_frame,
     encode_png,
@@ -32,6 +26,8 @@ from vlmexplore.draw.legend import legend_panel
 from vlmexplore.draw.path import thin_path
 from vlmexplore.draw.strip import frontier_strip, save_strip, strip_name
 
+YELLOW, MAGENTA, BLUE = colours.FRONTIER, colours.CANDIDATE, colours.TRAJECTORY
+GREEN, RED, ORANGE = colours.SCAN_POINT, colours.ROBOT, colours.HEADING
 RES = 0.05
 
 

@@ -16,12 +16,11 @@ from vlmexplore.methods.explore_lite import (
     ExploreLite,
     aim_point,
     on_blacklist,
-    plannable_field,
     search_frontiers,
 )
 from vlmexplore.nav.costmap import Costmap
 from vlmexplore.nav.gridops import reachable_goal, traversable
-from vlmexplore.nav.planner import Planner
+from vlmexplore.nav.planner import Planner, plannable_field
 from vlmexplore.runner.record import EpisodeRecorder
 
 RES = 0.05
@@ -131,16 +130,16 @@ def test_blacklist_box_is_axis_aligned_five_cells() -> None:
 
 
 def test_parameters_from_config() -> None:
-    cfg = make_config("default", overrides=["method.potential_scale=2.5"])
+    cfg = make_config("default", overrides=["explore_lite.potential_scale=2.5"])
     m = ExploreLite(cfg, np.random.default_rng(0))
     assert m.p.potential_scale == 2.5
-    cfg = make_config("default", overrides=["method.explore_lite={gain_scale: 0.5}"])
+    cfg = make_config("default", overrides=["explore_lite={gain_scale: 0.5}"])
     assert ExploreLite(cfg, np.random.default_rng(0)).p.gain_scale == 0.5
     assert m.p.planner_frequency == pytest.approx(0.33)
     from vlmexplore.core.errors import UserError
 
     with pytest.raises(UserError):
-        ExploreLite(make_config("default", overrides=["method.explore_lite={no_such: 1}"]), np.random.default_rng(0))
+        ExploreLite(make_config("default", overrides=["explore_lite={no_such: 1}"]), np.random.default_rng(0))
 
 
 # -- defects fixed: each on a hand-made grid ------------------------------------------------------

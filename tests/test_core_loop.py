@@ -232,10 +232,10 @@ def test_one_frontier_is_driven_to_without_the_selector_and_no_decision_point(tm
     assert (d["kind"], d["selector"], d["choice"], d["reason"]) == ("single", "none", 0, "only_frontier")
 
 
-def test_no_frontier_and_no_decision_point_ends_complete_at_once(tmp_path: Path) -> None:
+def test_no_frontier_near_and_no_decision_point_ends_at_once_saying_frontiers_are_left(tmp_path: Path) -> None:
     robot = world(F)  # only a far frontier, beyond the 1 m filter
     r = run_loop(tmp_path, robot, cfg=config(loop__final_sweep=False))
-    assert r.end == "complete"
+    assert r.end == "frontiers_left" and r.loop.frontiers_left(robot.occupancy(), robot.pose()) == 1
     assert r.selector.asked == [] and r.went_to() == [] and r.decisions == []
     assert r.loop.decision_points_seen == 0
 
@@ -297,7 +297,7 @@ def test_an_unreachable_decision_point_is_dropped(tmp_path: Path) -> None:
     assert r.went_to() == [D1, D2, P2]
     removed = r.events("dp_removed")
     assert (pt(removed[0]["point"]), removed[0]["reason"]) == (D1, "no_path")
-    assert r.end == "complete"
+    assert r.end == "frontiers_left"  # P1, by the unreachable decision point
 
 
 def test_standing_on_a_decision_point_with_nothing_left_removes_it(tmp_path: Path) -> None:
@@ -316,7 +316,7 @@ def test_a_decision_point_is_alive_while_a_frontier_lies_within_the_check_radius
     robot = world(P1, start=R)
     r = run_loop(tmp_path, robot, cfg=config(loop__backtrack_check_radius_m=check_radius), seed_dps=(D1,))
     assert r.went_to() == ([D1, P1] if visited else [])
-    assert r.points("dp_removed") == [D1] and r.end == "complete"
+    assert r.points("dp_removed") == [D1] and r.end == ("complete" if visited else "frontiers_left")
 
 
 def test_a_decision_point_the_robot_stands_on_is_removed_even_if_alive(tmp_path: Path) -> None:
@@ -325,7 +325,7 @@ def test_a_decision_point_the_robot_stands_on_is_removed_even_if_alive(tmp_path:
     robot = world((2.35, 2.05))  # 1.3 m east of S
     r = run_loop(tmp_path, robot, cfg=config(loop__backtrack_check_radius_m=1.5), seed_dps=(S,))
     assert r.points("dp_removed") == [S]
-    assert r.went_to() == [] and r.events("backtrack") == [] and r.end == "complete"
+    assert r.went_to() == [] and r.events("backtrack") == [] and r.end == "frontiers_left"
 
 
 # ---------------------------------------------------------------------------------- blacklist
@@ -413,10 +413,10 @@ def test_final_sweep_takes_the_frontier_nearest_by_path(tmp_path: Path) -> None:
     assert r.end == "complete"
 
 
-def test_without_the_final_sweep_an_empty_decision_point_list_ends_complete(tmp_path: Path) -> None:
+def test_without_the_final_sweep_an_empty_decision_point_list_ends_with_the_far_frontier_left(tmp_path: Path) -> None:
     robot = world(A, F)
     r = run_loop(tmp_path, robot, cfg=config(loop__final_sweep=False))
-    assert r.end == "complete"
+    assert r.end == "frontiers_left"
     assert r.went_to() == [A]  # F is left unexplored
     assert r.events("final_sweep") == []
 
@@ -541,7 +541,7 @@ def test_min_new_area_skips_a_frontier_that_can_reveal_almost_nothing(
     robot = world(A)  # 9 unknown cells: 0.09 m2
     r = run_loop(tmp_path, robot, cfg=config(frontier__min_new_area_m2=min_area))
     assert r.went_to() == ([A] if offered else [])
-    assert (r.loop.skipped_small > 0) is not offered
+    assert (r.loop.departures.skipped_small > 0) is not offered
     assert r.end == "complete"
 
 
@@ -557,7 +557,7 @@ def test_max_path_m_leaves_a_frontier_behind_a_wall_to_the_final_sweep(tmp_path:
     r = run_loop(tmp_path / "radius", walled())
     assert [d["kind"] for d in r.decisions] == ["single"] and r.went_to() == [A]  # the radius alone
     r = run_loop(tmp_path / "path", walled(), cfg=config(frontier__max_path_m=2.0))
-    assert r.went_to() == [] and r.end == "complete"  # not near by path; no sweep
+    assert r.went_to() == [] and r.end == "frontiers_left"  # not near by path; no sweep
     r = run_loop(tmp_path / "sweep", walled(), cfg=config(frontier__max_path_m=2.0, loop__final_sweep=True))
     assert [d["kind"] for d in r.decisions] == ["sweep"] and r.went_to() == [A]
 

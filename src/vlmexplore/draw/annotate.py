@@ -42,26 +42,12 @@ import cv2
 import numpy as np
 
 from vlmexplore.core.config import VlmConfig
-from vlmexplore.core.grid import OccupancyGrid
+from vlmexplore.core.frontiers import detect_frontiers
+from vlmexplore.core.grid import FREE, OccupancyGrid
 from vlmexplore.core.ports import DecisionContext, Frontier, Pose
 from vlmexplore.draw import colours as C
+from vlmexplore.draw.legend import with_legend
 from vlmexplore.draw.path import thin_path
-
-# Colour names kept for callers of earlier versions (the scheme lives in draw/colours.py).
-YELLOW = C.FRONTIER
-MAGENTA = C.CANDIDATE
-BLACK = C.TEXT
-BLUE = C.TRAJECTORY
-GREEN = C.SCAN_POINT
-RED = C.ROBOT
-ORANGE = C.HEADING
-CYAN = C.DECISION_POINT
-DARK_RED = C.BLACKLIST
-WHITE = C.PANEL
-
-GREY_UNKNOWN = C.GREY_UNKNOWN
-GREY_OCCUPIED = C.GREY_OCCUPIED
-GREY_FREE = C.GREY_FREE
 
 ORIENTATIONS = ("north_up", "code")
 SCALES = ("fit", "native")
@@ -157,9 +143,9 @@ class PixelFrame:
 
 def grey_map(grid: OccupancyGrid) -> np.ndarray:
     """The grid as a grey uint8 image, flipped so that +y is up (row 0 of the image = highest y)."""
-    img = np.full(grid.data.shape, GREY_UNKNOWN, dtype=np.uint8)
-    img[grid.data == 0] = GREY_FREE
-    img[grid.data >= 50] = GREY_OCCUPIED  # 100 (and any "likely occupied" value)
+    img = np.full(grid.data.shape, C.GREY_UNKNOWN, dtype=np.uint8)
+    img[grid.data == FREE] = C.GREY_FREE
+    img[grid.data >= 50] = C.GREY_OCCUPIED  # 100 (and any "likely occupied" value)
     return np.ascontiguousarray(np.flipud(img))
 
 
@@ -326,7 +312,7 @@ def annotate_map_frame(
     pad_bottom, pad_right = max(0, r1 - grid.height), max(0, c1 - grid.width)
     if pad_top or pad_left or pad_bottom or pad_right:
         base = cv2.copyMakeBorder(base, pad_top, pad_bottom, pad_left, pad_right, cv2.BORDER_CONSTANT,
-                                  value=GREY_UNKNOWN)
+                                  value=C.GREY_UNKNOWN)
     sub = base[r0 + pad_top:r1 + pad_top, c0 + pad_left:c1 + pad_left]
     h, w = sub.shape
     longest = max(h, w)
@@ -478,9 +464,6 @@ def final_map(
 ) -> np.ndarray:
     """An episode's ``map.png``: the annotated map north up, with every frontier still on the map,
     the decision points and blacklist, and a legend of what is drawn."""
-    from vlmexplore.core.frontiers import detect_frontiers
-    from vlmexplore.draw.legend import with_legend
-
     everything = detect_frontiers(grid, min_contour_points)
     img = annotate_map(grid, pose, trajectory, scan_points, frontiers, decision_points, blacklist, None, max_px,
                        all_frontiers=everything)

@@ -29,12 +29,16 @@ from vlmexplore.eval.executors import (
     run_local,
     run_ray,
 )
+from vlmexplore.runner.episode import make_run_config
 from vlmexplore.runner.outdir import check_out_dir
-from vlmexplore.runner.registry import METHODS, SELECTORS
+from vlmexplore.runner.progress import LogTicker, is_terminal
+from vlmexplore.runner.registry import METHODS, SELECTORS, preflight
 from vlmexplore.util.suggest import unknown_name
 from vlmexplore.util.text import clip
-from vlmexplore.worlds.catalogue import expand_world_set
+from vlmexplore.worlds.catalogue import expand_world_set, load_world
 from vlmexplore.worlds.label import GENERIC_STEMS, WORLD_SUFFIXES, clean_label, is_world_file, world_label
+from vlmexplore.worlds.resample import resample
+from vlmexplore.worlds.start import resolve_start
 
 
 class BenchError(UserError):
@@ -182,20 +186,14 @@ def check_inputs(worlds: list[tuple[str, str]], methods: list[tuple[str, str, st
     a method asks for one (built and asked once, as :func:`vlmexplore.vlm.preflight.check` does
     before an episode: an unreachable server, an unknown model or a refused key is found here, not
     by every episode in turn). Raises the one-line UserError an episode would have failed with."""
-    from vlmexplore.runner.episode import make_run_config
-    from vlmexplore.worlds.catalogue import load_world
-    from vlmexplore.worlds.resample import resample
-    from vlmexplore.worlds.start import resolve_start
-
     cfg = make_run_config(preset, config_file, overrides, max_distance)
     for _label, arg in worlds:
         world = load_world(arg)
         if not random_start:
             resolve_start(resample(world, cfg.sim.grid_cell_m), None, cfg.sim.robot_radius_m)
-    if any(selector == "vlm" for _, method, selector in methods if method == "frontier"):
-        from vlmexplore.vlm.preflight import check
-
-        check(cfg.vlm)  # the name, the SDK, the key, the URL; then one request: server, key and model
+    # A VLM's check: the name, the SDK, the key, the URL; then one request: server, key and model.
+    for selector in sorted({selector for _, method, selector in methods if method == "frontier"}):
+        preflight(selector, cfg)
 
 
 @contextmanager
@@ -239,8 +237,6 @@ def run_bench(plan: BenchPlan, workers: int | None = None, executor: str = "loca
     ``progress``: a bar when stderr is a terminal, else a line every few seconds
     (``bench: 3/12 episodes (2 already done), 3 ok, 0 failed; last ... (41 s)``)."""
     from tqdm import tqdm
-
-    from vlmexplore.runner.progress import LogTicker, is_terminal
 
     workers = workers or os.cpu_count() or 1
     t0 = time.perf_counter()

@@ -44,6 +44,7 @@ from typing import Any
 from vlmexplore import __version__
 from vlmexplore.core.errors import UserError
 from vlmexplore.eval.metrics import BENCH_FILE
+from vlmexplore.runner.episode import EpisodeSpec
 from vlmexplore.util.atomic import atomic_write
 from vlmexplore.util.jsonsafe import jsonable
 from vlmexplore.util.loader import load_attr
@@ -170,8 +171,6 @@ def summarize(task: Task, result: dict[str, Any], state: str = "published") -> S
 
 
 def _make_spec(task: Task) -> Any:
-    from vlmexplore.runner.episode import EpisodeSpec
-
     return EpisodeSpec(
         world=task.world, method=task.method, selector=task.selector, preset=task.preset, seed=task.seed,
         random_start=task.random_start, config_file=task.config_file, overrides=list(task.overrides),

@@ -35,6 +35,7 @@ from skimage.graph import MCP_Geometric
 
 from vlmexplore.core.errors import UserError
 from vlmexplore.nav.tsp import solve_open_tour
+from vlmexplore.worlds.render import world_image
 from vlmexplore.worlds.world import World
 
 
@@ -242,8 +243,6 @@ def plan_oracle(
 def draw_oracle(world: World, result: OracleResult, scale: int = 2) -> np.ndarray:
     """RGB image (+y up) of the world with the oracle's tour (blue) and numbered viewpoints (red)."""
     import cv2
-
-    from vlmexplore.worlds.render import world_image
 
     img = np.ascontiguousarray(world_image(world, start=result.start, scale=scale))
     h = img.shape[0]

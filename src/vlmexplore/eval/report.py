@@ -30,6 +30,7 @@ from pathlib import Path
 from typing import Any
 
 from vlmexplore import __version__
+from vlmexplore.eval.animate import animate_episode
 from vlmexplore.eval.metrics import Episode, EpisodeError, episode_metrics, find_episodes, load_episode
 from vlmexplore.eval.plots import (
     coverage_curves_figure,
@@ -325,8 +326,6 @@ def build_report(root: str | Path, out: str | Path | None = None, animate: bool 
         made["world_figures"][w] = entry
         made.setdefault("strips", {})[w] = copy_strips(w, episodes, figs, max_strips)
         if animate and (max_animations is None or len(anims) < max_animations):
-            from vlmexplore.eval.animate import animate_episode
-
             methods = method_order([e.method for e in episodes if e.world == w and e.ok])
             if methods:
                 shown = pick_episode([e for e in episodes if e.world == w and e.method == methods[0]])

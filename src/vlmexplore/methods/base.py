@@ -1,21 +1,29 @@
 """The Strategy port: a whole exploration method (the paper's loop or a baseline).
 
-Also the two small robot-side routines the baselines share: ``params`` (a method's ``DEFAULTS``
-updated from ``cfg.method``) and ``spin`` (the 360-degree scan). Grid operations live in
-:mod:`vlmexplore.nav.gridops`, the tour solver in :mod:`vlmexplore.nav.tsp`.
+Also what the baselines share: :func:`initial_spin` (the 360-degree scan), :class:`PeriodicReplan`
+(the navigate monitor that re-plans every so many seconds of robot time and cancels the drive
+when the plan changes), :func:`record_blacklist` and :class:`StallReport` (why the stall rule
+ended an episode). Grid operations live in :mod:`vlmexplore.nav.gridops`, the planner's cells in
+:func:`vlmexplore.nav.planner.plannable_field`, the tour solver in :mod:`vlmexplore.nav.tsp`.
 """
 
 from __future__ import annotations
 
-from typing import Any, Protocol, runtime_checkable
+import collections
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Generic, Protocol, TypeVar, runtime_checkable
 
-from vlmexplore.core.config import ConfigError
+from vlmexplore.core.config import Config
 from vlmexplore.core.ports import Robot
 from vlmexplore.runner.record import EpisodeRecorder, StopCheck
 from vlmexplore.runner.terminations import MEANINGS, TERMINATIONS
-from vlmexplore.util.coerce import coerce_like
 
-__all__ = ["MEANINGS", "TERMINATIONS", "Strategy", "params", "spin"]
+__all__ = ["MEANINGS", "TERMINATIONS", "PeriodicReplan", "StallReport", "Strategy", "initial_spin",
+           "record_blacklist", "spin"]
+
+T = TypeVar("T")
 
 
 @runtime_checkable
@@ -30,31 +38,6 @@ class Strategy(Protocol):
         ...
 
 
-def params(defaults: dict[str, Any], overrides: dict[str, Any] | None, prefix: str) -> dict[str, Any]:
-    """Method parameters: ``defaults`` updated by ``cfg.method`` entries.
-
-    ``cfg.method`` may hold either ``{"explore_lite": {"potential_scale": 2.0}}`` or flat keys
-    ``{"potential_scale": 2.0}`` / ``{"explore_lite.potential_scale": 2.0}``. Unknown keys that
-    belong to this method (prefixed) raise ``ConfigError``; unprefixed unknown keys are ignored
-    because they may belong to another method. Values are coerced to the default's type.
-    """
-    out = dict(defaults)
-    for key, value in (overrides or {}).items():
-        if key == prefix and isinstance(value, dict):
-            for k, v in value.items():
-                if k not in defaults:
-                    raise ConfigError(f"unknown parameter method.{prefix}.{k}; known: {', '.join(sorted(defaults))}")
-                out[k] = coerce_like(v, defaults[k], f"method.{prefix}.{k}", ConfigError)
-        elif key.startswith(prefix + "."):
-            k = key[len(prefix) + 1 :]
-            if k not in defaults:
-                raise ConfigError(f"unknown parameter method.{key}; known: {', '.join(sorted(defaults))}")
-            out[k] = coerce_like(value, defaults[k], f"method.{key}", ConfigError)
-        elif key in defaults:
-            out[key] = coerce_like(value, defaults[key], f"method.{key}", ConfigError)
-    return out
-
-
 def spin(robot: Robot, rec: EpisodeRecorder, turns: int, step_rad: float, stop: StopCheck) -> str | None:
     """The 360-degree scan: ``turns`` in-place turns of ``step_rad``. Returns a stop reason or None."""
     p = robot.pose()
@@ -65,3 +48,80 @@ def spin(robot: Robot, rec: EpisodeRecorder, turns: int, step_rad: float, stop: 
             return reason
         robot.rotate(step_rad)
     return stop()
+
+
+def initial_spin(robot: Robot, rec: EpisodeRecorder, cfg: Config, stop: StopCheck) -> str | None:
+    """A baseline's first scan, with the paper's turns (``loop.scan_turns`` of ``loop.scan_step_deg``)."""
+    return spin(robot, rec, cfg.loop.scan_turns, math.radians(cfg.loop.scan_step_deg), stop)
+
+
+class PeriodicReplan(Generic[T]):
+    """A navigate monitor: ends the drive when ``stop()`` gives a reason (kept in ``stopped``) or
+    when ``replan()``, asked every ``period_s`` of robot time, returns a new plan (kept in
+    ``switch``); ``replan`` returns None to keep driving."""
+
+    def __init__(self, robot: Robot, stop: StopCheck, period_s: float, replan: Callable[[], T | None]) -> None:
+        self.robot = robot
+        self.stop = stop
+        self.period_s = period_s
+        self.replan = replan
+        self.next = robot.now() + period_s
+        self.stopped: str | None = None
+        self.switch: T | None = None
+
+    def __call__(self) -> bool:
+        reason = self.stop()
+        if reason is not None:
+            self.stopped = reason
+            return True
+        if self.robot.now() < self.next:
+            return False
+        self.next = self.robot.now() + self.period_s
+        plan = self.replan()
+        if plan is None:
+            return False
+        self.switch = plan
+        return True
+
+
+def record_blacklist(rec: EpisodeRecorder, method: str, point: tuple[float, float], why: str) -> None:
+    """A baseline's blacklisted goal: drawn on ``map.png`` and one ``blacklist`` event."""
+    rec.blacklist.append(point)
+    rec.event({"event": "blacklist", "method": method, "point": list(point), "reason": why})
+
+
+@dataclass
+class _Goal:
+    t: float
+    target: tuple[float, float]
+    why: str
+
+
+class StallReport:
+    """What a baseline did lately, to say in ``decisions.jsonl`` why the runner's stall rule
+    (``limits.stall_s`` without new coverage) ended its episode as ``stuck``."""
+
+    def __init__(self, method: str, window_s: float) -> None:
+        self.method = method
+        self.window_s = window_s
+        self.goals: collections.deque[_Goal] = collections.deque(maxlen=5000)
+
+    def note(self, t: float, target: tuple[float, float], why: str) -> None:
+        self.goals.append(_Goal(t, target, why))
+
+    def write(self, rec: EpisodeRecorder, now: float, state: str) -> None:
+        """One ``stuck`` event: the decisions of the last stall window and ``state`` (what the
+        method was doing when the rule fired)."""
+        recent = [g for g in self.goals if g.t >= now - self.window_s]
+        targets = {(round(g.target[0] * 2) / 2, round(g.target[1] * 2) / 2) for g in recent}
+        switches = sum(g.why in ("replan_switch", "reassign_switch") for g in recent)
+        if not recent:
+            why = f"no new goal in the last {self.window_s:g} s: {state}"
+        elif switches * 2 >= len(recent):
+            why = (f"goal switching: {switches} of {len(recent)} goals in the last {self.window_s:g} s replaced the "
+                   f"goal being driven to, among {len(targets)} targets, and none added coverage; {state}")
+        else:
+            why = (f"{len(recent)} goals in the last {self.window_s:g} s (among {len(targets)} targets) were reached "
+                   f"or failed without adding coverage; {state}")
+        rec.event({"event": "stuck", "method": self.method, "reason": why, "window_s": self.window_s,
+                   "goals": len(recent), "switches": switches, "targets": len(targets)})

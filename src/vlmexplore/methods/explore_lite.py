@@ -28,34 +28,26 @@ and the stop when no frontier is left or all are blacklisted.
 
 Departures, named options: the robot is sent to the frontier cell nearest the centroid when the
 centroid is off its frontier (:func:`aim_point`), and to the known free cell nearest that point
-which the planner can reach (:func:`plannable_field`). When the runner's stall rule ends an
-episode, a ``stuck`` event says what the method was doing (:class:`StallReport`).
+which the planner can reach (:func:`~vlmexplore.nav.planner.plannable_field`). When the runner's
+stall rule ends an episode, a ``stuck`` event says what the method was doing
+(:class:`~vlmexplore.methods.base.StallReport`).
 """
 
 from __future__ import annotations
 
-import collections
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 import cv2
 import numpy as np
 
 from vlmexplore.core.config import Config
-from vlmexplore.core.grid import OCCUPIED, OccupancyGrid
+from vlmexplore.core.grid import OccupancyGrid
 from vlmexplore.core.ports import Frontier, NavResult, Pose, Robot
-from vlmexplore.methods.base import spin
-from vlmexplore.nav.costmap import Costmap
-from vlmexplore.nav.gridops import (
-    clear_around,
-    inflate,
-    known_window,
-    nearest_true,
-    reachable_goal,
-    robot_cell,
-)
+from vlmexplore.methods.base import PeriodicReplan, StallReport, initial_spin, record_blacklist
+from vlmexplore.nav.gridops import inflate, nearest_true, reachable_goal
+from vlmexplore.nav.planner import plannable_field
 from vlmexplore.runner.record import EpisodeRecorder, StopCheck
 from vlmexplore.runner.terminations import STUCK
 
@@ -199,73 +191,6 @@ def aim_point(grid: OccupancyGrid, f: LiteFrontier, previous: tuple[float, float
     return float(f.points[j, 0]), float(f.points[j, 1])
 
 
-PLANNER_MARGIN_M = 1.5  # the planner searches the known part of the map and this margin (nav.planner)
-PLANNER_ESCAPE_M = 0.5  # a start inside the inflated zone leaves through free cells this close (nav.planner)
-
-
-def plannable_field(grid: OccupancyGrid, pose: Pose, cfg: Config) -> np.ndarray:
-    """0 where the navigation planner can take the robot from ``pose`` on ``grid``, inf elsewhere.
-
-    The cells are the planner's own: its costmap's traversable cells (the robot radius plus
-    ``nav.inflation_m``, unknown cells as ``nav.allow_unknown``), 8-connected to the robot inside
-    the planner's search window (the known part of the map and a margin), with the robot's
-    surroundings opened as the planner's escape from the inflated zone opens them. A goal taken
-    from this field is one the planner can plan to, as move_base can plan to the goals an original
-    sends on its own costmap; a field on a thinner robot gives goals the planner refuses.
-    """
-    cm = Costmap.build(grid, cfg.sim.robot_radius_m, cfg.nav.inflation_m, cfg.nav.allow_unknown, cfg.nav.cost_near_wall)
-    rc = robot_cell(grid, pose)
-    ok = cm.traversable
-    if not ok[rc]:
-        escape = clear_around(np.zeros_like(ok), rc, PLANNER_ESCAPE_M / grid.resolution) & (grid.data != OCCUPIED)
-        ok = ok | escape
-    field = np.full(ok.shape, np.inf)
-    r0, r1, c0, c1 = known_window(grid, PLANNER_MARGIN_M, [rc]) or (0, grid.height, 0, grid.width)
-    sub = ok[r0:r1, c0:c1]
-    _, labels = cv2.connectedComponents(sub.astype(np.uint8), connectivity=8)
-    k = labels[rc[0] - r0, rc[1] - c0]
-    if sub[rc[0] - r0, rc[1] - c0] and k > 0:
-        field[r0:r1, c0:c1][labels == k] = 0.0
-    return field
-
-
-@dataclass
-class _Goal:
-    t: float
-    target: tuple[float, float]
-    why: str
-
-
-class StallReport:
-    """What a baseline did lately, to say in ``decisions.jsonl`` why the runner's stall rule
-    (``limits.stall_s`` without new coverage) ended its episode as ``stuck``."""
-
-    def __init__(self, method: str, window_s: float) -> None:
-        self.method = method
-        self.window_s = window_s
-        self.goals: collections.deque[_Goal] = collections.deque(maxlen=5000)
-
-    def note(self, t: float, target: tuple[float, float], why: str) -> None:
-        self.goals.append(_Goal(t, target, why))
-
-    def write(self, rec: EpisodeRecorder, now: float, state: str) -> None:
-        """One ``stuck`` event: the decisions of the last stall window and ``state`` (what the
-        method was doing when the rule fired)."""
-        recent = [g for g in self.goals if g.t >= now - self.window_s]
-        targets = {(round(g.target[0] * 2) / 2, round(g.target[1] * 2) / 2) for g in recent}
-        switches = sum(g.why in ("replan_switch", "reassign_switch") for g in recent)
-        if not recent:
-            why = f"no new goal in the last {self.window_s:g} s: {state}"
-        elif switches * 2 >= len(recent):
-            why = (f"goal switching: {switches} of {len(recent)} goals in the last {self.window_s:g} s replaced the "
-                   f"goal being driven to, among {len(targets)} targets, and none added coverage; {state}")
-        else:
-            why = (f"{len(recent)} goals in the last {self.window_s:g} s (among {len(targets)} targets) were reached "
-                   f"or failed without adding coverage; {state}")
-        rec.event({"event": "stuck", "method": self.method, "reason": why, "window_s": self.window_s,
-                   "goals": len(recent), "switches": switches, "targets": len(targets)})
-
-
 @dataclass
 class _Plan:
     kind: str  # "done", "same", "new"
@@ -283,7 +208,6 @@ class ExploreLite:
     def __init__(self, cfg: Config, rng: np.random.Generator, out_dir: Path | None = None) -> None:
         self.cfg = cfg
         self.p = cfg.explore_lite
-        self.rng = rng
         self.blacklist: list[tuple[float, float]] = []
         self.prev_goal: tuple[float, float] | None = None
         self.prev_distance = 0.0
@@ -346,8 +270,7 @@ class ExploreLite:
 
     def _add_blacklist(self, rec: EpisodeRecorder, point: tuple[float, float], why: str) -> None:
         self.blacklist.append(point)
-        rec.blacklist.append(point)
-        rec.event({"event": "blacklist", "method": self.name, "point": list(point), "reason": why})
+        record_blacklist(rec, self.name, point, why)
 
     # -- the node ------------------------------------------------------------------------
     def _run(self, robot: Robot, rec: EpisodeRecorder, stop: StopCheck) -> str:
@@ -355,7 +278,7 @@ class ExploreLite:
         self.frame_origin = (start.x, start.y)
         self.last_progress = robot.now()
         if self.p.initial_scan:
-            reason = spin(robot, rec, self.cfg.loop.scan_turns, math.radians(self.cfg.loop.scan_step_deg), stop)
+            reason = initial_spin(robot, rec, self.cfg, stop)
             if reason is not None:
                 return reason
         period = 1.0 / self.p.planner_frequency
@@ -400,29 +323,20 @@ class ExploreLite:
             # move_base cannot plan to it: ABORTED
             self._add_blacklist(rec, plan.target, "aborted:no_path")
             return None, self.make_plan(robot, rec), "after_abort", None
-        state: dict[str, Any] = {"next": robot.now() + period, "plan": None, "stop": None}
 
-        def monitor() -> bool:
-            r = stop()
-            if r is not None:
-                state["stop"] = r
-                return True
-            if robot.now() >= state["next"]:
-                state["next"] = robot.now() + period
-                p = self.make_plan(robot, rec)
-                if p.kind in ("new", "done"):
-                    state["plan"] = p
-                    return True
-            return False
+        def replan() -> _Plan | None:
+            p = self.make_plan(robot, rec)
+            return p if p.kind in ("new", "done") else None
 
+        monitor = PeriodicReplan(robot, stop, period, replan)
         yaw = 0.0 if self.p.goal_yaw else None
         self.state = f"driving to ({goal[0]:.2f}, {goal[1]:.2f}) for the frontier at ({plan.target[0]:.2f}, {plan.target[1]:.2f})"
         result = robot.navigate(goal[0], goal[1], yaw, monitor)
-        if state["stop"] is not None:
-            return result, plan, why, state["stop"]
-        if state["plan"] is not None:
-            self.switches += int(state["plan"].kind == "new")
-            return result, state["plan"], "replan_switch", None
+        if monitor.stopped is not None:
+            return result, plan, why, monitor.stopped
+        if monitor.switch is not None:
+            self.switches += int(monitor.switch.kind == "new")
+            return result, monitor.switch, "replan_switch", None
         if not result.success and result.reason != "cancelled":
             self._add_blacklist(rec, plan.target, f"aborted:{result.reason}")
             return result, self.make_plan(robot, rec), "after_abort", None

@@ -36,6 +36,7 @@ from __future__ import annotations
 import itertools
 import math
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -44,11 +45,11 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from vlmexplore.core.config import Config
-from vlmexplore.core.grid import OCCUPIED, UNKNOWN, OccupancyGrid
+from vlmexplore.core.grid import FREE, OCCUPIED, UNKNOWN, OccupancyGrid
 from vlmexplore.core.ports import Frontier, Pose, Robot
-from vlmexplore.methods.base import spin
-from vlmexplore.methods.explore_lite import StallReport, plannable_field
+from vlmexplore.methods.base import PeriodicReplan, StallReport, initial_spin, record_blacklist
 from vlmexplore.nav.gridops import blocked_mask, reachable_goal, unknown_area_at
+from vlmexplore.nav.planner import plannable_field
 from vlmexplore.runner.record import EpisodeRecorder, StopCheck
 from vlmexplore.runner.terminations import STUCK
 from vlmexplore.util.jit import kernel
@@ -59,8 +60,8 @@ RRT_CATCH_UP_S = 10.0  # the detectors sample at most this much robot time's wor
 def grid_to_image(grid: OccupancyGrid) -> np.ndarray:
     """getfrontier.py's image: occupied 0, free 255, unknown 205 (row 0 = grid row 0)."""
     img = np.full(grid.data.shape, 205, np.uint8)
-    img[grid.data == 100] = 0
-    img[grid.data == 0] = 255
+    img[grid.data == OCCUPIED] = 0
+    img[grid.data == FREE] = 255
     return img
 
 
@@ -416,6 +417,9 @@ class _Round:
     candidates: list[dict[str, Any]] = field(default_factory=list)
 
 
+_Switch = tuple[tuple[float, float], _Round, OccupancyGrid, Pose]  # a new target, its round, map and pose
+
+
 class Nbv:
     """rrt_exploration's OpenCV detector + filter + assigner on one robot."""
 
@@ -485,8 +489,7 @@ class Nbv:
 
     def _blacklist(self, rec: EpisodeRecorder, point: tuple[float, float], why: str) -> None:
         self.blacklist.append(point)
-        rec.blacklist.append(point)
-        rec.event({"event": "blacklist", "method": self.name, "point": list(point), "reason": why})
+        record_blacklist(rec, self.name, point, why)
 
     def run(self, robot: Robot, rec: EpisodeRecorder, stop: StopCheck) -> str:
         reason = self._run(robot, rec, stop)
@@ -498,7 +501,7 @@ class Nbv:
     def _run(self, robot: Robot, rec: EpisodeRecorder, stop: StopCheck) -> str:
         self.sampled_at = robot.now()  # the detectors sample from the start, the spin included
         if self.p.initial_scan:
-            r = spin(robot, rec, self.cfg.loop.scan_turns, math.radians(self.cfg.loop.scan_step_deg), stop)
+            r = initial_spin(robot, rec, self.cfg, stop)
             if r is not None:
                 return r
         why = "idle"
@@ -543,32 +546,13 @@ class Nbv:
                 self._blacklist(rec, target, "no_path")
                 self.assigned = None
                 return "after_failure", None
-            state: dict[str, Any] = {"next": robot.now() + period, "switch": None, "stop": None}
-            current = target
-
-            def monitor(state: dict[str, Any] = state, current: tuple[float, float] = current) -> bool:
-                s = stop()
-                if s is not None:
-                    state["stop"] = s
-                    return True
-                if robot.now() >= state["next"]:
-                    state["next"] = robot.now() + period
-                    g = robot.occupancy()
-                    ps = robot.pose()
-                    rr = self._round(g, ps, busy=True, now=robot.now())
-                    if rr.best >= 0:
-                        w = (float(rr.centres[rr.best, 0]), float(rr.centres[rr.best, 1]))
-                        if math.hypot(w[0] - current[0], w[1] - current[1]) >= self.p.switch_tolerance_m:
-                            state["switch"] = (w, rr, g, ps)
-                            return True
-                return False
-
+            monitor = PeriodicReplan(robot, stop, period, partial(self._reassign, robot, target))
             self.state = f"driving to ({goal[0]:.2f}, {goal[1]:.2f}) for the point at ({target[0]:.2f}, {target[1]:.2f})"
             result = robot.navigate(goal[0], goal[1], None, monitor)
-            if state["stop"] is not None:
-                return why, state["stop"]
-            if state["switch"] is not None:
-                target, rnd, grid, pose = state["switch"]
+            if monitor.stopped is not None:
+                return why, monitor.stopped
+            if monitor.switch is not None:
+                target, rnd, grid, pose = monitor.switch
                 self.switches += 1
                 rec.extra["nbv_goal_switches"] = self.switches
                 why = "reassign_switch"
@@ -580,6 +564,19 @@ class Nbv:
             self._blacklist(rec, target, f"failed:{result.reason}")
             self.assigned = None
             return "after_failure", None
+
+    def _reassign(self, robot: Robot, current: tuple[float, float]) -> _Switch | None:
+        """The assigner's round while the robot drives to ``current``: a winner at least
+        ``switch_tolerance_m`` away from it replaces it (None: keep driving)."""
+        grid = robot.occupancy()
+        pose = robot.pose()
+        rnd = self._round(grid, pose, busy=True, now=robot.now())
+        if rnd.best < 0:
+            return None
+        w = (float(rnd.centres[rnd.best, 0]), float(rnd.centres[rnd.best, 1]))
+        if math.hypot(w[0] - current[0], w[1] - current[1]) < self.p.switch_tolerance_m:
+            return None
+        return w, rnd, grid, pose
 
     def _record(self, rec: EpisodeRecorder, pose: Pose, rnd: _Round, target: tuple[float, float], goal: tuple[float, float] | None, why: str) -> None:
         rec.frontiers = [

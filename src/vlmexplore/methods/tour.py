@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -38,9 +39,9 @@ import numpy as np
 import tcod.path
 
 from vlmexplore.core.config import Config, TourConfig
-from vlmexplore.core.grid import FREE, OccupancyGrid
+from vlmexplore.core.grid import FREE, OCCUPIED, OccupancyGrid
 from vlmexplore.core.ports import Frontier, Pose, Robot
-from vlmexplore.methods.base import spin
+from vlmexplore.methods.base import PeriodicReplan, initial_spin, record_blacklist
 from vlmexplore.nav.gridops import (
     blocked_mask,
     clear_around,
@@ -287,7 +288,7 @@ class _ViewInputs:
 
     def __init__(self, grid: OccupancyGrid, dist: np.ndarray, blocked: np.ndarray, p: TourConfig) -> None:
         d = grid.data
-        self.code = ((d == 100).view(np.uint8) | ((d == 0).view(np.uint8) << 1) | (blocked.view(np.uint8) << 2)
+        self.code = ((d == OCCUPIED).view(np.uint8) | ((d == FREE).view(np.uint8) << 1) | (blocked.view(np.uint8) << 2)
                      | (np.isfinite(dist).view(np.uint8) << 3))
         self.reach = int(math.ceil(p.ring_max_m / grid.resolution)) + 2
 
@@ -488,7 +489,7 @@ class Tour:
 
     def run(self, robot: Robot, rec: EpisodeRecorder, stop: StopCheck) -> str:
         if self.p.initial_scan:
-            r = spin(robot, rec, self.cfg.loop.scan_turns, math.radians(self.cfg.loop.scan_step_deg), stop)
+            r = initial_spin(robot, rec, self.cfg, stop)
             if r is not None:
                 return r
         why = "initial"
@@ -507,40 +508,13 @@ class Tour:
             assert target.viewpoint is not None
             self._record(rec, pose, tp, why)
             tcells = {(int(a), int(b)) for a, b in target.cells}
-            state: dict[str, Any] = {"next": robot.now() + self.p.replan_period_s, "replan": False, "stop": None,
-                                     "odometer": robot.odometer()}
-
-            def monitor(state: dict[str, Any] = state, target: Cluster = target, shape: tuple[int, ...] = grid.data.shape) -> bool:
-                s = stop()
-                if s is not None:
-                    state["stop"] = s
-                    return True
-                if robot.now() < state["next"]:
-                    return False
-                state["next"] = robot.now() + self.p.replan_period_s
-                g = robot.occupancy()
-                if g.data.shape != shape:
-                    state["replan"] = True
-                    return True
-                vr, vc = target.view_rc if target.view_rc else (0, 0)
-                if g.data[vr, vc] == 100:  # the viewpoint is blocked: re-plan at once
-                    state["replan"] = True
-                    return True
-                fc = frontier_cells_free_side(g, 4)
-                if fc[target.cells[:, 0], target.cells[:, 1]].mean() > 1.0 - self.p.replan_fraction:
-                    return False  # the target cluster is still there
-                if robot.odometer() - state["odometer"] < self.p.replan_min_m:
-                    return False  # asked again at the next check
-                if self.p.replan_view_cells > 0 and self._frontier_in_view(g, fc, target) >= self.p.replan_view_cells:
-                    return False  # the frontier moved on, but the viewpoint still looks at it
-                state["replan"] = True
-                return True
-
+            changed = partial(self._target_changed, robot, target, grid.data.shape, robot.odometer())
+            monitor = PeriodicReplan(robot, stop, self.p.replan_period_s, changed)
             vx, vy = target.viewpoint
             result = robot.navigate(vx, vy, target.yaw, monitor)
-            if state["stop"] is not None:
-                return str(state["stop"])
-            if state["replan"]:
+            if monitor.stopped is not None:
+                return monitor.stopped
+            if monitor.switch:
                 why = "target_changed"
                 continue
             g = robot.occupancy()
@@ -558,9 +532,26 @@ class Tour:
                 last_cells = tcells
             else:
                 ign[target.cells[:, 0], target.cells[:, 1]] = True
-                rec.blacklist.append(target.viewpoint)
-                rec.event({"event": "blacklist", "method": self.name, "point": list(target.viewpoint), "reason": f"failed:{result.reason}"})
+                record_blacklist(rec, self.name, target.viewpoint, f"failed:{result.reason}")
                 why = "after_failure"
+
+    def _target_changed(self, robot: Robot, target: Cluster, shape: tuple[int, ...], odometer0: float) -> bool | None:
+        """Asked every ``replan_period_s`` of the drive to ``target``: True to re-plan now, None
+        to drive on."""
+        g = robot.occupancy()
+        if g.data.shape != shape:
+            return True
+        vr, vc = target.view_rc if target.view_rc else (0, 0)
+        if g.data[vr, vc] == OCCUPIED:  # the viewpoint is blocked: re-plan at once
+            return True
+        fc = frontier_cells_free_side(g, 4)
+        if fc[target.cells[:, 0], target.cells[:, 1]].mean() > 1.0 - self.p.replan_fraction:
+            return None  # the target cluster is still there
+        if robot.odometer() - odometer0 < self.p.replan_min_m:
+            return None  # asked again at the next check
+        if self.p.replan_view_cells > 0 and self._frontier_in_view(g, fc, target) >= self.p.replan_view_cells:
+            return None  # the frontier moved on, but the viewpoint still looks at it
+        return True
 
     def _frontier_in_view(self, grid: OccupancyGrid, fc: np.ndarray, target: Cluster) -> int:
         """How many frontier cells (``fc``, less those given up on) ``target``'s viewpoint sees, as

@@ -31,10 +31,13 @@ import numpy as np
 import tcod.path
 from skimage.graph import MCP_Geometric
 
-from vlmexplore.core.grid import OCCUPIED
+from vlmexplore.core.config import Config
+from vlmexplore.core.grid import OCCUPIED, OccupancyGrid
+from vlmexplore.core.ports import Pose
 from vlmexplore.nav.costmap import Costmap
-from vlmexplore.nav.gridops import known_window
+from vlmexplore.nav.gridops import clear_around, known_window, robot_cell
 
+MARGIN_M = 1.5  # plans search the known part of the map and this margin when the window fails
 ESCAPE_RADIUS_M = 0.5  # around a start inside the inflated zone, non-occupied cells are passable ...
 ESCAPE_COST = 20.0  # ... at this cost per cell
 KEEP_SEARCHES = 2  # searches kept per costmap (a uniform one and a plan, in practice)
@@ -62,7 +65,7 @@ class _Search:
 class Planner:
     """Shortest paths for the robot's centre on one costmap (build a new one when the map changes)."""
 
-    def __init__(self, costmap: Costmap, margin_m: float = 1.5) -> None:
+    def __init__(self, costmap: Costmap, margin_m: float = MARGIN_M) -> None:
         self.cm = costmap
         self.margin_m = margin_m
         self.margin = int(math.ceil(margin_m / costmap.grid.resolution))
@@ -369,3 +372,29 @@ def _unit_lengths(passable: np.ndarray, start: tuple[int, int], ends: list[tuple
 
 def path_length(path: list[tuple[float, float]]) -> float:
     return float(sum(math.hypot(b[0] - a[0], b[1] - a[1]) for a, b in zip(path, path[1:], strict=False)))
+
+
+def plannable_field(grid: OccupancyGrid, pose: Pose, cfg: Config) -> np.ndarray:
+    """0 where the navigation planner can take the robot from ``pose`` on ``grid``, inf elsewhere.
+
+    The cells are the planner's own: its costmap's traversable cells (the robot radius plus
+    ``nav.inflation_m``, unknown cells as ``nav.allow_unknown``), 8-connected to the robot inside
+    the planner's search window (the known part of the map and a margin), with the robot's
+    surroundings opened as the planner's escape from the inflated zone opens them. A goal taken
+    from this field is one the planner can plan to, as move_base can plan to the goals an original
+    sends on its own costmap; a field on a thinner robot gives goals the planner refuses.
+    """
+    cm = Costmap.build(grid, cfg.sim.robot_radius_m, cfg.nav.inflation_m, cfg.nav.allow_unknown, cfg.nav.cost_near_wall)
+    rc = robot_cell(grid, pose)
+    ok = cm.traversable
+    if not ok[rc]:
+        escape = clear_around(np.zeros_like(ok), rc, ESCAPE_RADIUS_M / grid.resolution) & (grid.data != OCCUPIED)
+        ok = ok | escape
+    field = np.full(ok.shape, np.inf)
+    r0, r1, c0, c1 = known_window(grid, MARGIN_M, [rc]) or (0, grid.height, 0, grid.width)
+    sub = ok[r0:r1, c0:c1]
+    _, labels = cv2.connectedComponents(sub.astype(np.uint8), connectivity=8)
+    k = labels[rc[0] - r0, rc[1] - c0]
+    if sub[rc[0] - r0, rc[1] - c0] and k > 0:
+        field[r0:r1, c0:c1][labels == k] = 0.0
+    return field

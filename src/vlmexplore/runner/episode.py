@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+import vlmexplore.core.frontiers  # noqa: F401  (registers compiled kernels that warm_kernels loads)
 from vlmexplore import __version__
 from vlmexplore.core.config import Config, make_config
 from vlmexplore.core.errors import EpisodeStop, UserError
@@ -34,8 +35,8 @@ from vlmexplore.runner.registry import METHODS, SELECTORS, method_factory, selec
 from vlmexplore.runner.stop import StopRule
 from vlmexplore.runner.terminations import ERROR, INTERRUPTED, method_termination
 from vlmexplore.runner.writer import EpisodeWriter
+from vlmexplore.util import jit
 from vlmexplore.util.suggest import unknown_name
-from vlmexplore.worlds.label import world_label
 
 log = logging.getLogger(__name__)
 
@@ -81,6 +82,8 @@ def new_run_dir(name: str, root: Path = Path("runs")) -> Path:
 
 def default_run_dir(world: str, method: str, selector: str, seed: int) -> Path:
     """``runs/<time>-<world label>-<selector or method>-s<seed>``: where ``explore`` writes by default."""
+    from vlmexplore.worlds.label import world_label
+
     name = method if method != "frontier" else selector
     return new_run_dir(f"{world_label(world)}-{name}-s{seed}")
 
@@ -274,9 +277,7 @@ __all__ = ["EpisodeSpec", "build_method", "build_selector", "default_run_dir", "
 def warm_kernels() -> None:
     """Load the compiled kernels the drive will call (a few milliseconds each, the first time in a
     process) before its clock starts; the robot's first sensing step has loaded its own."""
-    import vlmexplore.core.frontiers  # noqa: F401  (the modules that register kernels)
-    import vlmexplore.nav.navigator  # noqa: F401
+    import vlmexplore.nav.navigator  # noqa: F401  (with core.frontiers, the modules that register kernels)
     import vlmexplore.sim.kernels  # noqa: F401
-    from vlmexplore.util import jit
 
     jit.warm_up()

@@ -10,6 +10,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
+from vlmexplore.core.config import Config
 from vlmexplore.core.errors import UserError
 from vlmexplore.util.loader import load_named
 
@@ -30,6 +31,13 @@ METHODS: dict[str, str] = {
 }
 
 
+# Checks a selector needs before a bench starts its episodes, ``f(cfg: Config) -> None`` raising a
+# one-line UserError (an unreachable server, a refused key); selectors without one need none.
+PREFLIGHTS: dict[str, str] = {
+    "vlm": "vlmexplore.selectors.vlm:preflight",
+}
+
+
 class UnknownName(UserError):
     pass
 
@@ -42,3 +50,9 @@ def selector_factory(name: str) -> Callable[..., Any]:
 def method_factory(name: str) -> Callable[..., Any]:
     factory: Callable[..., Any] = load_named(METHODS, name, "method", UnknownName)
     return factory
+
+
+def preflight(selector: str, cfg: Config) -> None:
+    """Run ``selector``'s check before a bench (``PREFLIGHTS``); nothing for a selector without one."""
+    if selector in PREFLIGHTS:
+        load_named(PREFLIGHTS, selector, "preflight check", UnknownName)(cfg)

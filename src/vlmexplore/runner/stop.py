@@ -7,8 +7,13 @@ call checks, in this order:
 2. the stall rule: ``stuck`` when the progress measure (the simulator's coverage; on ROS the known
    free area) has not grown by ``min_gain`` within ``limits.stall_s`` of robot time (0 = off);
 3. ``max_distance``: the robot's odometer reached ``limits.max_distance_m``;
-4. ``max_time``: robot time reached ``limits.max_sim_time_s``, or wall time ``limits.max_wall_time_s``;
-5. ``max_decisions``: the recorder counted ``limits.max_decisions`` decisions.
+4. ``max_time``: robot time reached ``limits.max_sim_time_s``, or wall time ``limits.max_wall_time_s``
+   (``wall_clock=None``: no wall-time limit);
+5. ``max_decisions``: the recorder counted ``limits.max_decisions`` decisions (``decisions=None``:
+   not counted).
+
+A privileged look-ahead (a forked copy of a simulated episode) stops by the same rule on the
+copy's robot, without the wall-time and decision limits of the episode it looks ahead from.
 
 Everything but the wall-time limit reads robot time and robot state only, at every call, so the
 same seed and config stop at the same point on a fast machine and on a loaded one. A progress
@@ -44,11 +49,11 @@ class StopRule:
         self,
         limits: LimitsConfig,
         robot: Odometry,
-        decisions: Callable[[], int],
+        decisions: Callable[[], int] | None,
         progress: Callable[[], float] | None = None,
         min_gain: float = COVERAGE_MIN_GAIN,
         interrupted: Callable[[], bool] | None = None,
-        wall_clock: Callable[[], float] = _perf_counter,
+        wall_clock: Callable[[], float] | None = _perf_counter,
     ) -> None:
         self.limits = limits
         self.robot = robot
@@ -57,7 +62,7 @@ class StopRule:
         self.min_gain = min_gain
         self.interrupted = interrupted
         self.wall_clock = wall_clock
-        self.t_wall0 = wall_clock()
+        self.t_wall0 = wall_clock() if wall_clock is not None else 0.0
         self.best = progress() if progress is not None else 0.0  # best progress so far ...
         self.best_t = robot.now()  # ... and the robot time it was reached
 
@@ -66,7 +71,7 @@ class StopRule:
         self.best_t = self.robot.now()
 
     def wall_elapsed(self) -> float:
-        return self.wall_clock() - self.t_wall0
+        return self.wall_clock() - self.t_wall0 if self.wall_clock is not None else 0.0
 
     def __call__(self) -> str | None:
         if self.interrupted is not None and self.interrupted():
@@ -81,8 +86,8 @@ class StopRule:
                 return STUCK  # e.g. explore_lite switching between two goals for ever
         if self.robot.odometer() >= lim.max_distance_m:
             return MAX_DISTANCE
-        if now >= lim.max_sim_time_s or self.wall_elapsed() >= lim.max_wall_time_s:
+        if now >= lim.max_sim_time_s or (self.wall_clock is not None and self.wall_elapsed() >= lim.max_wall_time_s):
             return MAX_TIME
-        if self.decisions() >= lim.max_decisions:
+        if self.decisions is not None and self.decisions() >= lim.max_decisions:
             return MAX_DECISIONS
         return None

@@ -7,6 +7,7 @@ end episodes only with these names (docs/evaluation.md, "Terminations", says the
 from __future__ import annotations
 
 COMPLETE = "complete"
+FRONTIERS_LEFT = "frontiers_left"
 NO_FRONTIERS = "no_frontiers"
 MAX_DISTANCE = "max_distance"
 MAX_TIME = "max_time"
@@ -19,6 +20,9 @@ ERROR = "error"
 
 MEANINGS: dict[str, str] = {
     COMPLETE: "the paper's loop stopped by its own rule: no frontier and no decision point left",
+    FRONTIERS_LEFT: "the paper's loop stopped by its own rule with frontiers left on the map: none within "
+    "frontier.max_distance_m of the robot or of a decision point, and no final sweep to reach them (the "
+    "paper preset) or none the sweep found reachable and worth the drive; result.json counts them",
     NO_FRONTIERS: "a baseline method stopped by its own rule: it found no goal left to explore",
     MAX_DISTANCE: "the robot drove limits.max_distance_m",
     MAX_TIME: "limits.max_sim_time_s of robot time, or limits.max_wall_time_s of wall time, ran out",
@@ -34,7 +38,7 @@ MEANINGS: dict[str, str] = {
 TERMINATIONS: tuple[str, ...] = tuple(MEANINGS)
 
 # The episode ended on its own (or at a limit): the run succeeded even if coverage is low.
-FINISHED = frozenset({COMPLETE, NO_FRONTIERS, MAX_DISTANCE, MAX_TIME, MAX_DECISIONS})
+FINISHED = frozenset({COMPLETE, FRONTIERS_LEFT, NO_FRONTIERS, MAX_DISTANCE, MAX_TIME, MAX_DECISIONS})
 
 
 def method_termination(termination: str, method: str) -> str:

@@ -254,4 +254,10 @@ def make_selector(cfg: Config, rng: np.random.Generator, out_dir: Path | None = 
     return sel
 
 
-__all__ = ["EmptyReply", "VlmSelector", "make_selector"]
+def preflight(cfg: Config) -> None:
+    """The check a bench runs once before its episodes (``PREFLIGHTS``, runner/registry.py):
+    :func:`vlmexplore.vlm.preflight.check` of ``cfg.vlm`` without building the selector."""
+    check(cfg.vlm)
+
+
+__all__ = ["EmptyReply", "VlmSelector", "make_selector", "preflight"]

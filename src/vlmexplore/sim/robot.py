@@ -18,6 +18,7 @@ import numpy as np
 from vlmexplore.core.config import Config
 from vlmexplore.core.grid import OccupancyGrid
 from vlmexplore.core.ports import NavMonitor, NavResult, Pose
+from vlmexplore.nav.navigator import Navigator, bumps_of
 from vlmexplore.sim.coverage import CoverageTracker
 from vlmexplore.sim.depth import DepthScanner, Scan
 from vlmexplore.sim.geometry import Geometry
@@ -110,8 +111,6 @@ class SimRobot:
 
     def navigate(self, x: float, y: float, yaw: float | None = None,
                  monitor: NavMonitor | None = None) -> NavResult:
-        from vlmexplore.nav.navigator import Navigator  # lazy: the simulator works without the nav package
-
         sc = self.cfg.sim
         nav = Navigator(base=self, cfg=self.cfg.nav, robot_radius_m=sc.robot_radius_m, max_speed_mps=sc.max_speed_mps,
                         max_yaw_rate_rps=sc.max_yaw_rate_rps, control_dt_s=sc.control_dt_s)
@@ -122,8 +121,6 @@ class SimRobot:
         """An independent copy of the whole robot (pose, map, coverage, clock, logs, random state,
         bumper layer) for privileged look-ahead (the ``rollout`` selector). The ground truth, the
         geometry and the renderer are shared: they never change."""
-        from vlmexplore.nav.navigator import bumps_of
-
         new = copy.copy(self)
         new.mapper = self.mapper.fork()
         new.coverage_tracker = self.coverage_tracker.fork()

@@ -7,6 +7,8 @@ import importlib
 from collections.abc import Mapping
 from typing import Any
 
+from vlmexplore.util.suggest import unknown_name
+
 
 def load_attr(spec: str) -> Any:
     """The attribute ``attr`` of module ``package.module`` for ``spec = "package.module:attr"``."""
@@ -19,7 +21,5 @@ def load_attr(spec: str) -> Any:
 def load_named(table: Mapping[str, str], name: str, kind: str, error: type[Exception] = KeyError) -> Any:
     """``load_attr(table[name])``; an unknown ``name`` raises ``error`` listing the known ones."""
     if name not in table:
-        from vlmexplore.util.suggest import unknown_name
-
         raise error(unknown_name(kind, name, table))
     return load_attr(table[name])

@@ -58,27 +58,23 @@ from vlmexplore.worlds.start import (
     START_MARGIN_M,
     choose_start,
     point_clearance,
-    validate_start,
 )
 from vlmexplore.worlds.world import FREE, World, WorldError
 
 DEFAULT_WORLD = "office"
 
-# re-exported: callers may take the start helpers from here too
 __all__ = [
     "CATALOGUE",
     "WORLD_SETS",
     "Entry",
     "WorldFormat",
     "WorldLoader",
-    "choose_start",
     "data_path",
     "default_world_name",
     "expand_world_set",
     "list_worlds",
     "load_world",
     "register_world_format",
-    "validate_start",
     "world_formats",
 ]
 
