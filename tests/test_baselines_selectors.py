@@ -38,7 +38,7 @@ def test_gain_prefers_more_unknown_per_metre() -> None:
 
 
 def test_gain_radius_parameter() -> None:
-    cfg = make_config("default", overrides=["method.gain={radius_m: 0.5}"])
+    cfg = make_config("default", overrides=["gain={radius_m: 0.5}"])
     sel = selector_factory("gain")(cfg, np.random.default_rng(0), None)
     assert sel.radius_m == 0.5
 

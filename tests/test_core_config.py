@@ -71,25 +71,23 @@ def test_yaml_then_set_overrides(tmp_path):
 @pytest.mark.parametrize(
     "override,section,name,value",
     [
-        ("method.explore_lite.potential_scale=2", "explore_lite", "potential_scale", 2.0),
-        ("method.explore_lite={gain_scale: 0.5}", "explore_lite", "gain_scale", 0.5),
-        ("method.gain={radius_m: 0.5}", "gain", "radius_m", 0.5),
-        ("method.snap_points=true", "nbv", "snap_points", True),  # a flat key: every method that has it
+        ("explore_lite.potential_scale=2", "explore_lite", "potential_scale", 2.0),
         ("explore_lite={goal_yaw: true}", "explore_lite", "goal_yaw", True),
+        ("gain={radius_m: 0.5}", "gain", "radius_m", 0.5),
     ],
 )
-def test_older_method_spellings_still_work(override, section, name, value):
+def test_a_section_takes_a_key_or_a_mapping(override, section, name, value):
     cfg = make_config("default", None, [override])
     assert getattr(getattr(cfg, section), name) == value
 
 
-def test_flat_method_key_sets_every_method_that_has_it(tmp_path):
-    cfg = make_config("default", None, ["method.initial_scan=false"])
-    assert not cfg.explore_lite.initial_scan and not cfg.nbv.initial_scan and not cfg.tour.initial_scan
+def test_there_is_no_method_section(tmp_path):
+    with pytest.raises(ConfigError, match="unknown config section 'method'"):
+        make_config("default", None, ["method.initial_scan=false"])
     f = tmp_path / "old.yaml"
-    f.write_text("method:\n  nbv: {info_radius: 2.0}\n  potential_scale: 4\n")
-    cfg = make_config("default", f)
-    assert cfg.nbv.info_radius == 2.0 and cfg.explore_lite.potential_scale == 4.0
+    f.write_text("method:\n  nbv: {info_radius: 2.0}\n")
+    with pytest.raises(ConfigError, match="unknown config section 'method'"):
+        make_config("default", f)
 
 
 def test_config_round_trips_through_dict_and_json():
@@ -101,9 +99,10 @@ def test_config_round_trips_through_dict_and_json():
 def test_config_from_dict_reads_older_results():
     old = Config().to_dict()
     old["loop"]["a_parameter_since_removed"] = True
-    old["method"] = {"explore_lite": {"potential_scale": 2, "gone": 1}, "snap_points": True}
+    old["explore_lite"]["a_key_since_removed"] = 1
+    old["explore_lite"]["potential_scale"] = 2
     cfg = config_from_dict(old)
-    assert cfg.explore_lite.potential_scale == 2.0 and cfg.nbv.snap_points is True
+    assert cfg.explore_lite.potential_scale == 2.0 and cfg.loop == Config().loop
     bad = Config().to_dict()
     bad["loop"]["blacklist_mode"] = "gird"
     with pytest.raises(ConfigError, match="blacklist_mode"):
@@ -218,8 +217,7 @@ def test_hostile_values_are_one_short_line(override):
         ("fronteir.max_frontiers=3", ["unknown config section 'fronteir'", "did you mean 'frontier'"]),
         ("nosection.x=1", ["unknown config section", "explore_lite", "docs/PARAMETERS.md"]),
         ("robot_radius_m=0.2", ["section.name", "did you mean 'sim.robot_radius_m'"]),
-        ("method.potential_scal=2", ["did you mean 'explore_lite.potential_scale'"]),
-        ("method.explore_lite={no_such: 1}", ["explore_lite.no_such"]),
+        ("explore_lite={no_such: 1}", ["explore_lite.no_such"]),
         ("frontier", ["KEY=VALUE"]),
     ],
 )

@@ -11,9 +11,7 @@ typo or an impossible value is a one-line :class:`ConfigError` (exit 2) before a
 ranges are generous but bounded, so that no value can make memory or run time unbounded.
 
 Sections: ``sim``, ``frontier``, ``loop``, ``nav``, ``limits``; the selectors' ``vlm``, ``rollout``
-and ``gain``; the baseline methods' ``explore_lite``, ``nbv`` and ``tour``. The older spellings
-``method.explore_lite.KEY``, ``method.KEY`` (every method that has KEY) and a YAML ``method:``
-mapping still work.
+and ``gain``; the baseline methods' ``explore_lite``, ``nbv`` and ``tour``.
 """
 
 from __future__ import annotations
@@ -306,14 +304,14 @@ class TourConfig:
     min_visible_cells: int = num(10, 1, 100000)  # FUEL: 15 voxels; capped at half the cluster for small clusters
     view_range_m: float = num(4.0, 0.1, 30.0)  # counted visibility range (below the depth camera's range)
     fallback_viewpoint: bool = True  # a cluster with no ring viewpoint gets its nearest reachable cell
-    view_unknown_side: bool = True  # a viewpoint sees a frontier cell when its line of sight reaches two cells into the cell's unknown side (false: the cell itself, as before)
+    view_unknown_side: bool = True  # a viewpoint sees a frontier cell when its line of sight reaches two cells into the cell's unknown side (false: the cell itself)
     replan_period_s: float = num(1.0, 0.05, 3600.0)  # how often the target cluster is checked while driving
     replan_fraction: float = num(0.5, 0.01, 1.0)  # re-plan once this fraction of the target cluster is no longer frontier
     replan_min_m: float = num(0.0, 0.01, 100.0, zero_ok=True)  # ... but not before the robot has driven this far since the last plan (0 = at the next check); a blocked viewpoint re-plans at once
-    replan_view_cells: int = num(10, 1, 100000, zero_ok=True)  # ... nor while the target viewpoint still sees this many frontier cells (0 = off: re-plan, as before)
+    replan_view_cells: int = num(10, 1, 100000, zero_ok=True)  # ... nor while the target viewpoint still sees this many frontier cells (0 = off: re-plan)
     replan_view_radius_m: float = num(1.0, 0.01, 100.0, zero_ok=True)  # ... counting only frontier cells this near the target cluster's mean (0 = anywhere in view)
-    robot_path_cell_m: float = num(0.2, 0.01, 5.0, zero_ok=True)  # cell size of the grid the robot-to-viewpoint path costs are computed on (0 = the map's own cells, as before)
-    path_cell_m: float = num(0.2, 0.01, 5.0)  # cell size of the grid the pairwise path costs are computed on (was 0.15; 0.2 m is the coarsest at which a one-cell wall inflated by the robot radius still parts two coarse cells)
+    robot_path_cell_m: float = num(0.2, 0.01, 5.0, zero_ok=True)  # cell size of the grid the robot-to-viewpoint path costs are computed on (0 = the map's own cells)
+    path_cell_m: float = num(0.2, 0.01, 5.0)  # cell size of the grid the pairwise path costs are computed on (0.2 m is the coarsest at which a one-cell wall inflated by the robot radius still parts two coarse cells)
     solver: TourSolver = "elkai"  # "elkai" (LKH) or "greedy" (nearest neighbour + 2-opt)
     elkai_runs: int = num(5, 1, 1000)
     initial_scan: bool = True
@@ -395,7 +393,6 @@ def _section_types() -> dict[str, type[Any]]:
 
 SECTIONS: dict[str, type[Any]] = _section_types()
 METHOD_SECTIONS = ("explore_lite", "nbv", "tour")  # the baselines' own parameters
-LEGACY_METHOD_SECTIONS = (*METHOD_SECTIONS, "gain")  # what the older ``method.`` namespace held
 
 
 _FIELDS: dict[type[Any], dict[str, FieldSpec]] = {}
@@ -491,7 +488,7 @@ def _unknown_key(section: str, name: str, key: str) -> ConfigError:
 
 
 def _unknown_section(section: str, key: str) -> ConfigError:
-    near = difflib.get_close_matches(section, [*SECTIONS, "method"], n=3, cutoff=0.6)
+    near = difflib.get_close_matches(section, list(SECTIONS), n=3, cutoff=0.6)
     hint = f"did you mean {_quoted(near)}?" if near else f"the sections are {', '.join(SECTIONS)}"
     return ConfigError(f"unknown config section {clip(section)} in {clip(key)}; {hint} (see {DOCS})")
 
@@ -521,14 +518,9 @@ def _as_mapping(value: Any, key: str) -> dict[str, Any]:
 def set_value(cfg: Config, key: str, value: Any) -> None:
     """Set ``section.name`` on ``cfg``, converted and range-checked (text is read as the field's type).
 
-    ``section`` alone takes a mapping of names to values. The older ``method.`` spellings are
-    accepted: ``method.explore_lite.KEY``, ``method.explore_lite={KEY: V}``, and ``method.KEY``
-    (which sets KEY on every method that has it)."""
+    ``section`` alone takes a mapping of names to values."""
     key = key.strip()
     parts = key.split(".")
-    if parts[0] == "method":
-        _set_legacy(cfg, parts[1:], value, key)
-        return
     if len(parts) == 1 and parts[0] in SECTIONS:
         for name, v in _as_mapping(value, key).items():
             set_value(cfg, f"{key}.{name}", v)
@@ -544,33 +536,6 @@ def set_value(cfg: Config, key: str, value: Any) -> None:
     if name not in specs:
         raise _unknown_key(section, name, key)
     setattr(getattr(cfg, section), name, convert(key, specs[name], value))
-
-
-def _set_legacy(cfg: Config, rest: list[str], value: Any, key: str) -> None:
-    """The older ``method.`` namespace, mapped onto the method (and ``gain``) sections."""
-    if not rest:
-        for name, v in _as_mapping(value, key).items():
-            _set_legacy(cfg, [name], v, f"method.{name}")
-        return
-    if len(rest) == 2 and rest[0] in LEGACY_METHOD_SECTIONS:
-        set_value(cfg, f"{rest[0]}.{rest[1]}", value)
-        return
-    if len(rest) != 1 or not rest[0]:
-        raise ConfigError(f"config key must look like section.name, got {clip(key)}")
-    name = rest[0]
-    if name in LEGACY_METHOD_SECTIONS:
-        for k, v in _as_mapping(value, key).items():
-            set_value(cfg, f"{name}.{k}", v)
-        return
-    owners = [s for s in LEGACY_METHOD_SECTIONS if name in fields_of(SECTIONS[s])]
-    if not owners:
-        keys = [f"{s}.{n}" for s in LEGACY_METHOD_SECTIONS for n in fields_of(SECTIONS[s])]
-        near = difflib.get_close_matches(name, [k.split(".", 1)[1] for k in keys], n=3, cutoff=0.6)
-        guesses = [k for k in keys if k.split(".", 1)[1] in near][:3]
-        hint = f"; did you mean {_quoted(guesses)}?" if guesses else ""
-        raise ConfigError(f"unknown method parameter {clip(key)}{hint} (every key is listed in {DOCS})")
-    for s in owners:
-        set_value(cfg, f"{s}.{name}", value)
 
 
 def check_config(cfg: Config) -> None:
@@ -602,9 +567,6 @@ def _apply_mapping(cfg: Config, data: dict[str, Any], where: str) -> None:
         if section == "preset":
             continue  # the preset is chosen by --preset; a file's values all apply on top of it
         try:
-            if section == "method":
-                _set_legacy(cfg, [], values, "method")
-                continue
             if not isinstance(section, str) or section not in SECTIONS:
                 raise _unknown_section(str(section), str(section))
             if not isinstance(values, dict):
@@ -660,15 +622,5 @@ def config_from_dict(data: dict[str, Any]) -> Config:
         for name, value in values.items():
             if name in specs:
                 setattr(getattr(cfg, section), name, convert(f"{section}.{name}", specs[name], value))
-    legacy = data.get("method")
-    if isinstance(legacy, dict):  # written before the methods had their own sections
-        for name, value in legacy.items():
-            if name in LEGACY_METHOD_SECTIONS and isinstance(value, dict):
-                specs = fields_of(SECTIONS[name])
-                for k, v in value.items():
-                    if k in specs:
-                        set_value(cfg, f"{name}.{k}", v)
-            elif any(name in fields_of(SECTIONS[s]) for s in LEGACY_METHOD_SECTIONS):
-                _set_legacy(cfg, [name], value, f"method.{name}")
     check_config(cfg)
     return cfg
