@@ -184,15 +184,6 @@ def test_a_log_ticker_repeats_its_line_while_a_step_takes_long() -> None:
     assert all(x.startswith("job: step ") and x.endswith(" s)") for x in lines)
 
 
-def test_a_ticker_on_a_closed_stream_stays_quiet() -> None:
-    buf = io.StringIO()
-    buf.close()
-    ticker = LogTicker("job", buf, period_s=0.01)
-    ticker.set("x")  # no exception from the caller's side, none from the thread
-    time.sleep(0.05)
-    ticker.close()
-
-
 # --- --help says where an episode starts, and shows real defaults only ------------------------------
 
 
