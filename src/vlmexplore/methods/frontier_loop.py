@@ -16,8 +16,9 @@ rules, path lengths, the final sweep) the loop asks :class:`~.frontier_departure
 which answers as the paper's code does when its rule is off (the ``paper`` preset); with
 ``loop.backtrack_to: sweep`` the robot goes straight to the sweep's nearest frontiers by path
 instead of back to a decision point. The loop stops as ``complete`` when no frontier is left on
-the map, and as ``frontiers_left`` when it stops by its own rule with frontiers left (none near
-the robot or a live decision point, and no final sweep to reach them, or none worth the drive).
+the map (or the final sweep found none reachable and worth the drive), and as ``frontiers_left``
+when it stops by its own rule with frontiers left that it never drove toward (none near the robot
+or a live decision point, and no final sweep: the ``paper`` preset).
 
 Every goal the robot drives to is counted by how it was chosen (``goals`` in result.json): by the
 selector at a decision point (``decision_point``, or ``sweep_decision`` at a final sweep), as the
@@ -205,11 +206,12 @@ class FrontierLoop:
 
     def _finished(self, rec: EpisodeRecorder, grid: OccupancyGrid, p: Pose) -> str:
         """No candidate and no decision point left: ``complete`` when no frontier is left on the
-        map either (none that is not blacklisted, or found worth nothing), else ``frontiers_left``
-        (``frontiers_left`` in result.json counts them)."""
+        map either, or when the final sweep weighed those left (none reachable or worth the
+        drive); ``frontiers_left`` when frontiers are left that the loop never drove toward (no
+        final sweep: the paper's code). ``frontiers_left`` in result.json counts them."""
         left = self.frontiers_left(grid, p)
         rec.extra["frontiers_left"] = left
-        return COMPLETE if left == 0 else FRONTIERS_LEFT
+        return FRONTIERS_LEFT if left and not self.cfg.loop.final_sweep else COMPLETE
 
     def frontiers_left(self, grid: OccupancyGrid, p: Pose) -> int:
         """Frontiers the last search found on ``grid``, at any distance, that are not blacklisted

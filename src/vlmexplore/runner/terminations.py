@@ -19,10 +19,11 @@ INTERRUPTED = "interrupted"
 ERROR = "error"
 
 MEANINGS: dict[str, str] = {
-    COMPLETE: "the paper's loop stopped by its own rule: no frontier and no decision point left",
-    FRONTIERS_LEFT: "the paper's loop stopped by its own rule with frontiers left on the map: none within "
-    "frontier.max_distance_m of the robot or of a decision point, and no final sweep to reach them (the "
-    "paper preset) or none the sweep found reachable and worth the drive; result.json counts them",
+    COMPLETE: "the paper's loop stopped by its own rule: no frontier and no decision point left (with "
+    "loop.final_sweep: none left that the sweep found reachable and worth the drive)",
+    FRONTIERS_LEFT: "the paper's loop stopped by its own rule with frontiers left on the map that it never "
+    "drove toward: none within frontier.max_distance_m of the robot or of a live decision point, and no "
+    "final sweep (the paper preset); result.json's frontiers_left counts them",
     NO_FRONTIERS: "a baseline method stopped by its own rule: it found no goal left to explore",
     MAX_DISTANCE: "the robot drove limits.max_distance_m",
     MAX_TIME: "limits.max_sim_time_s of robot time, or limits.max_wall_time_s of wall time, ran out",
