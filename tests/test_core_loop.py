@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 from fakes.robot import ScriptedRobot, fill, pocket, walled_grid
-from vlmexplore.core.config import Config
+from vlmexplore.core.config import Config, make_config
 from vlmexplore.core.grid import FREE, OCCUPIED, OccupancyGrid
 from vlmexplore.core.ports import Choice, DecisionContext, DecisionRecord, NavReason, NavResult, Pose
 from vlmexplore.methods.frontier_loop import FrontierLoop
@@ -643,3 +643,46 @@ def test_sweep_worth_share_drives_to_a_far_frontier_holding_a_fair_share_of_the_
     r = run_loop(tmp_path, robot, cfg=cfg)
     assert bool(r.went_to()) is driven
     assert len(r.events("sweep_not_worth")) == (0 if driven else 1)
+
+
+# ---------------------------------------------------------------------------------- the paper preset
+def paper_config() -> Config:
+    """The ``paper`` preset itself, with only what the scripted map needs: a pocket's ring has 16
+    contour points, and its contour is kept whatever its moment area."""
+    return make_config("paper", overrides=["frontier.min_contour_points=8", "frontier.drop_zero_area=false"])
+
+
+def test_paper_preset_backtracks_to_a_decision_point_with_a_frontier_within_3_m(tmp_path: Path) -> None:
+    # From R nothing lies within the 3 m filter (P is 5.3 m away); the decision point D1 has P
+    # 2.5 m away, within the paper's 3 m check: the robot goes back to D1, then to P.
+    R, D1, P = (5.05, 5.05), (3.05, 3.05), (1.05, 1.55)
+    r = run_loop(tmp_path, world(P, start=R), cfg=paper_config(), seed_dps=(D1,))
+    assert r.went_to() == [D1, P]
+    assert r.end == "complete"
+
+
+def test_paper_preset_stops_with_a_far_frontier_left_and_says_so(tmp_path: Path) -> None:
+    # No frontier within 3 m of the robot, no decision point, no final sweep (the paper's code):
+    # the loop stops at once, and the termination says a frontier is left.
+    R, P = (5.05, 5.05), (1.05, 1.55)
+    r = run_loop(tmp_path, world(P, start=R), cfg=paper_config())
+    assert r.went_to() == [] and r.end == "frontiers_left"
+
+
+def test_paper_preset_blacklists_every_candidate_after_an_unreadable_reply(tmp_path: Path) -> None:
+    robot = world(A, B, E, reveal=False)
+    r = run_loop(tmp_path, robot, cfg=paper_config(), selector=ScriptedSelector([-1]))
+    assert r.went_to() == [] and len(r.selector.asked) == 1
+    assert len(r.loop.blacklist) == 3 and all(r.blacklisted(p) for p in (A, B, E))
+
+
+@pytest.mark.parametrize("via_graph", [True, False])
+def test_backtracking_over_the_graph_arrives_with_the_yaw_of_its_last_edge(tmp_path: Path, via_graph: bool) -> None:
+    # S -> A (the selector's choice), nothing near A: back to S over the graph of scan positions,
+    # whose last edge runs from A to S (west, yaw pi); then B, the only frontier left, from S.
+    robot = world(A, B)
+    r = run_loop(tmp_path, robot, cfg=config(loop__backtrack_via_graph=via_graph), selector=ScriptedSelector([A]))
+    assert r.went_to() == [A, S, B]
+    at_s = r.decisions[1]  # B from S, after the backtrack and a full scan
+    assert pt(at_s["pose"][:2]) == S
+    assert abs(math.cos(at_s["pose"][2]) - (-1.0 if via_graph else 1.0)) < 1e-6
