@@ -20,8 +20,8 @@ Adding a method
    ``run`` talks to the robot only through the ``Robot`` port (``pose``, ``occupancy``,
    ``rotate``, ``navigate(goal, monitor=...)``), so the same code runs in the simulator and on
    ROS. It calls ``stop()`` between goals and from the navigate monitor and returns its reason
-   when it is not None; it writes each decision with ``rec.decision({...})`` and other happenings
-   with ``rec.event({...})``; it returns a termination listed in ``runner/terminations.py``
+   when it is not None; it writes each decision and every other happening as a typed line of
+   ``runner/events.py`` (``rec.write(BaselineDecision(...))``, ``rec.write(Blacklisted(...))``); it returns a termination listed in ``runner/terminations.py``
    (``complete`` when its own stop rule fires). Grid helpers are in ``nav/gridops.py``,
    frontier detection in ``core/frontiers.py``. Randomness comes from ``rng`` only.
 2. Register it with one line in ``METHODS`` in ``runner/registry.py``::

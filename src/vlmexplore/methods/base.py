@@ -17,6 +17,7 @@ from typing import Generic, Protocol, TypeVar, runtime_checkable
 
 from vlmexplore.core.config import Config
 from vlmexplore.core.ports import Robot
+from vlmexplore.runner.events import Blacklisted, Stuck
 from vlmexplore.runner.record import EpisodeRecorder, StopCheck
 from vlmexplore.runner.terminations import MEANINGS, TERMINATIONS
 
@@ -87,7 +88,7 @@ class PeriodicReplan(Generic[T]):
 def record_blacklist(rec: EpisodeRecorder, method: str, point: tuple[float, float], why: str) -> None:
     """A baseline's blacklisted goal: drawn on ``map.png`` and one ``blacklist`` event."""
     rec.blacklist.append(point)
-    rec.event({"event": "blacklist", "method": method, "point": list(point), "reason": why})
+    rec.write(Blacklisted(method=method, point=list(point), reason=why))
 
 
 @dataclass
@@ -123,5 +124,5 @@ class StallReport:
         else:
             why = (f"{len(recent)} goals in the last {self.window_s:g} s (among {len(targets)} targets) were reached "
                    f"or failed without adding coverage; {state}")
-        rec.event({"event": "stuck", "method": self.method, "reason": why, "window_s": self.window_s,
-                   "goals": len(recent), "switches": switches, "targets": len(targets)})
+        rec.write(Stuck(method=self.method, reason=why, window_s=self.window_s, goals=len(recent), switches=switches,
+                        targets=len(targets)))

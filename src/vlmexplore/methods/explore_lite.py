@@ -48,6 +48,7 @@ from vlmexplore.core.ports import Frontier, NavResult, Pose, Robot
 from vlmexplore.methods.base import PeriodicReplan, StallReport, initial_spin, record_blacklist
 from vlmexplore.nav.gridops import inflate, nearest_true, reachable_goal
 from vlmexplore.nav.planner import plannable_field
+from vlmexplore.runner.events import BaselineDecision, Stopped
 from vlmexplore.runner.record import EpisodeRecorder, StopCheck
 from vlmexplore.runner.terminations import STUCK
 
@@ -289,8 +290,8 @@ class ExploreLite:
             if reason is not None:
                 return reason
             if plan.kind == "done":
-                rec.event({"event": "stop", "method": self.name, "reason": "no frontier left" if not plan.frontiers else "all frontiers blacklisted",
-                           "blacklist": len(self.blacklist)})
+                rec.write(Stopped(method=self.name, reason="no frontier left" if not plan.frontiers else "all frontiers blacklisted",
+                                  detail={"blacklist": len(self.blacklist)}))
                 return "complete"
             if plan.kind == "same":
                 # nothing new to pursue: the robot idles until the next timer tick
@@ -354,22 +355,13 @@ class ExploreLite:
         rec.extra["explore_lite_goal_switches"] = self.switches
         if plan.target is not None:
             self.stall.note(now, plan.target, why)
-        rec.decision(
-            {
-                "method": self.name,
-                "selector": self.name,
-                "pose": [pose.x, pose.y, pose.yaw],
-                "candidates": [
-                    {"index": i, "centroid": list(f.centroid), "size": f.size, "min_distance": f.min_distance, "cost": f.cost}
-                    for i, f in enumerate(shown)
-                ],
-                "n_frontiers": len(plan.frontiers),
-                "choice": plan.index,
-                "target": list(plan.target) if plan.target else None,
-                "goal": list(goal) if goal else None,
-                "reason": why,
-            }
-        )
+        rec.write(BaselineDecision(
+            method=self.name, pose=[pose.x, pose.y, pose.yaw],
+            candidates=[{"index": i, "centroid": list(f.centroid), "size": f.size, "min_distance": f.min_distance,
+                         "cost": f.cost} for i, f in enumerate(shown)],
+            fields={"n_frontiers": len(plan.frontiers), "choice": plan.index,
+                    "target": list(plan.target) if plan.target else None, "goal": list(goal) if goal else None,
+                    "reason": why}))
 
 
 def make_method(cfg: Config, rng: np.random.Generator, out_dir: Path | None = None) -> ExploreLite:

@@ -36,6 +36,7 @@ from vlmexplore.core.grid import FREE, OCCUPIED, OccupancyGrid
 from vlmexplore.core.ports import Frontier, Pose, Robot
 from vlmexplore.nav.gridops import TiledInflation
 from vlmexplore.nav.planner import Planner
+from vlmexplore.runner.events import FinalSweep, SweepNotWorth, SweepUnreachable
 from vlmexplore.runner.record import EpisodeRecorder
 
 SEEN_CHECK_M = 0.4  # driven metres between two checks of loop.stop_when_worthless (two sensing steps)
@@ -198,17 +199,17 @@ class Departures:
             # None reachable on the current map: blacklist them all and finish.
             for f in far:
                 blacklist(f.goal)
-            rec.event({"event": "sweep_unreachable", "goals": [list(f.goal) for f in far]})
+            rec.write(SweepUnreachable(goals=[list(f.goal) for f in far]))
             return None
         if worth is not None:
             kept = [i for i in order if worth(i, dists[i])]
             if not kept:
-                rec.event({"event": "sweep_not_worth", "goals": [list(far[i].goal) for i in order],
-                           "path_m": [dists[i] for i in order], "t": robot.now()})
+                rec.write(SweepNotWorth(goals=[list(far[i].goal) for i in order], path_m=[dists[i] for i in order],
+                                        t=robot.now()))
                 return None
             order = kept
         picked = [replace(far[i], index=j) for j, i in enumerate(order[:k])]
-        rec.event({"event": "final_sweep", "candidates": len(far), "offered": len(picked), "t": robot.now()})
+        rec.write(FinalSweep(candidates=len(far), offered=len(picked), t=robot.now()))
         return Sweep(picked)
 
     def sweep_worth(self, grid: OccupancyGrid, far: list[Frontier]) -> Callable[[int, float], bool] | None:

@@ -38,7 +38,6 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any
 
 import cv2
 import numpy as np
@@ -66,6 +65,7 @@ from vlmexplore.methods.frontier_departures import SEEN_CHECK_M, Departures, See
 from vlmexplore.methods.frontier_lookahead import simulate
 from vlmexplore.nav.costmap import Costmap
 from vlmexplore.nav.planner import Planner
+from vlmexplore.runner.events import Backtrack, BlacklistAll, Decision, DecisionPointRemoved, NavDone
 from vlmexplore.runner.record import GOAL_KINDS, SELECTOR_KINDS, EpisodeRecorder, StopCheck, frontier_summary
 from vlmexplore.runner.terminations import COMPLETE, FRONTIERS_LEFT, STUCK
 
@@ -179,18 +179,18 @@ class FrontierLoop:
             elif len(target.frontiers) == 1:
                 f = target.frontiers[0]
                 n = rec.decisions + 1
-                rec.decision({"t": robot.now(), "pose": [p.x, p.y, p.yaw], "kind": "sweep",
-                              "candidates": [frontier_summary(f)], "choice": 0, "reason": "final_sweep",
-                              "selector": "sweep"})
+                rec.write(Decision(t=robot.now(), pose=[p.x, p.y, p.yaw], kind="sweep",
+                                      candidates=[frontier_summary(f)], choice=0, reason="final_sweep",
+                                      selector="sweep"))
                 self._goto_frontier(robot, rec, stop, grid, f, n, "sweep")
             else:
                 self._decide(robot, rec, stop, p, grid, target.frontiers, "sweep_decision")
         elif len(cands) == 1:
             # 1 frontier: go there.
             n = rec.decisions + 1
-            rec.decision({"t": robot.now(), "pose": [p.x, p.y, p.yaw], "kind": "single",
-                          "candidates": [frontier_summary(cands[0])], "choice": 0,
-                          "reason": "only_frontier", "selector": "none"})
+            rec.write(Decision(t=robot.now(), pose=[p.x, p.y, p.yaw], kind="single",
+                                  candidates=[frontier_summary(cands[0])], choice=0,
+                                  reason="only_frontier", selector="none"))
             res = self._goto_frontier(robot, rec, stop, grid, cands[0], n, "single")
             self._outcome(n, p, cands, 0, res)
         else:
@@ -295,9 +295,8 @@ class FrontierLoop:
         elif res.reason != "cancelled":
             self.blacklist.add(f.goal)  # after success and after failure, as the paper
         rec.blacklist = list(self.blacklist.points)
-        rec.event({"event": "nav", "decision": decision_no, "goal": list(f.goal), "success": res.success,
-                   "reason": reason, "distance_m": res.distance_m, "duration_s": res.duration_s,
-                   "t": robot.now()})
+        rec.write(NavDone(decision=decision_no, goal=list(f.goal), success=res.success, reason=reason,
+                          distance_m=res.distance_m, duration_s=res.duration_s, t=robot.now()))
         self.failures = self.failures + 1 if not res.success else 0
         return res
 
@@ -314,19 +313,13 @@ class FrontierLoop:
         if choice.latency_s > 0:
             robot.wait(choice.latency_s)
         rec.add_vlm(choice.calls, choice.latency_s, choice.tokens_in, choice.tokens_out, choice.fallback)
-        entry: dict[str, Any] = {
-            "t": robot.now(), "pose": [p.x, p.y, p.yaw], "kind": kind,
-            "candidates": [frontier_summary(f) for f in cands], "choice": choice.index,
-            "reason": choice.reason, "selector": self.selector.name, "latency_s": choice.latency_s,
-            "tokens_in": choice.tokens_in, "tokens_out": choice.tokens_out, "calls": choice.calls,
-            "fallback": choice.fallback, "reasoning": choice.reasoning[:2000],
-        }
-        if lengths.known:  # only when the selector asked for them, or they were known already
-            entry["path_distances"] = lengths()
-        if choice.events:
-            entry["events"] = choice.events
-        entry.update(choice.record)
-        rec.decision(entry)
+        rec.write(Decision(
+            t=robot.now(), pose=[p.x, p.y, p.yaw], kind=kind, candidates=[frontier_summary(f) for f in cands],
+            choice=choice.index, reason=choice.reason, selector=self.selector.name, latency_s=choice.latency_s,
+            tokens_in=choice.tokens_in, tokens_out=choice.tokens_out, calls=choice.calls, fallback=choice.fallback,
+            reasoning=choice.reasoning[:2000],
+            path_distances=lengths() if lengths.known else None,  # only when asked for, or known already
+            events=choice.events or None, record=choice.record))
         self.act(robot, rec, stop, p, grid, cands, choice.index, n, kind)
 
     def _context(self, robot: Robot, rec: EpisodeRecorder, step: int, pose: Pose, grid: OccupancyGrid,
@@ -359,7 +352,7 @@ class FrontierLoop:
             for f in cands:
                 self.blacklist.add(f.goal)
             rec.blacklist = list(self.blacklist.points)
-            rec.event({"event": "blacklist_all", "decision": n, "goals": [list(f.goal) for f in cands]})
+            rec.write(BlacklistAll(decision=n, goals=[list(f.goal) for f in cands]))
             return
         res = self._goto_frontier(robot, rec, stop, grid, cands[index], n, kind)
         self._outcome(n, p, cands, index, res)
@@ -395,7 +388,7 @@ class FrontierLoop:
             if math.hypot(dp[0] - p.x, dp[1] - p.y) < lcfg.dp_merge_radius_m or not self.departures.alive(robot, grid, dp):
                 # Dead (no frontier left near it), or we are standing on it and see none: remove.
                 self.dps.remove(dp)
-                rec.event({"event": "dp_removed", "point": list(dp), "t": robot.now()})
+                rec.write(DecisionPointRemoved(point=list(dp), t=robot.now()))
                 continue
             yaw = self._graph_yaw(p, dp) if lcfg.backtrack_via_graph else None
             if lcfg.backtrack_pop_picked:  # the paper's code pops the decision point it goes to
@@ -427,8 +420,7 @@ class FrontierLoop:
 
     def _backtrack(self, robot: Robot, rec: EpisodeRecorder, stop: StopCheck, p: Pose, target: _Backtrack) -> None:
         point = target.point
-        rec.event({"event": "backtrack", "to": list(point), "t": robot.now(),
-                   "pose": [p.x, p.y, p.yaw], "decision_points": len(self.dps)})
+        rec.write(Backtrack(to=list(point), t=robot.now(), pose=[p.x, p.y, p.yaw], decision_points=len(self.dps)))
         self.goals["backtrack"] += 1
         res = self._navigate(robot, stop, point[0], point[1], target.yaw)
         if res.reason == "cancelled":
@@ -436,7 +428,7 @@ class FrontierLoop:
         if not res.success and point in self.dps.points:
             # Unreachable decision point: drop it rather than retry forever.
             self.dps.remove(point)
-            rec.event({"event": "dp_removed", "point": list(point), "reason": res.reason, "t": robot.now()})
+            rec.write(DecisionPointRemoved(point=list(point), reason=res.reason, t=robot.now()))
         rec.decision_points = list(self.dps.points)
         self.failures = self.failures + 1 if not res.success else 0
 

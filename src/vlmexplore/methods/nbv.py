@@ -50,6 +50,7 @@ from vlmexplore.core.ports import Frontier, Pose, Robot
 from vlmexplore.methods.base import PeriodicReplan, StallReport, initial_spin, record_blacklist
 from vlmexplore.nav.gridops import blocked_mask, reachable_goal, unknown_area_at
 from vlmexplore.nav.planner import plannable_field
+from vlmexplore.runner.events import BaselineDecision, Stopped
 from vlmexplore.runner.record import EpisodeRecorder, StopCheck
 from vlmexplore.runner.terminations import STUCK
 from vlmexplore.util.jit import kernel
@@ -517,8 +518,9 @@ class Nbv:
             if rnd.best < 0:
                 idle_since = now if idle_since is None else idle_since
                 if not self.p.rrt_detectors or now - idle_since >= self.p.idle_timeout_s:
-                    rec.event({"event": "stop", "method": self.name, "reason": "no frontier point left",
-                               "idle_s": now - idle_since, "blacklist": len(self.blacklist), "detected": dict(self.detected)})
+                    rec.write(Stopped(method=self.name, reason="no frontier point left",
+                                      detail={"idle_s": now - idle_since, "blacklist": len(self.blacklist),
+                                              "detected": dict(self.detected)}))
                     return "complete"
                 # the assigner idles; the RRT detectors keep sampling
                 self.state = f"idle for {now - idle_since:.0f} s: no frontier point passed the filter"
@@ -585,19 +587,10 @@ class Nbv:
             for i, c in enumerate(rnd.candidates[:5])
         ]
         rec.goal = goal
-        rec.decision(
-            {
-                "method": self.name,
-                "selector": self.name,
-                "pose": [pose.x, pose.y, pose.yaw],
-                "candidates": rnd.candidates,
-                "n_points": int(len(rnd.centres)),
-                "choice": rnd.best,
-                "target": list(target),
-                "goal": list(goal) if goal else None,
-                "reason": why,
-            }
-        )
+        rec.write(BaselineDecision(
+            method=self.name, pose=[pose.x, pose.y, pose.yaw], candidates=rnd.candidates,
+            fields={"n_points": int(len(rnd.centres)), "choice": rnd.best, "target": list(target),
+                    "goal": list(goal) if goal else None, "reason": why}))
 
 
 def make_method(cfg: Config, rng: np.random.Generator, out_dir: Path | None = None) -> Nbv:

@@ -58,6 +58,7 @@ from vlmexplore.nav.planner import (
     unit_reach,
 )
 from vlmexplore.nav.tsp import solve_open_tour, tour_cost
+from vlmexplore.runner.events import BaselineDecision, Stopped
 from vlmexplore.runner.record import EpisodeRecorder, StopCheck
 from vlmexplore.util.angles import wrap_angle
 
@@ -502,7 +503,7 @@ class Tour:
             pose = robot.pose()
             tp = self.plan(grid, pose)
             if not tp.order:
-                rec.event({"event": "stop", "method": self.name, "reason": "no frontier cluster with a viewpoint left"})
+                rec.write(Stopped(method=self.name, reason="no frontier cluster with a viewpoint left"))
                 return "complete"
             target = tp.clusters[tp.order[0]]
             assert target.viewpoint is not None
@@ -593,24 +594,13 @@ class Tour:
             for i, cl in enumerate(grid_pts)
         ]
         rec.extra["tour_replans"] = self.replans
-        rec.decision(
-            {
-                "method": self.name,
-                "selector": self.name,
-                "pose": [pose.x, pose.y, pose.yaw],
-                "candidates": [
-                    {"index": int(k), "cluster_mean": list(tp.clusters[k].mean_xy), "viewpoint": list(tp.clusters[k].viewpoint or ()),
-                     "yaw": tp.clusters[k].yaw, "visible": tp.clusters[k].visible, "cells": len(tp.clusters[k].cells)}
-                    for k in tp.order[:10]
-                ],
-                "n_clusters": len(tp.clusters),
-                "tour": [int(k) for k in tp.order],
-                "tour_cost_s": tp.cost_s,
-                "choice": int(tp.order[0]),
-                "goal": list(first.viewpoint or ()),
-                "reason": why,
-            }
-        )
+        rec.write(BaselineDecision(
+            method=self.name, pose=[pose.x, pose.y, pose.yaw],
+            candidates=[{"index": int(k), "cluster_mean": list(tp.clusters[k].mean_xy),
+                         "viewpoint": list(tp.clusters[k].viewpoint or ()), "yaw": tp.clusters[k].yaw,
+                         "visible": tp.clusters[k].visible, "cells": len(tp.clusters[k].cells)} for k in tp.order[:10]],
+            fields={"n_clusters": len(tp.clusters), "tour": [int(k) for k in tp.order], "tour_cost_s": tp.cost_s,
+                    "choice": int(tp.order[0]), "goal": list(first.viewpoint or ()), "reason": why}))
 
 
 def make_method(cfg: Config, rng: np.random.Generator, out_dir: Path | None = None) -> Tour:

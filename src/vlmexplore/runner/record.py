@@ -2,7 +2,8 @@
 
 The episode runner owns the recorder and writes the episode folder from it; strategies only
 call these methods. ``decisions.jsonl`` is streamed (one flushed line per decision) so that a
-crash or Ctrl-C loses nothing that was decided.
+crash or Ctrl-C loses nothing that was decided; its lines are the types of
+:mod:`vlmexplore.runner.events`.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from pathlib import Path
 from typing import IO, Any
 
 from vlmexplore.core.ports import Frontier
+from vlmexplore.runner.events import Candidate, Event, Line
 from vlmexplore.util.jsonsafe import jsonable
 from vlmexplore.util.redact import env_secrets, redact
 
@@ -58,6 +60,14 @@ class EpisodeRecorder:
             self._fh.close()
             self._fh = None
 
+    def write(self, line: Line) -> None:
+        """A typed line (:mod:`vlmexplore.runner.events`): an event through :meth:`event`, a decision
+        through :meth:`decision` (a recorder that publishes them overrides those two)."""
+        if isinstance(line, Event):
+            self.event(line.to_json())
+        else:
+            self.decision(line.to_json())
+
     def decision(self, entry: dict[str, Any]) -> None:
         """One line of decisions.jsonl: pose, candidates, choice, reason, selector, and any events."""
         self.decisions += 1
@@ -84,9 +94,5 @@ class EpisodeRecorder:
 
 
 def frontier_summary(f: Frontier) -> dict[str, Any]:
-    return {
-        "index": f.index,
-        "goal": [round(f.goal[0], 3), round(f.goal[1], 3)],
-        "size": f.size,
-        "distance_m": round(f.distance_m, 3),
-    }
+    """A candidate as decisions.jsonl lists it (:class:`~vlmexplore.runner.events.Candidate`)."""
+    return Candidate.of(f).to_json()
