@@ -2,11 +2,14 @@
 
 - :mod:`.frontier_loop`: the paper's loop (360-degree spin, detect and filter frontiers, decide,
   navigate, blacklist, backtrack through decision points); the frontier to go to at a decision
-  point comes from a :class:`~vlmexplore.core.ports.Selector` (``--selector``).
+  point comes from a :class:`~vlmexplore.core.ports.Selector` (``--selector``). Where the
+  ``default`` preset departs from the paper, the loop asks :mod:`.frontier_departures`; the
+  privileged look-ahead of the ``rollout`` reference is :mod:`.frontier_lookahead`.
 - :mod:`.explore_lite`, :mod:`.nbv`, :mod:`.tour`: the baselines, each with its own frontier
   rule, goal choice, re-planning and stop rule, as the originals (docs/baselines.md).
-- :mod:`.base`: the :class:`~vlmexplore.methods.base.Strategy` port and the 360-degree spin the
-  methods share.
+- :mod:`.base`: the :class:`~vlmexplore.methods.base.Strategy` port and what the baselines share:
+  the 360-degree spin, :class:`~vlmexplore.methods.base.PeriodicReplan` (re-planning while
+  driving), the blacklist record and :class:`~vlmexplore.methods.base.StallReport`.
 
 Adding a method
 ---------------

@@ -50,7 +50,7 @@ from vlmexplore.nav.gridops import inflate, nearest_true, reachable_goal
 from vlmexplore.nav.planner import plannable_field
 from vlmexplore.runner.events import BaselineDecision, Stopped
 from vlmexplore.runner.record import EpisodeRecorder, StopCheck
-from vlmexplore.runner.terminations import STUCK
+from vlmexplore.runner.terminations import COMPLETE, STUCK
 
 _SAME_GOAL_M = 0.01  # explore.cpp operator== on points
 
@@ -292,7 +292,7 @@ class ExploreLite:
             if plan.kind == "done":
                 rec.write(Stopped(method=self.name, reason="no frontier left" if not plan.frontiers else "all frontiers blacklisted",
                                   detail={"blacklist": len(self.blacklist)}))
-                return "complete"
+                return COMPLETE
             if plan.kind == "same":
                 # nothing new to pursue: the robot idles until the next timer tick
                 self.state = (f"idle at the goal of the frontier at ({plan.target[0]:.2f}, {plan.target[1]:.2f}) "  # type: ignore[index]

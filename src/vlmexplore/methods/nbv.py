@@ -52,7 +52,7 @@ from vlmexplore.nav.gridops import blocked_mask, reachable_goal, unknown_area_at
 from vlmexplore.nav.planner import plannable_field
 from vlmexplore.runner.events import BaselineDecision, Stopped
 from vlmexplore.runner.record import EpisodeRecorder, StopCheck
-from vlmexplore.runner.terminations import STUCK
+from vlmexplore.runner.terminations import COMPLETE, STUCK
 from vlmexplore.util.jit import kernel
 
 RRT_CATCH_UP_S = 10.0  # the detectors sample at most this much robot time's worth in one round
@@ -521,7 +521,7 @@ class Nbv:
                     rec.write(Stopped(method=self.name, reason="no frontier point left",
                                       detail={"idle_s": now - idle_since, "blacklist": len(self.blacklist),
                                               "detected": dict(self.detected)}))
-                    return "complete"
+                    return COMPLETE
                 # the assigner idles; the RRT detectors keep sampling
                 self.state = f"idle for {now - idle_since:.0f} s: no frontier point passed the filter"
                 robot.wait(self.p.reassign_period_s)

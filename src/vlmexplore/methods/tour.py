@@ -60,6 +60,7 @@ from vlmexplore.nav.planner import (
 from vlmexplore.nav.tsp import solve_open_tour, tour_cost
 from vlmexplore.runner.events import BaselineDecision, Stopped
 from vlmexplore.runner.record import EpisodeRecorder, StopCheck
+from vlmexplore.runner.terminations import COMPLETE
 from vlmexplore.util.angles import wrap_angle
 
 
@@ -504,7 +505,7 @@ class Tour:
             tp = self.plan(grid, pose)
             if not tp.order:
                 rec.write(Stopped(method=self.name, reason="no frontier cluster with a viewpoint left"))
-                return "complete"
+                return COMPLETE
             target = tp.clusters[tp.order[0]]
             assert target.viewpoint is not None
             self._record(rec, pose, tp, why)
