@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 from fakes.robot import ScriptedRobot, fill, pocket, walled_grid
-from vlmexplore.core.config import Config
+from vlmexplore.core.config import Config, make_config
 from vlmexplore.core.grid import FREE, OCCUPIED, OccupancyGrid
 from vlmexplore.core.ports import Choice, DecisionContext, DecisionRecord, NavReason, NavResult, Pose
 from vlmexplore.methods.frontier_loop import FrontierLoop
@@ -232,10 +232,10 @@ def test_one_frontier_is_driven_to_without_the_selector_and_no_decision_point(tm
     assert (d["kind"], d["selector"], d["choice"], d["reason"]) == ("single", "none", 0, "only_frontier")
 
 
-def test_no_frontier_and_no_decision_point_ends_complete_at_once(tmp_path: Path) -> None:
+def test_no_frontier_near_and_no_decision_point_ends_at_once_saying_frontiers_are_left(tmp_path: Path) -> None:
     robot = world(F)  # only a far frontier, beyond the 1 m filter
     r = run_loop(tmp_path, robot, cfg=config(loop__final_sweep=False))
-    assert r.end == "complete"
+    assert r.end == "frontiers_left" and r.loop.frontiers_left(robot.occupancy(), robot.pose()) == 1
     assert r.selector.asked == [] and r.went_to() == [] and r.decisions == []
     assert r.loop.decision_points_seen == 0
 
@@ -297,7 +297,7 @@ def test_an_unreachable_decision_point_is_dropped(tmp_path: Path) -> None:
     assert r.went_to() == [D1, D2, P2]
     removed = r.events("dp_removed")
     assert (pt(removed[0]["point"]), removed[0]["reason"]) == (D1, "no_path")
-    assert r.end == "complete"
+    assert r.end == "frontiers_left"  # P1, by the unreachable decision point
 
 
 def test_standing_on_a_decision_point_with_nothing_left_removes_it(tmp_path: Path) -> None:
@@ -316,7 +316,7 @@ def test_a_decision_point_is_alive_while_a_frontier_lies_within_the_check_radius
     robot = world(P1, start=R)
     r = run_loop(tmp_path, robot, cfg=config(loop__backtrack_check_radius_m=check_radius), seed_dps=(D1,))
     assert r.went_to() == ([D1, P1] if visited else [])
-    assert r.points("dp_removed") == [D1] and r.end == "complete"
+    assert r.points("dp_removed") == [D1] and r.end == ("complete" if visited else "frontiers_left")
 
 
 def test_a_decision_point_the_robot_stands_on_is_removed_even_if_alive(tmp_path: Path) -> None:
@@ -325,7 +325,7 @@ def test_a_decision_point_the_robot_stands_on_is_removed_even_if_alive(tmp_path:
     robot = world((2.35, 2.05))  # 1.3 m east of S
     r = run_loop(tmp_path, robot, cfg=config(loop__backtrack_check_radius_m=1.5), seed_dps=(S,))
     assert r.points("dp_removed") == [S]
-    assert r.went_to() == [] and r.events("backtrack") == [] and r.end == "complete"
+    assert r.went_to() == [] and r.events("backtrack") == [] and r.end == "frontiers_left"
 
 
 # ---------------------------------------------------------------------------------- blacklist
@@ -413,10 +413,10 @@ def test_final_sweep_takes_the_frontier_nearest_by_path(tmp_path: Path) -> None:
     assert r.end == "complete"
 
 
-def test_without_the_final_sweep_an_empty_decision_point_list_ends_complete(tmp_path: Path) -> None:
+def test_without_the_final_sweep_an_empty_decision_point_list_ends_with_the_far_frontier_left(tmp_path: Path) -> None:
     robot = world(A, F)
     r = run_loop(tmp_path, robot, cfg=config(loop__final_sweep=False))
-    assert r.end == "complete"
+    assert r.end == "frontiers_left"
     assert r.went_to() == [A]  # F is left unexplored
     assert r.events("final_sweep") == []
 
@@ -541,7 +541,7 @@ def test_min_new_area_skips_a_frontier_that_can_reveal_almost_nothing(
     robot = world(A)  # 9 unknown cells: 0.09 m2
     r = run_loop(tmp_path, robot, cfg=config(frontier__min_new_area_m2=min_area))
     assert r.went_to() == ([A] if offered else [])
-    assert (r.loop.skipped_small > 0) is not offered
+    assert (r.loop.departures.skipped_small > 0) is not offered
     assert r.end == "complete"
 
 
@@ -557,7 +557,7 @@ def test_max_path_m_leaves_a_frontier_behind_a_wall_to_the_final_sweep(tmp_path:
     r = run_loop(tmp_path / "radius", walled())
     assert [d["kind"] for d in r.decisions] == ["single"] and r.went_to() == [A]  # the radius alone
     r = run_loop(tmp_path / "path", walled(), cfg=config(frontier__max_path_m=2.0))
-    assert r.went_to() == [] and r.end == "complete"  # not near by path; no sweep
+    assert r.went_to() == [] and r.end == "frontiers_left"  # not near by path; no sweep
     r = run_loop(tmp_path / "sweep", walled(), cfg=config(frontier__max_path_m=2.0, loop__final_sweep=True))
     assert [d["kind"] for d in r.decisions] == ["sweep"] and r.went_to() == [A]
 
@@ -643,3 +643,46 @@ def test_sweep_worth_share_drives_to_a_far_frontier_holding_a_fair_share_of_the_
     r = run_loop(tmp_path, robot, cfg=cfg)
     assert bool(r.went_to()) is driven
     assert len(r.events("sweep_not_worth")) == (0 if driven else 1)
+
+
+# ---------------------------------------------------------------------------------- the paper preset
+def paper_config() -> Config:
+    """The ``paper`` preset itself, with only what the scripted map needs: a pocket's ring has 16
+    contour points, and its contour is kept whatever its moment area."""
+    return make_config("paper", overrides=["frontier.min_contour_points=8", "frontier.drop_zero_area=false"])
+
+
+def test_paper_preset_backtracks_to_a_decision_point_with_a_frontier_within_3_m(tmp_path: Path) -> None:
+    # From R nothing lies within the 3 m filter (P is 5.3 m away); the decision point D1 has P
+    # 2.5 m away, within the paper's 3 m check: the robot goes back to D1, then to P.
+    R, D1, P = (5.05, 5.05), (3.05, 3.05), (1.05, 1.55)
+    r = run_loop(tmp_path, world(P, start=R), cfg=paper_config(), seed_dps=(D1,))
+    assert r.went_to() == [D1, P]
+    assert r.end == "complete"
+
+
+def test_paper_preset_stops_with_a_far_frontier_left_and_says_so(tmp_path: Path) -> None:
+    # No frontier within 3 m of the robot, no decision point, no final sweep (the paper's code):
+    # the loop stops at once, and the termination says a frontier is left.
+    R, P = (5.05, 5.05), (1.05, 1.55)
+    r = run_loop(tmp_path, world(P, start=R), cfg=paper_config())
+    assert r.went_to() == [] and r.end == "frontiers_left"
+
+
+def test_paper_preset_blacklists_every_candidate_after_an_unreadable_reply(tmp_path: Path) -> None:
+    robot = world(A, B, E, reveal=False)
+    r = run_loop(tmp_path, robot, cfg=paper_config(), selector=ScriptedSelector([-1]))
+    assert r.went_to() == [] and len(r.selector.asked) == 1
+    assert len(r.loop.blacklist) == 3 and all(r.blacklisted(p) for p in (A, B, E))
+
+
+@pytest.mark.parametrize("via_graph", [True, False])
+def test_backtracking_over_the_graph_arrives_with_the_yaw_of_its_last_edge(tmp_path: Path, via_graph: bool) -> None:
+    # S -> A (the selector's choice), nothing near A: back to S over the graph of scan positions,
+    # whose last edge runs from A to S (west, yaw pi); then B, the only frontier left, from S.
+    robot = world(A, B)
+    r = run_loop(tmp_path, robot, cfg=config(loop__backtrack_via_graph=via_graph), selector=ScriptedSelector([A]))
+    assert r.went_to() == [A, S, B]
+    at_s = r.decisions[1]  # B from S, after the backtrack and a full scan
+    assert pt(at_s["pose"][:2]) == S
+    assert abs(math.cos(at_s["pose"][2]) - (-1.0 if via_graph else 1.0)) < 1e-6

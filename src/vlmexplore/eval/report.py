@@ -30,7 +30,9 @@ from pathlib import Path
 from typing import Any
 
 from vlmexplore import __version__
+from vlmexplore.eval.animate import animate_episode
 from vlmexplore.eval.metrics import Episode, EpisodeError, episode_metrics, find_episodes, load_episode
+from vlmexplore.eval.paired import check_baseline, episode_context, write_paired
 from vlmexplore.eval.plots import (
     coverage_curves_figure,
     method_order,
@@ -306,8 +308,6 @@ def build_report(root: str | Path, out: str | Path | None = None, animate: bool 
             row["folder"] = str(ep.path)
         rows.append(row)
     if paired_to is not None:
-        from vlmexplore.eval.paired import check_baseline, episode_context
-
         check_baseline(rows, paired_to)  # before anything is written
         context = {r["folder"]: episode_context(ep.result, ep.labels) for r, ep in zip(rows, episodes, strict=True)}
     order = method_order([str(x["method"]) for x in rows])
@@ -317,8 +317,6 @@ def build_report(root: str | Path, out: str | Path | None = None, animate: bool 
     (dest / "table.md").write_text(md, encoding="utf-8")
     paired_md = ""
     if paired_to is not None:
-        from vlmexplore.eval.paired import write_paired
-
         step(f"paired differences to {paired_to}")
         paired_files = write_paired(dest, rows, context, paired_to, command=command)
         paired_md = paired_files["paired_md"].read_text(encoding="utf-8")
@@ -343,8 +341,6 @@ def build_report(root: str | Path, out: str | Path | None = None, animate: bool 
         made["world_figures"][w] = entry
         made.setdefault("strips", {})[w] = copy_strips(w, episodes, figs, max_strips)
         if animate and (max_animations is None or len(anims) < max_animations):
-            from vlmexplore.eval.animate import animate_episode
-
             methods = method_order([e.method for e in episodes if e.world == w and e.ok])
             if methods:
                 shown = pick_episode([e for e in episodes if e.world == w and e.method == methods[0]])

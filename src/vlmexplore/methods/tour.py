@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -38,9 +39,9 @@ import numpy as np
 import tcod.path
 
 from vlmexplore.core.config import Config, TourConfig
-from vlmexplore.core.grid import FREE, OccupancyGrid
+from vlmexplore.core.grid import FREE, OCCUPIED, OccupancyGrid
 from vlmexplore.core.ports import Frontier, Pose, Robot
-from vlmexplore.methods.base import spin
+from vlmexplore.methods.base import PeriodicReplan, initial_spin, record_blacklist
 from vlmexplore.nav.gridops import (
     blocked_mask,
     clear_around,
@@ -57,7 +58,9 @@ from vlmexplore.nav.planner import (
     unit_reach,
 )
 from vlmexplore.nav.tsp import solve_open_tour, tour_cost
+from vlmexplore.runner.events import BaselineDecision, Stopped
 from vlmexplore.runner.record import EpisodeRecorder, StopCheck
+from vlmexplore.runner.terminations import COMPLETE
 from vlmexplore.util.angles import wrap_angle
 
 
@@ -287,7 +290,7 @@ class _ViewInputs:
 
     def __init__(self, grid: OccupancyGrid, dist: np.ndarray, blocked: np.ndarray, p: TourConfig) -> None:
         d = grid.data
-        self.code = ((d == 100).view(np.uint8) | ((d == 0).view(np.uint8) << 1) | (blocked.view(np.uint8) << 2)
+        self.code = ((d == OCCUPIED).view(np.uint8) | ((d == FREE).view(np.uint8) << 1) | (blocked.view(np.uint8) << 2)
                      | (np.isfinite(dist).view(np.uint8) << 3))
         self.reach = int(math.ceil(p.ring_max_m / grid.resolution)) + 2
 
@@ -488,7 +491,7 @@ class Tour:
 
     def run(self, robot: Robot, rec: EpisodeRecorder, stop: StopCheck) -> str:
         if self.p.initial_scan:
-            r = spin(robot, rec, self.cfg.loop.scan_turns, math.radians(self.cfg.loop.scan_step_deg), stop)
+            r = initial_spin(robot, rec, self.cfg, stop)
             if r is not None:
                 return r
         why = "initial"
@@ -501,46 +504,19 @@ class Tour:
             pose = robot.pose()
             tp = self.plan(grid, pose)
             if not tp.order:
-                rec.event({"event": "stop", "method": self.name, "reason": "no frontier cluster with a viewpoint left"})
-                return "complete"
+                rec.write(Stopped(method=self.name, reason="no frontier cluster with a viewpoint left"))
+                return COMPLETE
             target = tp.clusters[tp.order[0]]
             assert target.viewpoint is not None
             self._record(rec, pose, tp, why)
             tcells = {(int(a), int(b)) for a, b in target.cells}
-            state: dict[str, Any] = {"next": robot.now() + self.p.replan_period_s, "replan": False, "stop": None,
-                                     "odometer": robot.odometer()}
-
-            def monitor(state: dict[str, Any] = state, target: Cluster = target, shape: tuple[int, ...] = grid.data.shape) -> bool:
-                s = stop()
-                if s is not None:
-                    state["stop"] = s
-                    return True
-                if robot.now() < state["next"]:
-                    return False
-                state["next"] = robot.now() + self.p.replan_period_s
-                g = robot.occupancy()
-                if g.data.shape != shape:
-                    state["replan"] = True
-                    return True
-                vr, vc = target.view_rc if target.view_rc else (0, 0)
-                if g.data[vr, vc] == 100:  # the viewpoint is blocked: re-plan at once
-                    state["replan"] = True
-                    return True
-                fc = frontier_cells_free_side(g, 4)
-                if fc[target.cells[:, 0], target.cells[:, 1]].mean() > 1.0 - self.p.replan_fraction:
-                    return False  # the target cluster is still there
-                if robot.odometer() - state["odometer"] < self.p.replan_min_m:
-                    return False  # asked again at the next check
-                if self.p.replan_view_cells > 0 and self._frontier_in_view(g, fc, target) >= self.p.replan_view_cells:
-                    return False  # the frontier moved on, but the viewpoint still looks at it
-                state["replan"] = True
-                return True
-
+            changed = partial(self._target_changed, robot, target, grid.data.shape, robot.odometer())
+            monitor = PeriodicReplan(robot, stop, self.p.replan_period_s, changed)
             vx, vy = target.viewpoint
             result = robot.navigate(vx, vy, target.yaw, monitor)
-            if state["stop"] is not None:
-                return str(state["stop"])
-            if state["replan"]:
+            if monitor.stopped is not None:
+                return monitor.stopped
+            if monitor.switch:
                 why = "target_changed"
                 continue
             g = robot.occupancy()
@@ -558,9 +534,26 @@ class Tour:
                 last_cells = tcells
             else:
                 ign[target.cells[:, 0], target.cells[:, 1]] = True
-                rec.blacklist.append(target.viewpoint)
-                rec.event({"event": "blacklist", "method": self.name, "point": list(target.viewpoint), "reason": f"failed:{result.reason}"})
+                record_blacklist(rec, self.name, target.viewpoint, f"failed:{result.reason}")
                 why = "after_failure"
+
+    def _target_changed(self, robot: Robot, target: Cluster, shape: tuple[int, ...], odometer0: float) -> bool | None:
+        """Asked every ``replan_period_s`` of the drive to ``target``: True to re-plan now, None
+        to drive on."""
+        g = robot.occupancy()
+        if g.data.shape != shape:
+            return True
+        vr, vc = target.view_rc if target.view_rc else (0, 0)
+        if g.data[vr, vc] == OCCUPIED:  # the viewpoint is blocked: re-plan at once
+            return True
+        fc = frontier_cells_free_side(g, 4)
+        if fc[target.cells[:, 0], target.cells[:, 1]].mean() > 1.0 - self.p.replan_fraction:
+            return None  # the target cluster is still there
+        if robot.odometer() - odometer0 < self.p.replan_min_m:
+            return None  # asked again at the next check
+        if self.p.replan_view_cells > 0 and self._frontier_in_view(g, fc, target) >= self.p.replan_view_cells:
+            return None  # the frontier moved on, but the viewpoint still looks at it
+        return True
 
     def _frontier_in_view(self, grid: OccupancyGrid, fc: np.ndarray, target: Cluster) -> int:
         """How many frontier cells (``fc``, less those given up on) ``target``'s viewpoint sees, as
@@ -602,24 +595,13 @@ class Tour:
             for i, cl in enumerate(grid_pts)
         ]
         rec.extra["tour_replans"] = self.replans
-        rec.decision(
-            {
-                "method": self.name,
-                "selector": self.name,
-                "pose": [pose.x, pose.y, pose.yaw],
-                "candidates": [
-                    {"index": int(k), "cluster_mean": list(tp.clusters[k].mean_xy), "viewpoint": list(tp.clusters[k].viewpoint or ()),
-                     "yaw": tp.clusters[k].yaw, "visible": tp.clusters[k].visible, "cells": len(tp.clusters[k].cells)}
-                    for k in tp.order[:10]
-                ],
-                "n_clusters": len(tp.clusters),
-                "tour": [int(k) for k in tp.order],
-                "tour_cost_s": tp.cost_s,
-                "choice": int(tp.order[0]),
-                "goal": list(first.viewpoint or ()),
-                "reason": why,
-            }
-        )
+        rec.write(BaselineDecision(
+            method=self.name, pose=[pose.x, pose.y, pose.yaw],
+            candidates=[{"index": int(k), "cluster_mean": list(tp.clusters[k].mean_xy),
+                         "viewpoint": list(tp.clusters[k].viewpoint or ()), "yaw": tp.clusters[k].yaw,
+                         "visible": tp.clusters[k].visible, "cells": len(tp.clusters[k].cells)} for k in tp.order[:10]],
+            fields={"n_clusters": len(tp.clusters), "tour": [int(k) for k in tp.order], "tour_cost_s": tp.cost_s,
+                    "choice": int(tp.order[0]), "goal": list(first.viewpoint or ()), "reason": why}))
 
 
 def make_method(cfg: Config, rng: np.random.Generator, out_dir: Path | None = None) -> Tour:

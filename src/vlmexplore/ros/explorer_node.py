@@ -18,7 +18,9 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
-from vlmexplore.runner.live import RunSpec
+from vlmexplore.core.errors import UserError
+from vlmexplore.runner.live import LiveRun, RunSpec, run_live
+from vlmexplore.runner.outdir import check_out_dir
 
 
 def param_defaults(cfg: Any, params_class: type) -> dict[str, Any]:
@@ -31,7 +33,6 @@ def param_defaults(cfg: Any, params_class: type) -> dict[str, Any]:
 def out_dir_for(out: str | None, label: str, force: bool) -> Path:
     """The episode folder: ``out`` or a new one under runs/, checked as ``explore`` checks it."""
     from vlmexplore.runner.episode import new_run_dir
-    from vlmexplore.runner.outdir import check_out_dir
 
     path = Path(out) if out else new_run_dir(label)
     check_out_dir(path, flag="--out", force=force, kind="episode")
@@ -58,15 +59,12 @@ class RospyLog:
 def run_explorer(spec: RunSpec, flags: dict[str, Any], ros_args: list[str], out: str | None = None,
                  force: bool = False, node_name: str = "vlmexplore_explorer") -> int:
     """``vlmexplore ros``: ``flags`` are the parameters given as flags (None: not given)."""
-    from vlmexplore.core.errors import UserError
     from vlmexplore.ros import RosSetupError, require_rospy
     from vlmexplore.ros.convert import parse_ros_args, resolve_params
     from vlmexplore.ros.live_robot import PauseGate
     from vlmexplore.ros.markers import to_marker_array
     from vlmexplore.ros.recorder import RosRecorder, resume_handler, robot_xy
     from vlmexplore.ros.robot import RosRobot, RosRobotParams, RosTimeout, Shutdown
-    from vlmexplore.runner.live import LiveRun, run_live
-
     rospy = require_rospy()
     from std_msgs.msg import Bool
     from visualization_msgs.msg import MarkerArray

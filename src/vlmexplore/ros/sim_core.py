@@ -24,7 +24,8 @@ from typing import Any
 
 import numpy as np
 
-from vlmexplore.core.config import Config
+from vlmexplore.core.config import Config, make_config
+from vlmexplore.core.errors import UserError
 from vlmexplore.core.grid import OccupancyGrid
 from vlmexplore.core.ports import NavResult, Pose
 from vlmexplore.util.atomic import atomic_write
@@ -68,8 +69,6 @@ class SimOptions:
     node_name: str = "vlmexplore_sim"
 
     def config(self) -> Config:
-        from vlmexplore.core.config import make_config
-
         return make_config(self.preset, self.config_file, list(self.overrides))
 
     def out_dir(self) -> Path | None:
@@ -77,8 +76,6 @@ class SimOptions:
 
 
 def check_sim_params(params: dict[str, Any]) -> None:
-    from vlmexplore.core.errors import UserError
-
     if params["goal_mode"] not in GOAL_MODES:
         raise UserError(f"goal_mode must be one of {', '.join(GOAL_MODES)}, got {params['goal_mode']!r}")
     for k in ("speedup", "step_s"):

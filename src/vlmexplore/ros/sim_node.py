@@ -15,6 +15,7 @@ import math
 import sys
 from typing import Any
 
+from vlmexplore.core.errors import UserError
 from vlmexplore.core.ports import Pose
 from vlmexplore.ros.convert import fill_image, fill_map, fill_odometry, fill_transform, grid_to_fields
 from vlmexplore.ros.sim_core import SIM_DEFAULTS, SimCore, SimNodeBase, SimOptions
@@ -136,7 +137,6 @@ class SimNode(SimNodeBase):
 
 def run_sim(sim: SimOptions, flags: dict[str, Any], ros_args: list[str]) -> int:
     """``vlmexplore ros-sim``: ``flags`` are the parameters given as flags (None: not given)."""
-    from vlmexplore.core.errors import UserError
     from vlmexplore.ros import require_rospy
     from vlmexplore.ros.convert import parse_ros_args, resolve_params
     from vlmexplore.ros.sim_core import check_sim_params, load_sim_world

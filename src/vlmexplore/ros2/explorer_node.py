@@ -14,13 +14,13 @@ from __future__ import annotations
 
 from typing import Any
 
-from vlmexplore.runner.live import RunSpec
+from vlmexplore.core.errors import UserError
+from vlmexplore.runner.live import LiveRun, RunSpec, run_live
 
 
 def run_explorer(spec: RunSpec, flags: dict[str, Any], ros_args: list[str], out: str | None = None,
                  force: bool = False, node_name: str = "vlmexplore_explorer") -> int:
     """``vlmexplore ros2``: ``flags`` are the parameters given as flags (None: not given)."""
-    from vlmexplore.core.errors import UserError
     from vlmexplore.ros import RosSetupError
     from vlmexplore.ros.explorer_node import out_dir_for, param_defaults
     from vlmexplore.ros.live_robot import PauseGate, RosTimeout, Shutdown
@@ -29,7 +29,6 @@ def run_explorer(spec: RunSpec, flags: dict[str, Any], ros_args: list[str], out:
     from vlmexplore.ros2 import have_nav2_msgs, require_rclpy, require_tf2_msgs
     from vlmexplore.ros2.node import Ros2Node
     from vlmexplore.ros2.robot import GOAL_INTERFACES, Ros2Robot, Ros2RobotParams
-    from vlmexplore.runner.live import LiveRun, run_live
 
     require_rclpy()
     require_tf2_msgs()

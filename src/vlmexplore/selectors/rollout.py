@@ -30,6 +30,9 @@ import numpy as np
 from vlmexplore.core.config import Config
 from vlmexplore.core.errors import UserError
 from vlmexplore.core.ports import Choice, Continuation, DecisionContext, DecisionRecord, Selector
+from vlmexplore.selectors.gain import make_selector as make_gain
+from vlmexplore.selectors.nearest import NearestSelector
+from vlmexplore.selectors.random_choice import RandomSelector
 from vlmexplore.util.stats import penalize_failures
 
 BASES = ("nearest", "random", "gain")
@@ -48,16 +51,10 @@ def rollout_costs(conts: list[Continuation], target: float) -> tuple[float, list
 
 def make_base(name: str, cfg: Config, rng: np.random.Generator) -> Selector:
     if name == "nearest":
-        from vlmexplore.selectors.nearest import NearestSelector
-
         return NearestSelector()
     if name == "random":
-        from vlmexplore.selectors.random_choice import RandomSelector
-
         return RandomSelector()
     if name == "gain":
-        from vlmexplore.selectors.gain import make_selector as make_gain
-
         sel: Selector = make_gain(cfg, rng, None)
         return sel
     raise UserError(f"rollout.base must be one of {', '.join(BASES)}, got {name!r}")
