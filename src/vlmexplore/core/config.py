@@ -626,13 +626,18 @@ def config_from_dict(data: dict[str, Any]) -> Config:
 
 
 # The sections whose values shape an episode's decisions (what a decision set's costs depend on);
-# the VLM's and the baselines' sections do not.
+# the VLM's and the baselines' sections do not, nor the camera's rendering (``sim.render_*``,
+# ``sim.rgb_*``): images are rendered again on load.
 LOOP_SECTIONS = ("sim", "frontier", "loop", "nav", "limits", "rollout")
+RENDER_PREFIXES = ("render_", "rgb_")
 
 
 def loop_config_hash(cfg: Config | dict[str, Any]) -> str:
-    """A short SHA-256 of the loop configuration (:data:`LOOP_SECTIONS`, canonical JSON): two
-    configs with the same hash explore alike."""
+    """A short SHA-256 of the loop configuration (:data:`LOOP_SECTIONS` without the rendering
+    keys, canonical JSON): two configs with the same hash explore alike."""
     data = cfg.to_dict() if isinstance(cfg, Config) else cfg
     loop = {k: data.get(k) for k in LOOP_SECTIONS}
+    sim = loop.get("sim")
+    if isinstance(sim, dict):
+        loop["sim"] = {k: v for k, v in sim.items() if not k.startswith(RENDER_PREFIXES)}
     return hashlib.sha256(json.dumps(loop, sort_keys=True, default=str).encode()).hexdigest()[:16]
