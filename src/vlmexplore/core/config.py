@@ -119,6 +119,12 @@ class SimConfig:
     trajectory_log_every_m: float = num(0.05, 0.005, 10.0)
     render_range_m: float = num(30.0, 1.0, 1000.0)  # RGB render: walls farther than this are not drawn (fog)
     render_fog_m: float = num(12.0, 0.1, 1000.0)  # RGB render: fog distance scale (colour fades as exp(-d / fog))
+    # RGB render, what the camera shows (sim/render.py, worlds/scene.py):
+    render_dark_brightness: float = num(0.3, 0.0, 1.0)  # unlit rooms: this share of the lit brightness near the robot (a headlight)
+    render_clutter_max_area_m2: float = num(0.04, 0.0, 10.0)  # maps: occupied blobs up to this area (chair, table legs) are low objects
+    render_clutter_height_m: float = num(0.7, 0.05, 5.0)  # their height (a table top)
+    render_door_min_width_m: float = num(0.7, 0.1, 5.0)  # maps: openings this wide to ...
+    render_door_max_width_m: float = num(1.2, 0.1, 5.0)  # ... this wide through a wall get a door frame and lintel
 
 
 @dataclass

@@ -152,9 +152,11 @@ def _floor(kind: str, fine: bool) -> tuple[np.ndarray, np.ndarray]:
         tiles(30, [(206, 196, 176), (190, 180, 160), (214, 204, 186)], (160, 150, 134), checker=False)
     elif kind == "outdoor":
         tiles(20, [(150, 140, 128), (136, 128, 116)], (96, 90, 84), checker=True)
-    elif kind == DARK:
-        pal[0], pal[1] = (7, 7, 9), (11, 11, 13)
-        pat[:] = _noise((n, n), 17, 2, 3) if fine else 0
+    elif kind == DARK:  # any unlit room: vinyl tiles, dimmed by the renderer's headlight
+        pal[0], pal[1], pal[8] = (176, 172, 164), (160, 156, 148), (120, 116, 110)
+        pat[:] = ((yy // 30 + xx // 30) % 2).astype(np.uint8)
+        if fine:
+            pat[(xx % 30 == 0) | (yy % 30 == 0)] = 8
     else:  # VOID
         pal[0] = (14, 14, 18)
     used = np.bincount(pat.ravel(), minlength=16)[:16].astype(np.float32)
@@ -184,17 +186,15 @@ def _ceiling(kind: str) -> tuple[np.ndarray, np.ndarray]:
     yy, xx = np.mgrid[0:n, 0:n]
     pal = np.zeros((16, 3), dtype=np.float32)
     pat = np.zeros((n, n), dtype=np.uint8)
-    if kind == "tiles":  # suspended ceiling: 0.6 m tiles on a grey grid, a light panel now and then
+    if kind in ("tiles", DARK):  # suspended ceiling: 0.6 m tiles on a grey grid, a light panel now and then
         pal[0], pal[1], pal[2] = (232, 232, 226), (160, 162, 166), (252, 252, 246)
         pat[(xx % 30 < 1) | (yy % 30 < 1)] = 1
         pat[(xx // 30 == 1) & (yy // 30 == 2) & (xx % 30 > 3) & (yy % 30 > 3)] = 2
     elif kind == "concrete":
-        pal[0], pal[1] = (170, 168, 164), (156, 154, 150)
-        pat[:] = _noise((n, n), 23, 2, 4)
+        pal[0], pal[1] = (168, 166, 162), (158, 156, 152)
+        pat[:] = _noise((n, n), 23, 2, 12)
     elif kind == "sky":
         pal[0] = (196, 214, 232)
-    elif kind == DARK:
-        pal[0] = (6, 6, 8)
     elif kind == VOID:
         pal[0] = (14, 14, 18)
     else:  # plain plaster
@@ -286,21 +286,17 @@ def _wall(kind: str) -> tuple[np.ndarray, np.ndarray]:
         tiled(1.2, 24, (190, 180, 160), (178, 168, 148), (160, 150, 134), accent=2)
     elif kind == "outdoor":
         pal[0], pal[1] = (180, 176, 170), (110, 106, 100)
-    elif kind == DARK:
-        pal[:] = (7, 7, 9)
-        pal[1] = (4, 4, 5)
-        pal[6] = (10, 9, 9)
     elif kind == VOID:
         pal[:] = (14, 14, 18)
         skirting = 0.0
-    else:  # default: paint in the region's colour (slot 0 set by the renderer), dark skirting
-        pal[0], pal[1] = (200, 200, 200), (70, 66, 62)
+    else:  # default: plain paint, dark skirting
+        pal[0], pal[1] = (206, 202, 194), (70, 66, 62)
     if skirting:
         pat[hh < skirting] = 1
     return pat, pal
 
 
-WALL_KINDS = (*ROOM_TYPES, DARK, VOID)
+WALL_KINDS = (*ROOM_TYPES, VOID)  # an unlit room's walls keep their room's material, dimmed
 
 
 @lru_cache(maxsize=1)
@@ -374,6 +370,7 @@ FURNITURE: dict[str, tuple[tuple[int, int, int], tuple[int, int, int], str]] = {
     "sideboard": ((120, 86, 60), (138, 100, 70), "seams"),
     "casing": ((104, 72, 50), (104, 72, 50), ""),
     "lintel": ((222, 216, 202), (200, 194, 180), ""),
+    "clutter": ((96, 88, 80), (118, 110, 100), ""),  # a map's small blobs: legs of chairs and tables
 }
 UNKNOWN_FURNITURE = ((150, 150, 150), (170, 170, 170), "")
 PATTERNS = ("", "seams", "books", "boxes", "racks", "screen")

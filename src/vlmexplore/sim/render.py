@@ -17,13 +17,23 @@ Habitat's camera). What is drawn:
 - **Furniture** (``World.furniture``): boxes drawn with their own colours and heights (a desk top
   at 0.75 m seen from above, shelving 2 m tall), front to back over the walls; door openings
   (``World.doors``) get a lintel above 2.05 m and a dark wooden casing on the walls beside them.
-- **Light**: a room in ``World.dark`` is drawn near black, walls, floor, ceiling and furniture
-  (no fog lightens it); out-of-bounds space is near black too, like the holes of a scanned mesh.
-  Everything else fades into grey fog with distance (``render_fog_m``; nothing past
-  ``render_range_m``).
+- **Light**: a room in ``World.dark`` is unlit but not black: the robot's headlight shows it at
+  ``render_dark_brightness`` (0.3) of its lit brightness near the camera, falling to 40 % of that
+  with distance (scale ``HEADLIGHT_M``), its texture, edges and furniture still visible. Black is
+  kept for what cannot be crossed: out-of-bounds space (outside the map, voids), drawn near black
+  at any distance, like the holes of a scanned mesh. Everything else fades into grey fog with
+  distance (``render_fog_m``; nothing past ``render_range_m``).
+- **Maps** (a world with neither furniture nor doors: a SLAM map, a HouseExpo plan): the occupied
+  cells are split by ``worlds.scene``: small blobs (at most ``render_clutter_max_area_m2``: chair
+  and table legs, scan specks) are low boxes ``render_clutter_height_m`` tall, everything larger a
+  wall; openings ``render_door_min_width_m`` to ``render_door_max_width_m`` wide through a wall get
+  a door frame and lintel as a generated building's doors do.
 
-Room types come from ``World.label_names`` (the generator's names or HouseExpo categories); a world
-without labels is cut into regions at openings narrower than 1.2 m, each painted its own colour.
+Room types come from ``World.label_names`` (the generator's names or HouseExpo categories). Free
+space without labels is cut into regions at openings narrower than 1.2 m, and each region is a
+corridor (long and narrow) or a room of the map's building (a hall: concrete; else a dwelling:
+wood floors, painted walls): one set of materials per map. On an unlabelled map each wall
+component has one material (that of the space most of it faces), the same from every side.
 """
 
 from __future__ import annotations
@@ -38,7 +48,8 @@ from vlmexplore.core.config import SimConfig
 from vlmexplore.sim import materials as mat
 from vlmexplore.sim.geometry import Geometry
 from vlmexplore.sim.raycast import PaddedGrid, face_distance, first_blocked, uniform_table
-from vlmexplore.worlds.world import OUT_OF_BOUNDS, WALL, World
+from vlmexplore.worlds.scene import classify_occupied, find_doors, space_kinds
+from vlmexplore.worlds.world import OUT_OF_BOUNDS, WALL, Box, World
 
 N_DIRECTIONS = 8192
 MAX_LAYERS = 6  # furniture boxes drawn per column (the nearest ones)
@@ -48,26 +59,9 @@ FLOOR_FINE_M = 3.5  # floor texture in full detail nearer than this ...
 FLOOR_MEDIUM_M = 9.0  # ... without its thin lines up to this, and its mean colour beyond
 CEILING_FINE_M = 5.0
 MAX_TEXELS = 12_000_000  # floor / ceiling index images: the texel grows for very large maps
-DARK_FACTOR = 0.06
-
-# Muted, well separated wall colours (RGB) for unlabelled regions; a region gets one by its id.
-PALETTE = np.array(
-    [
-        [214, 196, 160],  # sand
-        [150, 186, 214],  # sky blue
-        [200, 150, 150],  # dusty rose
-        [160, 200, 160],  # sage
-        [214, 214, 150],  # pale yellow
-        [180, 160, 210],  # lavender
-        [220, 175, 120],  # apricot
-        [140, 200, 200],  # teal
-        [210, 210, 210],  # light grey
-        [190, 170, 140],  # taupe
-        [230, 160, 190],  # pink
-        [170, 190, 120],  # olive
-    ],
-    dtype=np.float32,
-)
+HEADLIGHT_M = 4.0  # unlit rooms: light falls from 1 to HEADLIGHT_FLOOR as exp(-d / HEADLIGHT_M)
+HEADLIGHT_FLOOR = 0.4
+MAP_NORMAL_BLUR_M = 0.15  # a map's wall normals: from its wall mask blurred this much
 OOB_COLOUR = np.array([14, 14, 18], dtype=np.float32)
 FOG_COLOUR = np.array([168, 168, 172], dtype=np.float32)
 
@@ -118,6 +112,18 @@ def furniture_cells(world: World) -> np.ndarray:
     return out & (world.cells == WALL)
 
 
+def _component_material(wall_ids: np.ndarray, cell_wall: np.ndarray, n_kinds: int) -> np.ndarray:
+    """``cell_wall`` (a wall material per cell: that of the nearest free space) with each wall
+    component's cells set to its most common material: one material per wall, on every face."""
+    on = wall_ids > 0
+    if not on.any():
+        return cell_wall
+    n = (int(wall_ids.max()) + 1) * n_kinds
+    votes = np.bincount(wall_ids[on].astype(np.int64) * n_kinds + cell_wall[on], minlength=n)
+    best = votes.reshape(-1, n_kinds).argmax(axis=1)
+    return np.where(on, best[wall_ids], cell_wall).astype(cell_wall.dtype)
+
+
 def _pack(rgb: np.ndarray) -> np.ndarray:
     """float RGB (..., 3) -> uint32 pixels whose bytes in memory are R, G, B, 255."""
     c = np.clip(rgb, 0, 255).astype(np.uint8)
@@ -127,20 +133,26 @@ def _pack(rgb: np.ndarray) -> np.ndarray:
     return out.view(np.uint32)[..., 0]
 
 
-def _colour_of(region: np.ndarray) -> np.ndarray:
-    # A fixed scramble so neighbouring ids get different colours.
-    return PALETTE[(region.astype(np.int64) * 7 + 3) % len(PALETTE)]
+def headlight(d_m: np.ndarray) -> np.ndarray:
+    """The share of an unlit surface's brightness the robot's headlight gives it at ``d_m``."""
+    return (HEADLIGHT_FLOOR + (1.0 - HEADLIGHT_FLOOR) * np.exp(-np.asarray(d_m) / HEADLIGHT_M)).astype(np.float32)
 
 
-def _fog_lut(pal: np.ndarray, fog_immune: np.ndarray, levels: int) -> np.ndarray:
-    """uint32 (levels, M * 16): palette colours fogged at ``levels`` fog factors 0..1."""
+def _fog_lut(pal: np.ndarray, void: np.ndarray, dark: np.ndarray, levels: int, fog_m: float,
+             dim: float) -> np.ndarray:
+    """uint32 (levels, M * 16): palette colours at ``levels`` fog factors f = exp(-d / fog_m) in
+    0..1: fogged; ``void`` materials as they are; ``dark`` ones dimmed by the headlight instead."""
     pal = np.concatenate([pal, np.zeros((16 - pal.shape[0], 16, 3), dtype=np.float32)])  # 256 entries
-    fog_immune = np.concatenate([fog_immune, np.zeros(16 - fog_immune.shape[0], dtype=bool)])
+    pad = np.zeros(16 - void.shape[0], dtype=bool)
+    void, dark = np.concatenate([void, pad]), np.concatenate([dark, pad])
     f = np.linspace(0.0, 1.0, levels, dtype=np.float32)[:, None, None]
     flat = pal.reshape(-1, 3)[None, :, :]
     fogged = flat * f + FOG_COLOUR[None, None, :] * (1.0 - f)
-    immune = np.repeat(fog_immune, 16)[None, :, None]
-    return _pack(np.where(immune, np.broadcast_to(flat, fogged.shape), fogged))
+    d = -fog_m * np.log(np.maximum(f, 1e-6))
+    lit_dark = flat * (dim * headlight(d))
+    out = np.where(np.repeat(dark, 16)[None, :, None], lit_dark, fogged)
+    out = np.where(np.repeat(void, 16)[None, :, None], np.broadcast_to(flat, fogged.shape), out)
+    return _pack(out)
 
 
 def _spans(flat: np.ndarray, cols: np.ndarray, a: np.ndarray, b: np.ndarray, colours: np.ndarray, h: int,
@@ -182,14 +194,25 @@ class Renderer:
         self.cos_rel = np.cos(self.rel)
         self.cols = np.arange(self.w)
         self.rows_f = (np.arange(self.h, dtype=np.float32) + 0.5)[:, None]
+        self.dim = float(cfg.render_dark_brightness)
 
-        # Walls: the ground truth less the furniture.
+        # Walls: the ground truth less the furniture (on a map: less the clutter, see worlds.scene).
         furn = furniture_cells(world)
+        self.doors = world.doors
+        self.clutter: tuple[Box, ...] = ()
+        wall_ids = None
+        if not world.furniture and not world.doors:
+            occ = classify_occupied(world, cfg.render_clutter_max_area_m2, cfg.render_clutter_height_m)
+            furn = furn | occ.clutter
+            self.clutter = occ.boxes
+            wall_ids = occ.wall_ids
+            self.doors = find_doors(world, occ.wall_ids > 0, occ.wall_ids, cfg.render_door_min_width_m,
+                                    cfg.render_door_max_width_m)
         structural = geom.blocked & ~furn
         reach = int(math.ceil(self.range_m / self.res)) + 2
         self.table = uniform_table(N_DIRECTIONS, reach)
         pad = self.table.length + 2
-        if padded is not None and padded.pad >= pad and not furn.any():
+        if padded is not None and padded.pad >= pad and not furn.any():  # the walls are all that blocks
             self.padded = padded
         else:
             self.padded = PaddedGrid(structural, pad)
@@ -199,24 +222,47 @@ class Renderer:
         # A softened wall mask: its 0.5 level is a smooth surface through rasterised diagonals.
         soft = cv2.GaussianBlur(structural.astype(np.float32), (0, 0), 0.8, borderType=cv2.BORDER_REPLICATE)
         self.soft = np.pad(soft, 2, constant_values=1.0)
+        # Face normals from a wider blur on a map, whose scanned walls are jagged cell by cell: one
+        # shade along a wall, not a curtain of stripes.
+        self.soft_normal = self.soft
+        if wall_ids is not None:
+            sigma = max(0.8, MAP_NORMAL_BLUR_M / self.res)
+            wide = cv2.GaussianBlur(structural.astype(np.float32), (0, 0), sigma, borderType=cv2.BORDER_REPLICATE)
+            self.soft_normal = np.pad(wide, 2, constant_values=1.0)
 
         # Rooms and their materials.
         region_of = self._regions(world)
         n_regions = int(region_of.max()) + 1
         kinds = ["default"] * n_regions
+        named = np.zeros(n_regions, dtype=bool)
         for rid, name in world.label_names.items():
             if 0 < rid < n_regions:
-                kinds[rid] = mat.DARK if rid in world.dark else mat.room_type(name)
+                kinds[rid] = mat.room_type(name)
+                named[rid] = True
+        free = world.cells == 0
+        unnamed = np.where(free & ~named[region_of], region_of, 0)
+        self.building = ""
+        if unnamed.any():  # regions without a name: a corridor or a room of the map's building, by shape
+            self.building, by_shape = space_kinds(unnamed, self.res)
+            for rid, kind in by_shape.items():
+                kinds[rid] = kind
+        dark_region = np.zeros(n_regions, dtype=bool)
+        dark_region[[r for r in world.dark if 0 < r < n_regions]] = True
         wall_index = np.array([mat.WALL_KINDS.index(k) for k in kinds], dtype=np.int16)
         floor_index = np.array([mat.FLOOR_KINDS.index(k) for k in kinds], dtype=np.int16)
         ceil_index = np.array([mat.CEILING_KINDS.index(mat.ceiling_kind(k)) for k in kinds], dtype=np.int16)
+        dark_cell = dark_region[region_of]
         oob = world.cells == OUT_OF_BOUNDS
         # Per cell (unpadded, flat; cells outside the grid are out of bounds): the wall material of
-        # the room a face looks into, its region (a colour where it has no room type), a door
-        # casing, out of bounds.
+        # the room a face looks into (on an unlabelled map: of the wall component it belongs to),
+        # unlit, a door casing, out of bounds.
         self.void_wall = mat.WALL_KINDS.index(mat.VOID)
-        self.wall_mat_flat = np.where(oob, self.void_wall, wall_index[region_of]).astype(np.int16).ravel()
-        self.region_flat = region_of.ravel()
+        cell_wall = wall_index[region_of]
+        self.by_component = wall_ids is not None and not world.label_names
+        if self.by_component and wall_ids is not None:
+            cell_wall = _component_material(wall_ids, cell_wall, len(mat.WALL_KINDS))
+        self.wall_mat_flat = np.where(oob, self.void_wall, cell_wall).astype(np.int16).ravel()
+        self.dark_flat = dark_cell.ravel()
         self.oob_flat = oob.ravel()
         self.wall_pat, self.wall_pal = mat.wall_materials()
         n_rows = max(1, int(round(self.wall_h / mat.WALL_TEXEL_M)))  # the wall's texture rows, floor up
@@ -233,8 +279,10 @@ class Renderer:
         # Floor and ceiling index images (row 0 at the lowest y, like the grid).
         span = max(world.width, 1) * self.res * max(world.height, 1) * self.res
         self.ts = max(mat.TEXEL_M, math.sqrt(span / MAX_TEXELS))
-        fmat = np.where(oob, mat.FLOOR_KINDS.index(mat.VOID), floor_index[region_of]).astype(np.uint8)
-        cmat = np.where(oob, mat.CEILING_KINDS.index(mat.VOID), ceil_index[region_of]).astype(np.uint8)
+        fmat = np.where(oob, mat.FLOOR_KINDS.index(mat.VOID),
+                        np.where(dark_cell, mat.FLOOR_KINDS.index(mat.DARK), floor_index[region_of])).astype(np.uint8)
+        cmat = np.where(oob, mat.CEILING_KINDS.index(mat.VOID),
+                        np.where(dark_cell, mat.CEILING_KINDS.index(mat.DARK), ceil_index[region_of])).astype(np.uint8)
         fine_p, fine_pal = mat.floor_materials(True)
         medium_p, _ = mat.floor_materials(False)
         self.floor_fine = self._index_image(fmat, fine_p)
@@ -243,16 +291,14 @@ class Renderer:
         self.ceiling_img = self._index_image(cmat, ceil_p)
         self.void_floor = mat.FLOOR_KINDS.index(mat.VOID) * 16
         self.void_ceiling = mat.CEILING_KINDS.index(mat.VOID) * 16
-        dark_f = np.array([k in (mat.DARK, mat.VOID) for k in mat.FLOOR_KINDS])
-        dark_c = np.array([k in (mat.DARK, mat.VOID) for k in mat.CEILING_KINDS])
-        mean_f = np.repeat(fine_pal[:, mat.MEAN : mat.MEAN + 1], 16, axis=1)
-        self.floor_lut = np.concatenate([
-            _fog_lut(fine_pal, dark_f, FOG_LEVELS), _fog_lut(mean_f, dark_f, FOG_LEVELS)
-        ], axis=1).ravel()  # (level, [detailed 256 | mean 256])
-        mean_c = np.repeat(ceil_pal[:, mat.MEAN : mat.MEAN + 1], 16, axis=1)
-        self.ceil_lut = np.concatenate([
-            _fog_lut(ceil_pal, dark_c, FOG_LEVELS), _fog_lut(mean_c, dark_c, FOG_LEVELS)
-        ], axis=1).ravel()
+        def lut(pal: np.ndarray, kinds: tuple[str, ...]) -> np.ndarray:
+            void, dark = np.array([k == mat.VOID for k in kinds]), np.array([k == mat.DARK for k in kinds])
+            mean = np.repeat(pal[:, mat.MEAN : mat.MEAN + 1], 16, axis=1)
+            return np.concatenate([_fog_lut(p, void, dark, FOG_LEVELS, self.fog_m, self.dim) for p in (pal, mean)],
+                                  axis=1).ravel()  # (level, [detailed 256 | mean 256])
+
+        self.floor_lut = lut(fine_pal, mat.FLOOR_KINDS)
+        self.ceil_lut = lut(ceil_pal, mat.CEILING_KINDS)
         # Per-pixel fog level and band of the floor (below the horizon) and ceiling (above): fixed.
         v = np.arange(self.h, dtype=np.float64) + 0.5
         dv = v - self.cy
@@ -303,7 +349,7 @@ class Renderer:
         out = np.zeros(world.cells.shape, dtype=bool)
         res = self.res
         extra = max(0.1, 1.01 * res)
-        for x0, y0, x1, y1 in world.doors:
+        for x0, y0, x1, y1 in self.doors:
             if x1 - x0 >= y1 - y0:
                 x0, x1 = x0 - extra, x1 + extra
             else:
@@ -333,11 +379,11 @@ class Renderer:
         return out
 
     def _boxes(self, world: World) -> None:
-        boxes = list(world.furniture)
+        boxes = list(world.furniture) + list(self.clutter)
         kinds = [b.kind for b in boxes]
         geo = [(b.x0, b.y0, b.x1, b.y1, b.z0, b.z1) for b in boxes]
         dark = [b.room in world.dark for b in boxes]
-        for x0, y0, x1, y1 in world.doors:  # the casing's head over the opening, the wall above it
+        for x0, y0, x1, y1 in self.doors:  # the casing's head over the opening, the wall above it
             if mat.FRAME_TOP_M < self.wall_h:
                 kinds += ["casing", "lintel"]
                 geo += [(x0, y0, x1, y1, mat.DOOR_TOP_M, mat.FRAME_TOP_M), (x0, y0, x1, y1, mat.FRAME_TOP_M, self.wall_h)]
@@ -348,7 +394,7 @@ class Renderer:
         g = np.array(geo, dtype=np.float64)
         self.bx0, self.by0, self.bx1, self.by1, self.bz0, self.bz1 = (g[:, k] for k in range(6))
         spec = [mat.FURNITURE.get(k, mat.UNKNOWN_FURNITURE) for k in kinds]
-        self.b_scale = np.where(np.array(dark), DARK_FACTOR, 1.0).astype(np.float32)
+        self.b_scale = np.where(np.array(dark), self.dim, 1.0).astype(np.float32)
         self.b_side = np.array([s[0] for s in spec], dtype=np.float32)
         self.b_top = np.array([s[1] for s in spec], dtype=np.float32) * self.b_scale[:, None]
         self.b_pattern = np.array([mat.PATTERNS.index(s[2]) for s in spec], dtype=np.int8)
@@ -414,16 +460,17 @@ class Renderer:
         inside = (r >= 0) & (r < h) & (c >= 0) & (c < w)
         return np.clip(r, 0, h - 1) * w + np.clip(c, 0, w - 1), inside
 
-    def _sample_soft(self, xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
-        """Bilinear samples of the softened wall mask at grid points (cells; centres at +0.5)."""
+    def _sample_soft(self, xs: np.ndarray, ys: np.ndarray, s: np.ndarray | None = None) -> np.ndarray:
+        """Bilinear samples of the softened wall mask ``s`` (``self.soft``) at grid points (cells;
+        centres at +0.5)."""
+        s = self.soft if s is None else s
         u = xs + 1.5  # 2 cells of padding, centre convention
         v = ys + 1.5
-        hs, ws = self.soft.shape
+        hs, ws = s.shape
         j0 = np.clip(np.floor(u).astype(np.int64), 0, ws - 2)
         i0 = np.clip(np.floor(v).astype(np.int64), 0, hs - 2)
         fu = np.clip(u - j0, 0.0, 1.0)
         fv = np.clip(v - i0, 0.0, 1.0)
-        s = self.soft
         a = s[i0, j0] * (1 - fu) + s[i0, j0 + 1] * fu
         b = s[i0 + 1, j0] * (1 - fu) + s[i0 + 1, j0 + 1] * fu
         return np.asarray(a * (1 - fv) + b * fv)
@@ -463,8 +510,9 @@ class Renderer:
         frac = np.clip((level[:, 0] - v0) / np.maximum(v1 - v0, 1e-6), 0.0, 1.0)
         t = np.where(ok, t + steps[km] + 0.25 * frac, t)
         hx, hy = px + t * ca, py + t * sa
-        gx = self._sample_soft(hx + 1.0, hy) - self._sample_soft(hx - 1.0, hy)
-        gy = self._sample_soft(hx, hy + 1.0) - self._sample_soft(hx, hy - 1.0)
+        sn = self.soft_normal
+        gx = self._sample_soft(hx + 1.0, hy, sn) - self._sample_soft(hx - 1.0, hy, sn)
+        gy = self._sample_soft(hx, hy + 1.0, sn) - self._sample_soft(hx, hy - 1.0, sn)
         norm = np.hypot(gx, gy)
         flat_n = norm < 1e-3
         nx = np.where(flat_n, np.where(side == 0, -np.sign(ca), 0.0), -gx / np.maximum(norm, 1e-9))
@@ -479,16 +527,14 @@ class Renderer:
         br, bc = self.padded.unflat(before)
         before_in, before_inside = self._inner(br, bc)
         oob = ~hit_inside | self.oob_flat[hit_in]
-        m = np.where(oob | ~before_inside, self.void_wall, self.wall_mat_flat[before_in]).astype(np.int64)
+        own = hit_in if self.by_component else before_in
+        m = np.where(oob | ~before_inside, self.void_wall, self.wall_mat_flat[own]).astype(np.int64)
         framed = self.frame_flat[hit_in] & ~oob
         pal = self.wall_pal[m]  # (W, 16, 3)
-        default = m == mat.WALL_KINDS.index("default")
-        if default.any():
-            pal = pal.copy()
-            pal[default, 0] = _colour_of(self.region_flat[before_in[default]])
-        dark = (m == mat.WALL_KINDS.index(mat.DARK)) | oob
+        dark = self.dark_flat[before_in] & before_inside & ~oob
         shade = (0.78 + 0.22 * ny * ny).astype(np.float32)
-        f = np.where(dark & ~oob, 1.0, self._fog(dist)).astype(np.float32)
+        shade *= np.where(dark, self.dim * headlight(dist), 1.0).astype(np.float32)
+        f = np.where(dark | oob, 1.0, self._fog(dist)).astype(np.float32)
         # Corners and jambs: a dark line where the surface turns or jumps between columns.
         edge = np.zeros(self.w, dtype=bool)
         jump = np.abs(np.diff(z)) > 0.04 * np.minimum(z[1:], z[:-1]) + 0.02
@@ -577,6 +623,8 @@ class Renderer:
         xface = tminx[u, j] >= tminy[u, j]
         shade = np.where(xface, 0.8, 1.0)
         f = np.where(self.b_dark[b], 1.0, np.exp(-t_in / self.fog_m))
+        lamp = np.where(self.b_dark[b], headlight(t_in), 1.0)
+        shade = shade * lamp
         ang = angles[u]
         along = np.where(xface, y + t_in * np.sin(ang) - self.by0[b], x + t_in * np.cos(ang) - self.bx0[b])
         length = np.where(xface, self.by1[b] - self.by0[b], self.bx1[b] - self.bx0[b])
@@ -589,7 +637,7 @@ class Renderer:
         fog_add = FOG_COLOUR[None, :] * (1.0 - f)[:, None]
         front32 = _pack(side_col * gain[:, None] + fog_add)
         line32 = _pack(side_col * (gain * 0.6)[:, None] + fog_add)
-        cap32 = _pack(self.b_top[b] * (f * np.where(seen_top, 1.04, 0.7))[:, None] + fog_add)
+        cap32 = _pack(self.b_top[b] * (f * lamp * np.where(seen_top, 1.04, 0.7))[:, None] + fog_add)
         line_bot = np.minimum(ftop + 1.5, fbot)
         starts = np.concatenate([cap_top, ftop, line_bot])
         ends = np.concatenate([cap_bot, line_bot, fbot])
