@@ -27,9 +27,10 @@ def bench_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
         for m, sel in (("frontier", "vlm"), ("frontier", "nearest"), ("nbv", "")):
             for seed in range(2):
                 path = hand_path() + rng.normal(0, 0.01, size=(len(hand_path()), 2))
+                path = path[: len(path) * (3 + seed) // 4]  # seed 0 stops short: a different coverage
                 label = sel or m
                 write_episode(root / "nested" / f"{w}__{label}__seed{seed}", world=w, method=m, selector=sel,
-                              seed=seed, path=path, radius=1.5 + 0.5 * seed)
+                              seed=seed, path=path, radius=1.5)
     write_episode(root / "alpha__nbv__seed2", world="alpha", method="nbv", selector="", seed=2, status="failed")
     (root / ".partial-alpha__nbv__seed3-1-aa").mkdir()
     (root / ".partial-alpha__nbv__seed3-1-aa" / "result.json").write_text("{}")

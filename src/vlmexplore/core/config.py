@@ -232,6 +232,7 @@ class VlmConfig:
     # The map sent to the model (draw/annotate.py).
     map_orientation: MapOrientation = "north_up"  # "north_up" (+y up) or "code": the paper code's flip, a 180-degree turn
     map_scale: MapScale = "fit"  # "fit": longest side map_image_px, 20 px digits; "native": 1 px per cell, 0.4 font (code)
+    map_native_scale: int = num(1, 1, 8)  # "native": the finished picture enlarged this many times, the same marks
     map_show_memory: bool = False  # draw decision-point rings and blacklist crosses (the paper's model had none)
 
 

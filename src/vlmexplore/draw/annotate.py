@@ -11,7 +11,8 @@ What it shows (colours in RGB, from :mod:`vlmexplore.draw.colours`):
   (:func:`vlmexplore.draw.path.thin_path`), the 360-degree scan points as green dots;
 - the robot as a red dot with an orange 0.5 m heading arrow;
 - optionally the decision points (cyan rings), the blacklisted points (dark red crosses) and the
-  current goal (a magenta ring);
+  current goal (a magenta ring); ``map.png`` tells the blacklisted goals apart: reached (small dark
+  green rings), not reached (dark red crosses), dropped unvisited (grey crosses);
 - a footer with a scale bar, ticks every 0.5 m, labelled in metres.
 
 Orientation (``orientation``). The grid's row 0 is the lowest y (nav_msgs).
@@ -28,11 +29,17 @@ Scale (``scale``).
 - ``"fit"`` (ours): the cropped map is scaled so that its longest side fills ``max_px`` (up or
   down, at most 4096 px); every mark is drawn at that final resolution, digits 20 px tall whatever the map's size.
   With ``max_px=None`` the map is scaled up by an integer factor to at least 600 px, never down.
-- ``"native"`` (the paper's code): one pixel per map cell, thin marks and OpenCV's 0.4 font.
+  A number is placed next to its goal where its box covers no wall and no frontier contour (the
+  nearest such place in rings around the goal, off the other numbers), with a thin leader line
+  to a dot on the goal; only where no such place is near does it cover the fewest such pixels.
+- ``"native"`` (the paper's code): one pixel per map cell, thin marks and OpenCV's 0.4 font, each
+  number centred on its goal as the code puts it. ``native_scale`` (``vlm.map_native_scale``) > 1
+  enlarges the finished picture that many times, pixel for pixel: the same marks, readable digits.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -210,9 +217,21 @@ def _label_size(text: str, style: _Style) -> tuple[int, int]:
     return tw + pad, th + pad  # with the outline
 
 
+def _busy_integral(img: np.ndarray) -> np.ndarray:
+    """Summed-area table of the pixels a number must not cover: walls (occupied, black) and
+    frontier contours (yellow)."""
+    busy = np.all(img == C.OCCUPIED, axis=2) | np.all(img == C.FRONTIER, axis=2)
+    return np.asarray(cv2.integral(busy.astype(np.uint8)))
+
+
+LABEL_RINGS = 6  # rings of places tried around a goal
+
+
 def _place_label(center: tuple[int, int], size: tuple[int, int], bounds: tuple[int, int],
-                 placed: list[tuple[int, int, int, int]]) -> tuple[int, int]:
-    """A centre near ``center`` whose box stays inside ``bounds`` and off the labels already placed."""
+                 placed: list[tuple[int, int, int, int]], busy: np.ndarray | None = None) -> tuple[int, int]:
+    """A centre near ``center`` whose box stays inside ``bounds`` and off the labels already placed;
+    with ``busy`` (:func:`_busy_integral`), the nearest place whose box covers none of its pixels
+    (else the fewest), the goal itself never (its number would cover its own contour)."""
     w, h = size
     bw, bh = bounds
 
@@ -223,12 +242,30 @@ def _place_label(center: tuple[int, int], size: tuple[int, int], bounds: tuple[i
         x0, y0 = c[0] - w / 2, c[1] - h / 2
         return all(x0 + w <= a or a + aw <= x0 or y0 + h <= b or b + ah <= y0 for a, b, aw, ah in placed)
 
-    candidates = [clamp(center)]
-    for ring in range(1, 4):
+    def covered(c: tuple[int, int]) -> int:
+        assert busy is not None
+        x0, y0 = max(0, int(c[0] - w / 2) - 1), max(0, int(c[1] - h / 2) - 1)
+        x1, y1 = min(bw, int(c[0] + w / 2) + 2), min(bh, int(c[1] + h / 2) + 2)
+        return int(busy[y1, x1] - busy[y0, x1] - busy[y1, x0] + busy[y0, x0])
+
+    candidates = [] if busy is not None else [clamp(center)]
+    rings = LABEL_RINGS if busy is not None else 3
+    for ring in range(1, rings + 1):
         dx, dy = 1.1 * w * ring, 1.1 * h * ring
-        for ox, oy in ((0, -dy), (0, dy), (dx, 0), (-dx, 0), (dx, -dy), (-dx, -dy), (dx, dy), (-dx, dy)):
+        steps = 8 * ring if busy is not None else 8
+        offsets = [(0, -dy), (0, dy), (dx, 0), (-dx, 0), (dx, -dy), (-dx, -dy), (dx, dy), (-dx, dy)]
+        if busy is not None:  # every place on the ring's rectangle, nearest first
+            offsets = sorted({(round(dx * math.cos(a) * 1.42), round(dy * math.sin(a) * 1.42))
+                              for a in np.linspace(0, 2 * math.pi, steps, endpoint=False)},
+                             key=lambda o: (math.hypot(o[0], o[1]), o))
+            offsets = [(max(-dx, min(dx, ox)), max(-dy, min(dy, oy))) for ox, oy in offsets]
+        for ox, oy in offsets:
             candidates.append(clamp((center[0] + ox, center[1] + oy)))
-    best = next((c for c in candidates if free(c)), candidates[0])
+    open_ = [c for c in candidates if free(c)] or candidates
+    if busy is None:
+        best = open_[0]
+    else:
+        best = min(open_, key=lambda c: (covered(c) > 0, covered(c), math.hypot(c[0] - center[0], c[1] - center[1])))
     placed.append((int(best[0] - w / 2), int(best[1] - h / 2), w, h))
     return best
 
@@ -306,8 +343,12 @@ def annotate_map_frame(
     orientation: str = "north_up",
     scale: str = "fit",
     path_tolerance_cells: float = PATH_TOLERANCE_CELLS,
+    native_scale: int = 1,
+    reached: Sequence[tuple[float, float]] = (),
+    failed: Sequence[tuple[float, float]] = (),
 ) -> tuple[np.ndarray, PixelFrame]:
-    """:func:`annotate_map`, also returning the world-to-pixel frame (for tests and overlays)."""
+    """:func:`annotate_map`, also returning the world-to-pixel frame (for tests and overlays).
+    ``reached`` and ``failed`` are blacklisted goals drawn as such (``map.png``)."""
     if orientation not in ORIENTATIONS:
         raise ValueError(f"orientation must be one of {', '.join(ORIENTATIONS)}, got {orientation!r}")
     if scale not in SCALES:
@@ -375,11 +416,14 @@ def annotate_map_frame(
         cv2.circle(img, frame.to_px(x, y), dot + (1 if native else 2), C.SCAN_POINT, -1, cv2.LINE_AA)
     for x, y in decision_points:
         cv2.circle(img, frame.to_px(x, y), dot + (3 if native else 6), C.DECISION_POINT, style.ring_px, cv2.LINE_AA)
-    for x, y in blacklist:
-        u, v = frame.to_px(x, y)
-        k = dot + (2 if native else 3)
-        cv2.line(img, (u - k, v - k), (u + k, v + k), C.BLACKLIST, style.ring_px, cv2.LINE_AA)
-        cv2.line(img, (u - k, v + k), (u + k, v - k), C.BLACKLIST, style.ring_px, cv2.LINE_AA)
+    k = dot + (2 if native else 3)
+    for x, y in reached:
+        cv2.circle(img, frame.to_px(x, y), k, C.REACHED, style.ring_px, cv2.LINE_AA)
+    for points, colour in ((blacklist, C.BLACKLIST if not (reached or failed) else C.DROPPED), (failed, C.BLACKLIST)):
+        for x, y in points:
+            u, v = frame.to_px(x, y)
+            cv2.line(img, (u - k, v - k), (u + k, v + k), colour, style.ring_px, cv2.LINE_AA)
+            cv2.line(img, (u - k, v + k), (u + k, v - k), colour, style.ring_px, cv2.LINE_AA)
     if goal is not None:
         cv2.circle(img, frame.to_px(goal[0], goal[1]), dot + (5 if native else 9), C.GOAL, style.ring_px,
                    cv2.LINE_AA)
@@ -394,13 +438,15 @@ def annotate_map_frame(
     cv2.circle(img, (ru, rv), robot_r, C.ROBOT, -1, cv2.LINE_AA)
 
     # Frontier numbers last, so that nothing covers them; only the candidates are numbered.
-    # A label pushed off its goal (another label, the image edge) gets a thin leader line.
+    # A label pushed off its goal (a wall, a contour, another label, the image edge) gets a thin
+    # leader line.
     placed: list[tuple[int, int, int, int]] = []
+    busy = None if native else _busy_integral(img)
     for f in frontiers:
         gu, gv = frame.to_px(f.goal[0], f.goal[1])
         text = str(f.index)
         tw, th = _label_size(text, style)
-        cu, cv_ = _place_label((gu, gv), (tw, th), (out_w, out_h), placed)
+        cu, cv_ = _place_label((gu, gv), (tw, th), (out_w, out_h), placed, busy)
         if math.hypot(cu - gu, cv_ - gv) > max(tw, th) / 2:  # pushed off its goal: dot + leader line
             cv2.line(img, (gu, gv), (cu, cv_), C.LABEL_OUTLINE, 1, cv2.LINE_AA)
             cv2.circle(img, (gu, gv), 1 if native else 3, C.CANDIDATE, -1, cv2.LINE_AA)
@@ -408,7 +454,12 @@ def annotate_map_frame(
 
     footer = np.full((style.footer_px, out_w, 3), 255, dtype=np.uint8)
     _draw_footer(footer, ppm, style.footer_font)
-    return np.ascontiguousarray(np.concatenate([img, footer], axis=0)), frame
+    out = np.concatenate([img, footer], axis=0)
+    k = int(native_scale) if native else 1
+    if k > 1:  # the same picture, each pixel k x k
+        out = np.repeat(np.repeat(out, k, axis=0), k, axis=1)
+        frame = dataclasses.replace(frame, scale=frame.scale * k, width=frame.width * k, height=frame.height * k)
+    return np.ascontiguousarray(out), frame
 
 
 def annotate_map(
@@ -425,6 +476,7 @@ def annotate_map(
     all_frontiers: Sequence[HasPoints] = (),
     orientation: str = "north_up",
     scale: str = "fit",
+    native_scale: int = 1,
 ) -> np.ndarray:
     """The annotated map as an RGB uint8 image (H, W, 3) (see the module docstring).
 
@@ -433,7 +485,7 @@ def annotate_map(
     candidate).
     """
     img, _ = annotate_map_frame(grid, pose, trajectory, scan_points, frontiers, decision_points, blacklist, goal,
-                                max_px, crop, all_frontiers, orientation, scale)
+                                max_px, crop, all_frontiers, orientation, scale, native_scale=native_scale)
     return img
 
 
@@ -462,7 +514,7 @@ def prompt_map(ctx: DecisionContext, vcfg: VlmConfig) -> np.ndarray:
     return annotate_map(ctx.grid, ctx.pose, ctx.trajectory, ctx.scan_points, ctx.frontiers,
                         ctx.decision_points if memory else (), ctx.blacklist if memory else (),
                         max_px=vcfg.map_image_px, all_frontiers=ctx.all_frontiers,
-                        orientation=vcfg.map_orientation, scale=vcfg.map_scale)
+                        orientation=vcfg.map_orientation, scale=vcfg.map_scale, native_scale=vcfg.map_native_scale)
 
 
 def final_map(
@@ -475,15 +527,20 @@ def final_map(
     blacklist: Sequence[tuple[float, float]] = (),
     max_px: int | None = 1024,
     min_contour_points: int = 20,
+    reached: Sequence[tuple[float, float]] = (),
+    failed: Sequence[tuple[float, float]] = (),
 ) -> np.ndarray:
     """An episode's ``map.png``: the annotated map north up, with every frontier still on the map,
-    the decision points and blacklist, and a legend of what is drawn."""
+    the decision points and blacklist, and a legend of what is drawn. ``reached`` and ``failed``
+    are the goals the robot drove to with success and without: a blacklisted goal among them is
+    drawn as reached or not reached, the others (dropped unvisited) as blacklisted."""
     from vlmexplore.core.frontiers import detect_frontiers
     from vlmexplore.draw.legend import with_legend
 
     everything = detect_frontiers(grid, min_contour_points)
-    img = annotate_map(grid, pose, trajectory, scan_points, frontiers, decision_points, blacklist, None, max_px,
-                       all_frontiers=everything)
+    ok, bad, rest = _split_goals(blacklist, reached, failed)
+    img, _ = annotate_map_frame(grid, pose, trajectory, scan_points, frontiers, decision_points, rest, None, max_px,
+                                all_frontiers=everything, reached=ok, failed=bad)
     keys = []
     if len(np.asarray(trajectory, dtype=float).reshape(-1, 2)) >= 2:
         keys.append("trajectory")
@@ -496,7 +553,25 @@ def final_map(
         keys.append("candidates")
     if len(decision_points):
         keys.append("decision_points")
-    if len(blacklist):
-        keys.append("blacklist")
+    keys += [key for key, points in (("reached", ok), ("failed", bad)) if points]
+    if rest:
+        keys.append("dropped" if ok or bad else "blacklist")
     keys += ["unknown", "free", "occupied"]
     return with_legend(img, keys)
+
+
+SAME_GOAL_M = 0.01
+
+
+def _split_goals(blacklist: Sequence[tuple[float, float]], reached: Sequence[tuple[float, float]],
+                 failed: Sequence[tuple[float, float]]) -> tuple[list[tuple[float, float]], ...]:
+    """The blacklisted goals the robot reached, those it did not, and the rest (never driven to)."""
+    def near(p: tuple[float, float], pts: Sequence[tuple[float, float]]) -> bool:
+        return any(math.hypot(p[0] - q[0], p[1] - q[1]) <= SAME_GOAL_M for q in pts)
+
+    ok: list[tuple[float, float]] = []
+    bad: list[tuple[float, float]] = []
+    rest: list[tuple[float, float]] = []
+    for p in blacklist:
+        (ok if near(p, reached) else bad if near(p, failed) else rest).append((float(p[0]), float(p[1])))
+    return ok, bad, rest

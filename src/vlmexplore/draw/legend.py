@@ -24,6 +24,9 @@ ENTRIES: dict[str, tuple[str, C.RGB, str]] = {
     "candidates": ("digit", C.CANDIDATE, "candidate number"),
     "decision_points": ("ring", C.DECISION_POINT, "decision point"),
     "blacklist": ("cross", C.BLACKLIST, "blacklisted goal"),
+    "reached": ("ring_small", C.REACHED, "goal reached"),
+    "failed": ("cross", C.BLACKLIST, "goal not reached"),
+    "dropped": ("cross", C.DROPPED, "goal dropped unvisited"),
     "goal": ("ring", C.GOAL, "current goal"),
     "unknown": ("swatch", C.UNKNOWN, "unknown"),
     "free": ("swatch", C.FREE, "free"),
@@ -58,6 +61,8 @@ def _symbol(img: np.ndarray, kind: str, colour: C.RGB, x: int, yc: int) -> None:
         cv2.putText(img, "0", org, FONT, 0.6, colour, 2, cv2.LINE_AA)
     elif kind == "ring":
         cv2.circle(img, (cx, yc), 7, colour, 2, cv2.LINE_AA)
+    elif kind == "ring_small":
+        cv2.circle(img, (cx, yc), 5, colour, 2, cv2.LINE_AA)
     elif kind == "cross":
         cv2.line(img, (cx - 5, yc - 5), (cx + 5, yc + 5), colour, 2, cv2.LINE_AA)
         cv2.line(img, (cx - 5, yc + 5), (cx + 5, yc - 5), colour, 2, cv2.LINE_AA)
@@ -114,9 +119,9 @@ def mpl_handles(keys: Sequence[str]) -> list[Any]:
         elif kind in ("dot", "dot_big"):
             out.append(Line2D([], [], color=c, marker="o", markersize=5 if kind == "dot" else 7, linestyle="none",
                               label=text))
-        elif kind == "ring":
-            out.append(Line2D([], [], color=c, marker="o", markerfacecolor="none", markersize=8, linestyle="none",
-                              label=text))
+        elif kind in ("ring", "ring_small"):
+            out.append(Line2D([], [], color=c, marker="o", markerfacecolor="none", markersize=8 if kind == "ring" else 6,
+                              linestyle="none", label=text))
         elif kind == "cross":
             out.append(Line2D([], [], color=c, marker="x", markersize=7, linestyle="none", label=text))
         else:

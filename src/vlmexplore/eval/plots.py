@@ -3,8 +3,9 @@
 Figure numbers are the paper's (its Figure 4 is the blacklisting example; the frontier strips of
 its Figure 4(e) are drawn by :mod:`vlmexplore.draw.strip`).
 
-- :func:`scatter_figure`: exploration % against distance (Figure 5), a marker per method and a
-  colour per world; the mean over seeds with its standard deviation as error bars, the seeds faint.
+- :func:`scatter_figure`: exploration % against distance (Figure 5), a marker per group (method
+  and preset, see :mod:`.groups`) and a colour per world; the mean over seeds with its standard
+  deviation as error bars, the seeds faint; the exploration axis spans at least ``MIN_SPAN_PCT``.
 - :func:`coverage_curves_figure`: exploration % against distance (Figure 6), a panel per world,
   a line per method (mean over seeds on a common distance grid; a finished run holds its final
   coverage), the single runs faint.
@@ -32,6 +33,7 @@ from matplotlib.figure import Figure  # noqa: E402
 
 from vlmexplore.draw import colours as C  # noqa: E402
 from vlmexplore.draw.legend import mpl_handles  # noqa: E402
+from vlmexplore.eval.groups import base_method  # noqa: E402
 from vlmexplore.eval.metrics import Episode, coverage_curve, episode_revisits  # noqa: E402
 
 MARKERS = ["o", "s", "^", "D", "v", "P", "X", "*", "<", ">", "h", "p"]
@@ -47,10 +49,15 @@ DPI = 110
 
 
 def method_order(methods: Sequence[str]) -> list[str]:
-    """The paper's order: ours (vlm) first, then the other selectors, then the baselines."""
+    """The paper's order: ours (vlm) first, then the other selectors, then the baselines; group
+    labels (``nearest (paper)``, see :mod:`.groups`) by their method, then by the label."""
     pref = ["vlm", "nearest", "gain", "random", "explore_lite", "nbv", "tour"]
-    known = [m for m in pref if m in methods]
-    return known + sorted(m for m in set(methods) if m not in pref)
+
+    def rank(m: str) -> tuple[int, str]:
+        base = base_method(m)
+        return (pref.index(base) if base in pref else len(pref), m)
+
+    return sorted(set(methods), key=rank)
 
 
 def _colours(n: int) -> list[Any]:
@@ -76,13 +83,13 @@ def scatter_figure(rows: list[dict[str, Any]], path: Path) -> Path:
     """Figure 5 from results rows (ok episodes only)."""
     ok = [r for r in rows if r.get("status") == "ok"]
     worlds = sorted({str(r["world"]) for r in ok})
-    methods = method_order([str(r["method"]) for r in ok])
+    methods = method_order([group_of(r) for r in ok])
     colours = dict(zip(worlds, _colours(len(worlds)), strict=True))
     markers = {m: MARKERS[i % len(MARKERS)] for i, m in enumerate(methods)}
     fig, ax = plt.subplots(figsize=(7.5, 5.0))
     for w in worlds:
         for m in methods:
-            sel = [r for r in ok if r["world"] == w and r["method"] == m]
+            sel = [r for r in ok if r["world"] == w and group_of(r) == m]
             d = _finite([r["distance_m"] for r in sel])
             c = _finite([100.0 * r["coverage"] for r in sel])
             if d.size == 0 or c.size == 0:
@@ -94,6 +101,8 @@ def scatter_figure(rows: list[dict[str, Any]], path: Path) -> Path:
                 markersize=8, markeredgecolor="black", markeredgewidth=0.6, elinewidth=0.8, capsize=2,
                 linestyle="none",
             )
+    lo, hi = _span([100.0 * r["coverage"] for r in ok], MIN_SPAN_PCT)
+    ax.set_ylim(lo, hi)
     ax.set_xlabel("Total distance traveled (m)")
     ax.set_ylabel("Final exploration (%)")
     ax.set_title("Final exploration vs. total distance (mean ± std over seeds)")
@@ -102,10 +111,36 @@ def scatter_figure(rows: list[dict[str, Any]], path: Path) -> Path:
 
     h_m = [Line2D([], [], color="black", marker=markers[m], linestyle="none", label=m) for m in methods]
     h_w = [Line2D([], [], color=colours[w], marker="o", linestyle="none", label=w) for w in worlds]
-    leg1 = ax.legend(handles=h_m, title="method", loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
+    leg1 = ax.legend(handles=h_m, title="method (preset)", loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
     ax.add_artist(leg1)
     ax.legend(handles=h_w, title="world", loc="lower left", bbox_to_anchor=(1.01, 0.0), fontsize=8)
     return _save(fig, path)
+
+
+def group_of(row: dict[str, Any]) -> str:
+    """The group a results row is shown under (its ``group``, else its method)."""
+    return str(row.get("group") or row["method"])
+
+
+MIN_SPAN_PCT = 10.0  # Figure 5's exploration axis spans at least this much, so 0.1 % does not look large
+
+
+def _span(values: Sequence[float], min_span: float, lo_limit: float = 0.0, hi_limit: float = 102.0) -> tuple[float, float]:
+    """Axis limits around ``values`` with a margin, at least ``min_span`` wide, within the limits."""
+    v = _finite(values)
+    if v.size == 0:
+        return lo_limit, hi_limit
+    lo, hi = float(v.min()), float(v.max())
+    pad = max(0.05 * (hi - lo), 0.5)
+    lo, hi = lo - pad, hi + pad
+    if hi - lo < min_span:
+        mid = (lo + hi) / 2
+        lo, hi = mid - min_span / 2, mid + min_span / 2
+    if hi > hi_limit:
+        lo, hi = lo - (hi - hi_limit), hi_limit
+    if lo < lo_limit:
+        lo, hi = lo_limit, min(hi_limit, hi + (lo_limit - lo))
+    return lo, hi
 
 
 def mean_curve(curves: list[tuple[np.ndarray, np.ndarray]], step_m: float = 0.5) -> tuple[np.ndarray, np.ndarray]:
@@ -139,7 +174,7 @@ def coverage_curves_figure(episodes: list[Episode], path: Path) -> Path:
             for d, c in runs:
                 ax.plot(d, 100 * c, color=colours[m], alpha=0.2, linewidth=0.8)
             g, mc = mean_curve(runs)
-            ax.plot(g, 100 * mc, color=colours[m], linewidth=1.8, label=f"{m} (n={len(runs)})")
+            ax.plot(g, 100 * mc, color=colours[m], linewidth=1.8, label=f"{m}, n={len(runs)}")
         ax.set_title(f"({chr(ord('a') + k) if k < 26 else k}) {w}", fontsize=10)
         ax.set_xlabel("Distance traveled (m)")
         ax.set_ylabel("Exploration (%)")

@@ -25,14 +25,20 @@ import re
 import shutil
 import statistics
 import time
+import zipfile
 from collections.abc import Callable
+from functools import partial
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
+
+import numpy as np
 
 from vlmexplore import __version__
+from vlmexplore.eval.groups import group_label, is_replay, variant
 from vlmexplore.eval.metrics import Episode, EpisodeError, episode_metrics, find_episodes, load_episode
 from vlmexplore.eval.plots import (
     coverage_curves_figure,
+    group_of,
     method_order,
     paths_figure,
     pick_episode,
@@ -44,7 +50,7 @@ from vlmexplore.util.atomic import atomic_write
 log = logging.getLogger(__name__)
 
 COLUMNS = [
-    "world", "method", "selector", "preset", "seed", "status", "termination", "coverage", "distance_m",
+    "world", "method", "selector", "preset", "variant", "replay", "group", "seed", "status", "termination", "coverage", "distance_m",
     "d90_m", "d95_m", "d99_m", "t90_s", "t95_s", "t99_s", "decisions", "sim_time_s", "wall_time_s",
     "realtime_factor", "vlm_calls", "vlm_wait_s", "vlm_tokens_in", "vlm_tokens_out", "vlm_fallbacks",
     "revisit_points", "revisited_frac", "revisit_max", "trajectory_distance_m", "error", "folder",
@@ -98,37 +104,44 @@ def _mean(values: list[float], scale: float = 1.0, digits: int = 1) -> str:
 
 
 def table_rows(rows: list[dict[str, Any]]) -> tuple[list[str], list[str]]:
+    """The worlds, and the groups (method, preset, config differences, replay) in the paper's order."""
     worlds = sorted({str(r["world"]) for r in rows})
-    methods = method_order([str(r["method"]) for r in rows])
+    methods = method_order([group_of(r) for r in rows])
     return worlds, methods
 
 
 def table_markdown(rows: list[dict[str, Any]], per_table: int = 3) -> str:
-    """Table I: rows are methods, column pairs are worlds (Dist. m, Expl. %), mean ± std over the
-    seeds that finished (failed episodes are counted apart). Best exploration per world in bold."""
+    """Table I: rows are groups (a method with its preset, its config differences from the preset
+    and whether it is a replay; see :mod:`.groups`), column pairs are worlds (Dist. m, Expl. %),
+    mean ± std over the seeds that finished (failed episodes are counted apart). Best exploration
+    per world in bold where two or more groups have one."""
     worlds, methods = table_rows(rows)
+    presets = sorted({str(r.get("preset") or "") for r in rows} - {""})
     out = ["# Total distance traveled vs. final exploration percentage", ""]
     out.append("Mean ± sample standard deviation over seeds; failed episodes are left out and counted "
-               "under the table. Best mean exploration per world in bold.")
+               "under the table. A row per method and preset (in brackets, with any config value that "
+               "differs from the preset's, and 'replay' for VLM answers replayed from a recorded run: a "
+               "replay is not another seed). Best mean exploration per world in bold. "
+               f"Presets: {', '.join(presets) if presets else 'not recorded'}.")
     out.append("")
     for i in range(0, len(worlds), per_table):
         chunk = worlds[i : i + per_table]
-        head = "| Method | " + " | ".join(f"{w} Dist. (m) | {w} Expl. (%)" for w in chunk) + " |"
+        head = "| Method (preset) | " + " | ".join(f"{w} Dist. (m) | {w} Expl. (%)" for w in chunk) + " |"
         sep = "|---|" + "|".join(["---:", "---:"] * len(chunk)) + "|"
         out += [head, sep]
         best: dict[str, float] = {}
         for w in chunk:
             means = []
             for m in methods:
-                v = [r["coverage"] for r in rows if r["world"] == w and r["method"] == m and r["status"] == "ok"]
+                v = [r["coverage"] for r in rows if r["world"] == w and group_of(r) == m and r["status"] == "ok"]
                 v = [x for x in v if isinstance(x, float) and math.isfinite(x)]
                 if v:
                     means.append(statistics.mean(v))
-            best[w] = max(means) if means else math.nan
+            best[w] = max(means) if len(means) > 1 else math.nan  # nothing to compare with one
         for m in methods:
             cells = []
             for w in chunk:
-                sel = [r for r in rows if r["world"] == w and r["method"] == m and r["status"] == "ok"]
+                sel = [r for r in rows if r["world"] == w and group_of(r) == m and r["status"] == "ok"]
                 d = _mean_std([r["distance_m"] for r in sel])
                 cov = [r["coverage"] for r in sel if isinstance(r["coverage"], float) and math.isfinite(r["coverage"])]
                 c = _mean_std(cov, 100.0)
@@ -138,21 +151,21 @@ def table_markdown(rows: list[dict[str, Any]], per_table: int = 3) -> str:
             out.append(f"| {m} | " + " | ".join(cells) + " |")
         out.append("")
     failed = [r for r in rows if r["status"] != "ok"]
-    n_seeds = {(r["world"], r["method"]): 0 for r in rows}
+    n_seeds = {(r["world"], group_of(r)): 0 for r in rows}
     for r in rows:
         if r["status"] == "ok":
-            n_seeds[(r["world"], r["method"])] += 1
+            n_seeds[(r["world"], group_of(r))] += 1
     counts = sorted(set(n_seeds.values()))
     out.append(f"Seeds per cell: {', '.join(map(str, counts)) if counts else '0'}. "
                f"Episodes: {len(rows)}, failed: {len(failed)}.")
     out.append("")
     out += ["## Other metrics (means over finished seeds)", ""]
-    out.append("| World | Method | ok/all | d90 (m) | d95 (m) | d99 (m) | t90 (s) | t99 (s) | decisions | "
+    out.append("| World | Method (preset) | ok/all | d90 (m) | d95 (m) | d99 (m) | t90 (s) | t99 (s) | decisions | "
                "revisited (%) | VLM calls | wall (s) | real-time x | terminations |")
     out.append("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|")
     for w in worlds:
         for m in methods:
-            sel_all = [r for r in rows if r["world"] == w and r["method"] == m]
+            sel_all = [r for r in rows if r["world"] == w and group_of(r) == m]
             if not sel_all:
                 continue
             sel = [r for r in sel_all if r["status"] == "ok"]
@@ -181,7 +194,7 @@ def table_markdown(rows: list[dict[str, Any]], per_table: int = 3) -> str:
         out += ["", "## Failed episodes", ""]
         for r in failed:
             err = str(r.get("error") or "").replace("|", "/").splitlines()
-            out.append(f"- {r['world']} / {r['method']} / seed {r['seed']}: {err[0] if err else 'no error text'}")
+            out.append(f"- {r['world']} / {group_of(r)} / seed {r['seed']}: {err[0] if err else 'no error text'}")
     return "\n".join(out) + "\n"
 
 
@@ -270,6 +283,42 @@ def copy_strips(world: str, episodes: list[Episode], figs: Path, limit: int = MA
     return out
 
 
+DRAW_ERRORS = (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile)  # damaged files of an episode
+
+
+def drawing_problem(ep: Episode) -> str:
+    """Why the episode's files cannot be drawn ('' when they can): a damaged or empty
+    episode.npz (a disk that filled up, a run killed while writing)."""
+    path = ep.path / "episode.npz"
+    if not path.exists():
+        return ""
+    try:
+        with path.open("rb") as fh, np.load(fh, allow_pickle=False) as data:
+            arrays = {k: data[k] for k in data.files}
+    except (*DRAW_ERRORS, AttributeError, TypeError) as exc:  # the last two: not an .npz archive at all
+        return f"episode.npz unreadable: {type(exc).__name__}"
+    cells = arrays.get("world_cells")
+    if cells is not None and (cells.ndim != 2 or cells.size == 0):
+        return f"episode.npz: world_cells of shape {cells.shape}"
+    for key in ("navigable", "revealed"):
+        if cells is not None and key in arrays and arrays[key].shape != cells.shape:
+            return f"episode.npz: {key} of shape {arrays[key].shape}, the world {cells.shape}"
+    return ""
+
+
+T = TypeVar("T")
+
+
+def _guarded(notes: list[str], what: str, make: Callable[[], T | None]) -> T | None:
+    """``make()``, or None with a note when an episode's files turn out damaged on the way."""
+    try:
+        return make()
+    except DRAW_ERRORS as exc:
+        notes.append(f"{what}: not drawn ({type(exc).__name__}: {exc})")
+        log.warning("%s", notes[-1])
+        return None
+
+
 CSS = """
 body{font-family:system-ui,-apple-system,Segoe UI,Roboto,sans-serif;margin:24px auto;max-width:1200px;color:#222}
 table{border-collapse:collapse;margin:8px 0 16px;font-size:13px}th,td{border:1px solid #ccc;padding:3px 7px}
@@ -294,33 +343,45 @@ def build_report(root: str | Path, out: str | Path | None = None, animate: bool 
     if not episodes:
         raise EpisodeError(f"no episode folders (with result.json) under {base}")
     rows = []
-    for ep in episodes:
+    notes: list[str] = []
+    broken: set[int] = set()
+    for k, ep in enumerate(episodes):
         row = episode_metrics(ep)
         try:
             row["folder"] = ep.path.resolve().relative_to(base.resolve()).as_posix()
         except ValueError:
             row["folder"] = str(ep.path)
+        row.update(group=group_label(ep.method, ep.result), variant=variant(ep.result), replay=is_replay(ep.result))
+        why = drawing_problem(ep)
+        if why:
+            broken.add(k)
+            notes.append(f"{row['folder']}: left out of the figures ({why})")
+            log.warning("%s", notes[-1])
+        ep.labels = {**ep.labels, "method": row["group"]}  # every figure and caption shows the group
         rows.append(row)
-    order = method_order([str(x["method"]) for x in rows])
-    rows.sort(key=lambda r: (str(r["world"]), order.index(str(r["method"])), r["seed"]))
+    order = method_order([group_of(x) for x in rows])
+    rows.sort(key=lambda r: (str(r["world"]), order.index(group_of(r)), r["seed"]))
     write_results_csv(rows, dest / "results.csv")
-    md = table_markdown(rows)
-    (dest / "table.md").write_text(md, encoding="utf-8")
+    episodes = [ep for k, ep in enumerate(episodes) if k not in broken]
     figs = dest / "figures"
     figs.mkdir(exist_ok=True)
     made: dict[str, Any] = {"results": dest / "results.csv", "table": dest / "table.md", "world_figures": {}}
     ok_rows = [r for r in rows if r["status"] == "ok"]
+    presets = ", ".join(sorted({str(r.get("preset") or "") for r in rows} - {""})) or "not recorded"
     if ok_rows:
         step(f"Figures 5 and 6 of {len(episodes)} episodes")
         made["scatter"] = scatter_figure(rows, figs / "fig5_scatter.png")
-        made["coverage"] = coverage_curves_figure(episodes, figs / "fig6_coverage.png")
+        coverage = _guarded(notes, "Figure 6", partial(coverage_curves_figure, episodes, figs / "fig6_coverage.png"))
+        if coverage is not None:
+            made["coverage"] = coverage
     worlds = sorted({e.world for e in episodes})
     anims: list[Path] = []
     for k, w in enumerate(worlds, 1):
         step(f"{w} ({k}/{len(worlds)} worlds): paths, revisits, frontier strips")
         entry: dict[str, Path | None] = {
-            "paths": paths_figure(w, episodes, figs / f"paths_{slug(w)}.png"),
-            "revisits": revisits_figure(w, episodes, figs / f"revisits_{slug(w)}.png"),
+            "paths": _guarded(notes, f"{w}: paths", partial(paths_figure, w, episodes, figs / f"paths_{slug(w)}.png")),
+            "revisits": _guarded(notes, f"{w}: revisits",
+                                 partial(revisits_figure, w, episodes, figs / f"revisits_{slug(w)}.png")),
         }
         made["world_figures"][w] = entry
         made.setdefault("strips", {})[w] = copy_strips(w, episodes, figs, max_strips)
@@ -332,13 +393,19 @@ def build_report(root: str | Path, out: str | Path | None = None, animate: bool 
                 shown = pick_episode([e for e in episodes if e.world == w and e.method == methods[0]])
                 if shown is not None:
                     step(f"{w} ({k}/{len(worlds)} worlds): animation")
-                    gif = animate_episode(shown, figs / f"anim_{slug(w)}__{slug(shown.method)}__seed{shown.seed}.gif")
+                    name = f"anim_{slug(w)}__{slug(shown.method)}__seed{shown.seed}.gif"
+                    gif = _guarded(notes, f"{w}: animation", partial(animate_episode, shown, figs / name))
                     if gif is not None:
                         anims.append(gif)
     made["animations"] = anims
+    md = table_markdown(rows)
+    if notes:
+        md += "\n## Episodes not drawn\n\n" + "\n".join(f"- {n}" for n in notes) + "\n"
+    (dest / "table.md").write_text(md, encoding="utf-8")
+    made["notes"] = notes
     step("report.html")
     html_path = dest / "report.html"
-    body = [f"<h1>vlmexplore benchmark report</h1><p class='small'>{len(episodes)} episodes under "
+    body = [f"<h1>vlmexplore benchmark report</h1><p class='small'>{len(rows)} episodes under "
             f"<code>{html.escape(str(base.resolve()))}</code>; {len(ok_rows)} ok, {len(rows) - len(ok_rows)} failed. "
             f"vlmexplore {__version__}, {time.strftime('%Y-%m-%d %H:%M')}. "
             f"<a href='{'results.csv' if dest == base else html.escape((dest / 'results.csv').as_posix())}'>results.csv</a> · "
@@ -346,18 +413,23 @@ def build_report(root: str | Path, out: str | Path | None = None, animate: bool 
     body.append(_md_table_to_html(md))
     if "scatter" in made:
         body.append("<h2>Final exploration vs. distance (Figure 5)</h2>")
-        body.append(_img(made["scatter"], dest, embed, "Final exploration % vs. total distance; marker per method, colour per world"))
+        body.append(_img(made["scatter"], dest, embed, "Final exploration % vs. total distance; marker per method and "
+                         f"preset, colour per world (presets: {presets})"))
+    if "coverage" in made:
         body.append("<h2>Exploration vs. distance over the run (Figure 6)</h2>")
-        body.append(_img(made["coverage"], dest, embed, "Exploration % vs. distance traveled, mean over seeds per method"))
+        body.append(_img(made["coverage"], dest, embed, "Exploration % vs. distance traveled, mean over seeds per method "
+                         f"and preset (presets: {presets})"))
     for w in worlds:
         entry = made["world_figures"][w]
         if entry["paths"] is None and entry["revisits"] is None:
             continue
         body.append(f"<h2>{html.escape(w)}</h2>")
         if entry["paths"] is not None:
-            body.append(_img(entry["paths"], dest, embed, f"{w}: final paths per method (Figures 7 and 9)"))
+            body.append(_img(entry["paths"], dest, embed,
+                             f"{w}: final paths per method and preset (Figures 7 and 9; presets: {presets})"))
         if entry["revisits"] is not None:
-            body.append(_img(entry["revisits"], dest, embed, f"{w}: path revisit histograms (Figures 8 and 10)"))
+            body.append(_img(entry["revisits"], dest, embed,
+                             f"{w}: path revisit histograms per method and preset (Figures 8 and 10; presets: {presets})"))
         for gif in anims:
             if gif.name.startswith(f"anim_{slug(w)}__"):
                 body.append(_img(gif, dest, embed, f"{w}: animation of {gif.stem[5:]}"))
@@ -369,6 +441,6 @@ def build_report(root: str | Path, out: str | Path | None = None, animate: bool 
            f"<style>{CSS}</style></head><body>\n" + "\n".join(body) + "\n</body></html>\n")
     atomic_write(html_path, doc)
     made["html"] = html_path
-    made["episodes"] = len(episodes)
+    made["episodes"] = len(rows)
     made["seconds"] = time.perf_counter() - t0
     return made

@@ -42,6 +42,8 @@ class EpisodeRecorder:
     frontiers: list[Frontier] = field(default_factory=list)  # the last candidates (drawn on map.png)
     decision_points: list[tuple[float, float]] = field(default_factory=list)
     blacklist: list[tuple[float, float]] = field(default_factory=list)
+    goals_reached: list[tuple[float, float]] = field(default_factory=list)  # from "nav" events (map.png)
+    goals_failed: list[tuple[float, float]] = field(default_factory=list)
     goal: tuple[float, float] | None = None
     vlm: VlmTotals = field(default_factory=VlmTotals)
     extra: dict[str, Any] = field(default_factory=dict)  # method-specific numbers for result.json
@@ -68,6 +70,9 @@ class EpisodeRecorder:
 
     def event(self, entry: dict[str, Any]) -> None:
         """A line in decisions.jsonl that is not a decision (a fault, a backtrack, a blacklist)."""
+        goal = entry.get("goal")
+        if entry.get("event") == "nav" and isinstance(goal, (list, tuple)) and len(goal) == 2:
+            (self.goals_reached if entry.get("success") else self.goals_failed).append((float(goal[0]), float(goal[1])))
         if self._fh is not None:
             self._fh.write(json.dumps(redact(jsonable(entry), self.secrets)) + "\n")
             self._fh.flush()

@@ -75,7 +75,7 @@ class EpisodeWriter:
 
         xy = np.asarray([(r[1], r[2]) for r in rows], dtype=float).reshape(-1, 2)
         img = final_map(grid, pose, xy, rec.scan_points, rec.frontiers, rec.decision_points, rec.blacklist,
-                        max_px=1024)
+                        max_px=1024, reached=rec.goals_reached, failed=rec.goals_failed)
         self._write("map.png", encode_png(img))
 
     def result(self, result: dict[str, Any]) -> None:
