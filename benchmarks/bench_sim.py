@@ -1,13 +1,15 @@
 """Speed of the simulator: one sensing step, a 640 x 480 render, a 360-degree spin.
 
-    python benchmarks/bench_sim.py [--repeat N]
+    python benchmarks/bench_sim.py [--repeat N] [--world NAME]
 
 Prints medians (milliseconds) of the NumPy code and of the compiled kernels (numba, see
 ``util/jit.py``), measured one after the other on the same robot, with the project's speed
 targets next to them: each figure is the lowest
 of five block medians, so that other work on a shared machine inflates it less. The world is a
 25 x 25 m office at 0.05 m (``generated:office:1:25x25`` from the catalogue when it exists,
-else a room-and-corridor building drawn here with NumPy).
+else a room-and-corridor building drawn here with NumPy), or ``--world`` (any name or file the
+catalogue loads: a real map, whose camera also sorts clutter, walls and doors). The camera's
+setup (once per episode) is printed with the world.
 """
 
 from __future__ import annotations
@@ -49,11 +51,11 @@ def office_world(size_m: float = 25.0, res: float = 0.05) -> World:
     return World("bench-office", cells, res, (0.0, 0.0, 0.0))
 
 
-def load() -> World:
+def load(name: str = "generated:office:1:25x25") -> World:
     try:
         from vlmexplore.worlds.catalogue import load_world  # type: ignore[import-not-found]
 
-        return load_world("generated:office:1:25x25")  # type: ignore[no-any-return]
+        return load_world(name)  # type: ignore[no-any-return]
     except Exception:
         return office_world()
 
@@ -75,8 +77,9 @@ def median_ms(fn, repeat: int, blocks: int = 5) -> float:  # type: ignore[no-unt
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--repeat", type=int, default=200)
+    ap.add_argument("--world", default="generated:office:1:25x25")
     args = ap.parse_args()
-    world = load()
+    world = load(args.world)
     cfg = Config()
     free = np.argwhere(world.cells == 0)
     t0 = time.perf_counter()
@@ -121,7 +124,12 @@ def main() -> None:
         s = robot.depth.cast(x, y, 0.0, rng)
         out["map"] = median_ms(lambda: robot.mapper.update(s), args.repeat)
         out["cov"] = median_ms(lambda: robot.coverage_tracker.update(*next(it)), args.repeat)
-        robot.render(x, y, 0.0)  # build the renderer once
+        from vlmexplore.sim.render import Renderer
+
+        t_build = time.perf_counter()
+        Renderer(robot.geom, cfg.sim)
+        out["render_setup"] = 1000.0 * (time.perf_counter() - t_build)  # once per episode
+        robot.render(x, y, 0.0)  # build the robot's renderer once
         out["render"] = median_ms(lambda: robot.render(*next(it)), max(20, args.repeat // 4))
 
         def spin() -> None:
@@ -140,7 +148,7 @@ def main() -> None:
             ("drive", "sensing step while driving", "<= 1 ms", "poses 0.05 m apart"),
             ("scan", "  depth scan (160 beams)", "", ""), ("map", "  mapper update", "", ""),
             ("cov", "  coverage update (5 m, 360 deg)", "", ""), ("render", "render 640x480", "<= 20 ms", ""),
-            ("spin", "360 deg spin (9 x 40 deg)", "", "")]
+            ("spin", "360 deg spin (9 x 40 deg)", "", ""), ("render_setup", "camera setup (once per episode)", "", "")]
     print(f"{'measure':34s} {'NumPy':>10s} {'compiled':>10s} {'ratio':>6s} {'target':>9s}")
     for key, label, target, note in rows:
         f = f"{fast[key]:7.3f} ms" if fast else f"{'off':>10s}"

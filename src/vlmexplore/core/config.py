@@ -217,7 +217,7 @@ class VlmConfig:
     on_error: OnError = "fallback"  # a question that fails for good: "fallback" selector, or "stop" the episode
     temperature: float | None = num(0.0, 0.0, 2.0)  # None: not sent, the SDK's default applies (paper code)
     max_output_tokens: int = num(8192, 1, 1000000)  # includes thinking tokens (gemini-2.5-pro thinks before answering)
-    prompt: str = "paper_code"  # a shipped prompt ("paper_code", "paper_text") or a file path
+    prompt: str = "paper_code"  # a shipped prompt ("paper_code": the code's rules, paraphrased; "paper_text") or a file path
     parser: ReplyParser = "forgiving"  # "forgiving" (number dressed in markup, prefix words) or "strict": int(first line)
     keep_images_turns: int = num(3, 0, 1000)  # older turns keep their text, drop their images
     corrective_turn: bool = True  # one corrective turn on an invalid reply (paper: no)

@@ -191,7 +191,7 @@ def _ceiling(kind: str) -> tuple[np.ndarray, np.ndarray]:
         pat[(xx % 30 < 1) | (yy % 30 < 1)] = 1
         pat[(xx // 30 == 1) & (yy // 30 == 2) & (xx % 30 > 3) & (yy % 30 > 3)] = 2
     elif kind == "concrete":
-        pal[0], pal[1] = (168, 166, 162), (158, 156, 152)
+        pal[0], pal[1] = (166, 164, 160), (160, 158, 154)
         pat[:] = _noise((n, n), 23, 2, 12)
     elif kind == "sky":
         pal[0] = (196, 214, 232)

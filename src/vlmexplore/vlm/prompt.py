@@ -4,11 +4,15 @@ Parts (in the order the paper's code sends them): the text prompt, the annotated
 occupancy map.", then for each frontier i its image and "Image for Frontier i.". The text is
 ``vlm.prompt``: a prompt shipped in ``prompts/`` by name, or a file path, which replaces it whole:
 
-- ``paper_code`` (both presets): the prompt of the authors' code, which produced the paper's
-  results: the printed prompt plus three rules (finish the current area first, "similar to
-  depth-first search"; avoid frontiers near pitch-black areas, which cannot be traversed; the robot
-  cannot climb stairs) and the number alone on the first line;
+- ``paper_code`` (both presets): a paraphrase of the prompt of the authors' code (which produced
+  the paper's results; its exact text is not shipped here) with the same rules: the printed prompt
+  plus finish the current area first ("similar to depth-first search"), avoid frontiers near
+  pitch-black areas (they cannot be traversed), the robot cannot climb stairs, and the number alone
+  on the first line. Its wording differs from the code's; docs/PARAMETERS.md lists how;
 - ``paper_text``: the prompt printed in the paper (Section III-C), word for word.
+
+For another wording (the code's own, a translation, a rule more or less), put the text in a file and
+set ``vlm.prompt`` to its path.
 
 Images go as PNG, their longest side bounded by ``vlm.map_image_px`` / ``vlm.frontier_image_px``
 (0: as captured).
