@@ -30,6 +30,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.axes import Axes  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
+from matplotlib.legend import Legend  # noqa: E402
 
 from vlmexplore.draw import colours as C  # noqa: E402
 from vlmexplore.draw.legend import mpl_handles  # noqa: E402
@@ -68,7 +69,8 @@ def _colours(n: int) -> list[Any]:
 def _save(fig: Figure, path: Path) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
-    fig.savefig(tmp, dpi=DPI, bbox_inches="tight")
+    legends = [c for ax in fig.axes for c in ax.get_children() if isinstance(c, Legend)] + list(fig.legends)
+    fig.savefig(tmp, dpi=DPI, bbox_inches="tight", bbox_extra_artists=legends)  # every legend inside
     plt.close(fig)
     tmp.replace(path)
     return path
