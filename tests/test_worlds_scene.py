@@ -73,3 +73,16 @@ def test_corridors_and_rooms_by_shape() -> None:
     hall = np.zeros((400, 400), dtype=np.int32)
     hall[5:395, 5:395] = 1  # 19.5 m square
     assert space_kinds(hall, 0.05) == ("hall", {1: "storage"})
+
+
+def test_a_speck_in_a_doorway_does_not_hide_the_door() -> None:
+    world = load_world("generated:apartment:5:12x10:bare")
+    plain = dataclasses.replace(cells_only(world), cells=world.cells.copy())
+    door = world.doors[0]
+    x0, y0, x1, y1 = door
+    r, c = plain.world_to_cell((x0 + x1) / 2, (y0 + y1) / 2)
+    plain.cells[r, c] = WALL  # scan noise in the opening
+    occ = classify_occupied(plain, 0.04, 0.7)
+    assert occ.clutter[r, c]
+    found = find_doors(plain, occ.wall_ids > 0, occ.wall_ids, 0.7, 1.2)
+    assert centre_in(door, found)

@@ -138,8 +138,10 @@ def _doors_along_rows(walls: np.ndarray, wall_ids: np.ndarray, free: np.ndarray,
 
 def find_doors(world: World, walls: np.ndarray, wall_ids: np.ndarray, min_width_m: float,
                max_width_m: float) -> tuple[tuple[float, float, float, float], ...]:
-    """Door openings of the map, as (x0, y0, x1, y1) rectangles through the wall (see the module)."""
-    free = world.cells == FREE
+    """Door openings of the map, as (x0, y0, x1, y1) rectangles through the wall (see the module).
+    ``walls``: the occupied cells that are walls; the others (clutter: a speck in a doorway) count
+    as free here."""
+    free = (world.cells == FREE) | ((world.cells == WALL) & ~walls)
     res, ox, oy = world.resolution, world.origin[0], world.origin[1]
     rects = []
     for r0, r1, c0, c1 in _doors_along_rows(walls, wall_ids, free, res, min_width_m, max_width_m):
