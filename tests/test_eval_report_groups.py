@@ -120,3 +120,10 @@ def test_figure_5_spans_at_least_ten_points(values: list[float]) -> None:
     assert hi - lo >= 10.0 - 1e-9 and 0.0 <= lo and hi <= 102.0
     assert lo <= min(values) and max(values) <= hi
     assert np.isclose(hi - lo, 10.0) or values == [20.0, 90.0]
+
+
+def test_a_contender_label_does_not_repeat_its_model() -> None:
+    res = {"preset": "default", "selector": "vlm", "method": "frontier",
+           "config": {"preset": "default", "vlm": {"provider": "openai", "model": "gpt-4o", "temperature": 0.5}}}
+    assert group_label("vlm:openai:gpt-4o", res) == "vlm:openai:gpt-4o (default, vlm.temperature=0.5)"
+    assert group_label("vlm", res) == "vlm (default, vlm.model=gpt-4o vlm.provider=openai vlm.temperature=0.5)"

@@ -71,9 +71,12 @@ def variant(result: dict[str, Any]) -> str:
 
 
 def group_label(method: str, result: dict[str, Any]) -> str:
-    """``nearest (default)``, ``vlm (paper, replay)``, ``nearest (default, loop.final_sweep=False)``."""
-    parts = [str(result.get("preset") or (result.get("config") or {}).get("preset") or "")]
-    parts.append(variant(result))
+    """``nearest (default)``, ``vlm (paper, replay)``, ``nearest (default, loop.final_sweep=False)``;
+    ``method`` is the episode's method label (the selector for the paper's loop, the bench's label)."""
+    cfg = result.get("config")
+    parts = [str(result.get("preset") or (cfg.get("preset") if isinstance(cfg, dict) else "") or "")]
+    # a value the method's label already names (a bench contender "vlm:openai:gpt-4o") is not repeated
+    parts.append(" ".join(kv for kv in variant(result).split() if kv.split("=", 1)[1] not in method))
     if is_replay(result):
         parts.append("replay")
     extra = ", ".join(p for p in parts if p)
