@@ -8,6 +8,7 @@
 - :mod:`.map_server`, :mod:`.houseexpo`, :mod:`.generator`: the three formats registered today.
 - :mod:`.start`, :mod:`.resample`, :mod:`.render`: start poses, resampling to the simulator's
   cell, the picture of a world.
+- :mod:`.scene`: what a map's occupied cells are for the camera (clutter, walls, doors, corridors).
 
 Adding a world format
 ---------------------
