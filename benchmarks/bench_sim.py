@@ -148,7 +148,7 @@ def main() -> None:
             ("drive", "sensing step while driving", "<= 1 ms", "poses 0.05 m apart"),
             ("scan", "  depth scan (160 beams)", "", ""), ("map", "  mapper update", "", ""),
             ("cov", "  coverage update (5 m, 360 deg)", "", ""), ("render", "render 640x480", "<= 20 ms", ""),
-            ("spin", "360 deg spin (9 x 40 deg)", "", ""), ("render_setup", "camera setup (once per episode)", "", "")]
+            ("spin", "360 deg spin (9 x 40 deg)", "", ""), ("render_setup", "camera setup (once per episode)", "", "2nd: warm caches")]
     print(f"{'measure':34s} {'NumPy':>10s} {'compiled':>10s} {'ratio':>6s} {'target':>9s}")
     for key, label, target, note in rows:
         f = f"{fast[key]:7.3f} ms" if fast else f"{'off':>10s}"
