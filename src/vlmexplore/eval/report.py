@@ -306,6 +306,27 @@ def drawing_problem(ep: Episode) -> str:
     return ""
 
 
+def _add_group(row: dict[str, Any], ep: Episode, notes: list[str], undrawable: set[Path]) -> None:
+    """The row's group columns (:mod:`.groups`); an episode whose files cannot be drawn is noted."""
+    row.update(group=group_label(ep.method, ep.result), variant=variant(ep.result), replay=is_replay(ep.result))
+    why = drawing_problem(ep)
+    if why:
+        undrawable.add(ep.path)
+        notes.append(f"{row['folder']}: left out of the figures ({why})")
+        log.warning("%s", notes[-1])
+
+
+def _shown_as_groups(episodes: list[Episode], undrawable: set[Path]) -> list[Episode]:
+    """The episodes the figures draw, each labelled with its group, so that every figure, legend
+    and caption shows the method with its preset (and config differences, replay)."""
+    out = []
+    for ep in episodes:
+        if ep.path not in undrawable:
+            ep.labels = {**ep.labels, "method": group_label(ep.method, ep.result)}
+            out.append(ep)
+    return out
+
+
 T = TypeVar("T")
 
 
@@ -342,31 +363,27 @@ def build_report(root: str | Path, out: str | Path | None = None, animate: bool 
     episodes = collect(base)
     if not episodes:
         raise EpisodeError(f"no episode folders (with result.json) under {base}")
+    notes: list[str] = []  # what could not be drawn, and why
+    undrawable: set[Path] = set()
     rows = []
-    notes: list[str] = []
-    broken: set[int] = set()
-    for k, ep in enumerate(episodes):
+    for ep in episodes:
         row = episode_metrics(ep)
         try:
             row["folder"] = ep.path.resolve().relative_to(base.resolve()).as_posix()
         except ValueError:
             row["folder"] = str(ep.path)
-        row.update(group=group_label(ep.method, ep.result), variant=variant(ep.result), replay=is_replay(ep.result))
-        why = drawing_problem(ep)
-        if why:
-            broken.add(k)
-            notes.append(f"{row['folder']}: left out of the figures ({why})")
-            log.warning("%s", notes[-1])
-        ep.labels = {**ep.labels, "method": row["group"]}  # every figure and caption shows the group
+        _add_group(row, ep, notes, undrawable)
         rows.append(row)
-    order = method_order([group_of(x) for x in rows])
-    rows.sort(key=lambda r: (str(r["world"]), order.index(group_of(r)), r["seed"]))
+    order = method_order([str(x["method"]) for x in rows])
+    rows.sort(key=lambda r: (str(r["world"]), order.index(str(r["method"])), r["seed"]))
     write_results_csv(rows, dest / "results.csv")
-    episodes = [ep for k, ep in enumerate(episodes) if k not in broken]
+    md = table_markdown(rows)
+    (dest / "table.md").write_text(md, encoding="utf-8")
     figs = dest / "figures"
     figs.mkdir(exist_ok=True)
     made: dict[str, Any] = {"results": dest / "results.csv", "table": dest / "table.md", "world_figures": {}}
     ok_rows = [r for r in rows if r["status"] == "ok"]
+    episodes = _shown_as_groups(episodes, undrawable)
     presets = ", ".join(sorted({str(r.get("preset") or "") for r in rows} - {""})) or "not recorded"
     if ok_rows:
         step(f"Figures 5 and 6 of {len(episodes)} episodes")
@@ -398,10 +415,9 @@ def build_report(root: str | Path, out: str | Path | None = None, animate: bool 
                     if gif is not None:
                         anims.append(gif)
     made["animations"] = anims
-    md = table_markdown(rows)
     if notes:
         md += "\n## Episodes not drawn\n\n" + "\n".join(f"- {n}" for n in notes) + "\n"
-    (dest / "table.md").write_text(md, encoding="utf-8")
+        (dest / "table.md").write_text(md, encoding="utf-8")
     made["notes"] = notes
     step("report.html")
     html_path = dest / "report.html"
