@@ -241,9 +241,8 @@ class Renderer:
                 named[rid] = True
         free = world.cells == 0
         unnamed = np.where(free & ~named[region_of], region_of, 0)
-        self.building = ""
         if unnamed.any():  # regions without a name: a corridor or a room of the map's building, by shape
-            self.building, by_shape = space_kinds(unnamed, self.res)
+            _, by_shape = space_kinds(unnamed, self.res)
             for rid, kind in by_shape.items():
                 kinds[rid] = kind
         dark_region = np.zeros(n_regions, dtype=bool)
