@@ -118,6 +118,12 @@ class SimConfig:
     trajectory_log_every_m: float = num(0.05, 0.005, 10.0)
     render_range_m: float = num(30.0, 1.0, 1000.0)  # RGB render: walls farther than this are not drawn (fog)
     render_fog_m: float = num(12.0, 0.1, 1000.0)  # RGB render: fog distance scale (colour fades as exp(-d / fog))
+    # RGB render, what the camera shows (sim/render.py, worlds/scene.py):
+    render_dark_brightness: float = num(0.3, 0.0, 1.0)  # unlit rooms: this share of the lit brightness near the robot (a headlight)
+    render_clutter_max_area_m2: float = num(0.04, 0.0, 10.0)  # maps: occupied blobs up to this area (chair, table legs) are low objects
+    render_clutter_height_m: float = num(0.7, 0.05, 5.0)  # their height (a table top)
+    render_door_min_width_m: float = num(0.7, 0.1, 5.0)  # maps: openings this wide to ...
+    render_door_max_width_m: float = num(1.2, 0.1, 5.0)  # ... this wide through a wall get a door frame and lintel
 
 
 @dataclass
@@ -210,7 +216,7 @@ class VlmConfig:
     on_error: OnError = "fallback"  # a question that fails for good: "fallback" selector, or "stop" the episode
     temperature: float | None = num(0.0, 0.0, 2.0)  # None: not sent, the SDK's default applies (paper code)
     max_output_tokens: int = num(8192, 1, 1000000)  # includes thinking tokens (gemini-2.5-pro thinks before answering)
-    prompt: str = "paper_code"  # a shipped prompt ("paper_code", "paper_text") or a file path
+    prompt: str = "paper_code"  # a shipped prompt ("paper_code": the code's rules, paraphrased; "paper_text") or a file path
     parser: ReplyParser = "forgiving"  # "forgiving" (number dressed in markup, prefix words) or "strict": int(first line)
     keep_images_turns: int = num(3, 0, 1000)  # older turns keep their text, drop their images
     corrective_turn: bool = True  # one corrective turn on an invalid reply (paper: no)
@@ -225,6 +231,7 @@ class VlmConfig:
     # The map sent to the model (draw/annotate.py).
     map_orientation: MapOrientation = "north_up"  # "north_up" (+y up) or "code": the paper code's flip, a 180-degree turn
     map_scale: MapScale = "fit"  # "fit": longest side map_image_px, 20 px digits; "native": 1 px per cell, 0.4 font (code)
+    map_native_scale: int = num(1, 1, 8)  # "native": the finished picture enlarged this many times, the same marks
     map_show_memory: bool = False  # draw decision-point rings and blacklist crosses (the paper's model had none)
 
 
