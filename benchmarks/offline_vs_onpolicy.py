@@ -41,6 +41,14 @@ def _commit() -> str:
         return "unknown"
 
 
+def _shown(path: Path) -> str:
+    """A path as the repository names it (never this machine's own folders)."""
+    try:
+        return path.resolve().relative_to(HERE.parent).as_posix()
+    except ValueError:
+        return path.name
+
+
 def offline(set_path: Path) -> dict[str, dict[str, dict[str, float]]]:
     """world label -> selector -> {per_decision, per_episode, decisions, episodes}."""
     ds = read_set(set_path)
@@ -90,7 +98,7 @@ def main() -> int:
         f"- vlmexplore {__version__}, commit {_commit()}, Python {sys.version.split()[0]}",
         f"- offline: the decision set `{Path(args.set).name}` (scored decisions only); `random` is the expected "
         "regret over the candidates shown, `rollout` 0 by construction",
-        f"- on-policy: `{args.paired}/paired.csv` (paired to `nearest`, per world; see its paired.md)",
+        f"- on-policy: `{_shown(Path(args.paired))}/paired.csv` (paired to `nearest`, per world; see its paired.md)",
         "",
         "| world | selector | offline: decisions (episodes) | mean regret per decision (m) | summed per episode (m) "
         "| summed, minus nearest's (m) | on-policy to 99 %: minus nearest (m) [95 % CI] | to 95 % (m) |",

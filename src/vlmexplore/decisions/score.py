@@ -348,12 +348,30 @@ def _row(d: Decision, offered: list[int], order: list[int], choice: Choice) -> d
     }
 
 
+def replay_root(replay_dir: Path) -> Path:
+    """The contender folder a replay reads: ``replay_dir`` itself when it holds a ``key.json``,
+    else its one VLM contender folder."""
+    if (replay_dir / KEY_FILE).is_file():
+        return replay_dir
+    found = []
+    for key_file in sorted(replay_dir.glob(f"*/{KEY_FILE}")):
+        try:
+            key = json.loads(key_file.read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            continue
+        if isinstance(key, dict) and key.get("selector") == "vlm":
+            found.append(key_file.parent)
+    if len(found) != 1:
+        what = "no VLM contender" if not found else f"{len(found)} VLM contenders ({', '.join(p.name for p in found)})"
+        raise UserError(f"--vlm-replay {replay_dir}: holds {what}; give the contender's folder itself")
+    return found[0]
+
+
 def replay_path(replay_dir: Path, folder_name: str, unit: str) -> Path:
-    """The record of one chat of an earlier score output (``<out>/<contender>/x/<unit>``), checked
-    to lie inside it."""
-    root = replay_dir / folder_name if (replay_dir / folder_name / KEY_FILE).exists() else replay_dir
-    safe = UntrustedFolder(root, f"replay folder {replay_dir}", UserError)
-    return safe.path(f"x/{unit}", "record")
+    """The record of one chat of an earlier score output (``<contender>/x/<unit>``), checked to lie
+    inside it."""
+    root = replay_root(replay_dir)
+    return UntrustedFolder(root, f"replay folder {root}", UserError).path(f"x/{unit}", "record")
 
 
 # ---- summaries ---------------------------------------------------------------------------------
