@@ -266,7 +266,7 @@ def score_contender(ds: DecisionSet, c: Contender, out: Path, chat: str = "fresh
     todo = [u for u in units if not all(d.id in done for d in u)]
     atomic_write(rows_path, "".join(json.dumps(r) + "\n" for r in kept))
     secrets = env_secrets() + url_secrets(cfg.vlm.base_url)
-    needs_images = c.selector == "vlm" and not c.replay_dir and ds.images == "render"
+    needs_images = c.selector == "vlm" and ds.images == "render"
     views: dict[str, Any] = {}
     bar = _Progress(sum(len(u) for u in todo), c.label, progress)
     rows = list(kept)
