@@ -365,8 +365,8 @@ def read_set(path: str | Path) -> DecisionSet:
         decisions.append(d)
     if not decisions:
         raise folder.fail(f"{MANIFEST} holds no decisions")
-    for e in eps.values():
-        folder.check_file(e.blob, MAX_BLOB_BYTES, "blob")
+    for e in eps.values():  # every blob decompresses to exactly its stated length (about 0.5 s for 100 MB)
+        folder.read_lzma(e.blob, MAX_BLOB_BYTES, e.blob_bytes, "blob")
     return DecisionSet(root, header, decisions, eps, folder, content_hash(folder, header, eps))
 
 
