@@ -32,7 +32,8 @@ def test_a_copy_that_stops_short_pays_a_penalty_instead_of_winning() -> None:
     full = _cont(1, [(0.0, 0.5), (4.0, 0.8), (15.0, 0.99)])
     level, costs = rollout_costs([short, full], 0.99)
     assert level == pytest.approx(0.99)
-    assert costs[1] == 15.0 and costs[0] == 3.0 + 15.0 and costs[0] > costs[1]
+    # The failure rule (util.stats.FAILURE_RULE): 1.5 x the largest distance of the decision's copies.
+    assert costs[1] == 15.0 and costs[0] == pytest.approx(1.5 * 15.0) and costs[0] > costs[1]
 
 
 def test_distance_to_is_the_first_crossing() -> None:

@@ -175,8 +175,6 @@ def cmd_score(args: argparse.Namespace) -> int:
     path = Path(args.set) if args.set else builtin_set()
     contenders = contenders_from(args)
     stale = stale_note(read_set(path))  # a broken set is one line before anything is written
-    if stale:
-        print(stale, file=sys.stderr)
     out = Path(args.out) if args.out else Path("runs") / "decisions-score"
     check_out_dir(out, force=True)
     check_providers(path, contenders)
@@ -186,5 +184,7 @@ def cmd_score(args: argparse.Namespace) -> int:
     print(f"{summary['scored']}, from {summary['episodes']} episodes of {path}; "
           f"{'a fresh chat per decision' if args.chat == 'fresh' else 'one chat per episode'}.")
     print(NOTE + ".")
+    if stale:
+        print(stale + ".")
     print(f"-> {out}", file=sys.stderr)
     return 0

@@ -540,5 +540,6 @@ def write_summary(ds: DecisionSet, out: Path, chat: str, seed: int, shuffle_seed
                "best_within_m": BEST_WITHIN_M, "scored": scored_line,
                "contenders": summaries, "references": refs}
     atomic_write(out / "summary.json", json.dumps(jsonable(summary), indent=1))
-    atomic_write(out / "table.md", table(summaries + refs) + "\n\n" + scored_line + ".\n" + NOTE + ".\n")
+    atomic_write(out / "table.md", table(summaries + refs) + "\n\n" + scored_line + ".\n" + NOTE + ".\n"
+                 + (summary["stale"] + ".\n" if summary["stale"] else ""))
     return summary
