@@ -6,6 +6,7 @@ import argparse
 import os
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from vlmexplore.commands.args import (
     add_config_args,
@@ -15,8 +16,11 @@ from vlmexplore.commands.args import (
     unused_vlm_flags,
 )
 from vlmexplore.core.errors import UserError
-from vlmexplore.eval.executors import DEFAULT_RUNNER
+from vlmexplore.util import signals
 from vlmexplore.util.text import shorten
+
+if TYPE_CHECKING:
+    from vlmexplore.eval.bench import BenchPlan
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -48,7 +52,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     b.add_argument("--no-animation", action="store_true", help="report without the GIFs")
     b.add_argument("--embed", action="store_true", help="inline every image in report.html (one self-contained file)")
     b.add_argument("-q", "--quiet", action="store_true", help="no progress bar or progress lines")
-    b.add_argument("--runner", default=DEFAULT_RUNNER, help=argparse.SUPPRESS)
+    b.add_argument("--runner", default=None, help=argparse.SUPPRESS)  # None: the package's episode runner
     b.set_defaults(func=_bench)
 
     r = subparsers.add_parser(
@@ -82,6 +86,7 @@ def _write_report(root: Path, out: Path | None, animate: bool, embed: bool, prog
 
 def _bench(args: argparse.Namespace) -> int:
     from vlmexplore.eval.bench import plan_bench, run_bench
+    from vlmexplore.eval.executors import DEFAULT_RUNNER
 
     if args.workers is not None and args.workers < 1:
         raise UserError("--workers must be at least 1")
@@ -91,12 +96,17 @@ def _bench(args: argparse.Namespace) -> int:
                                          "add vlm to --methods or drop them"))
     plan = plan_bench(
         args.worlds, args.methods, args.seeds, args.out, preset=args.preset, config_file=args.config_file,
-        overrides=config_overrides(args), max_distance=args.max_distance, retry_failed=args.retry_failed, runner=args.runner,
+        overrides=config_overrides(args), max_distance=args.max_distance, retry_failed=args.retry_failed,
+        runner=args.runner or DEFAULT_RUNNER,
         random_start=args.random_start, force=args.force,
     )
     address = args.ray_address or os.environ.get("RAY_ADDRESS") or None
-    stats = run_bench(plan, workers=args.workers, executor=args.executor, ray_address=address,
-                      progress=not args.quiet)
+    try:
+        stats = run_bench(plan, workers=args.workers, executor=args.executor, ray_address=address,
+                          progress=not args.quiet)
+    except KeyboardInterrupt:  # Ctrl-C, SIGTERM or SIGHUP (see vlmexplore.util.signals)
+        print(interrupted_line(plan), file=sys.stderr)
+        return signals.exit_status()
     for line in stats["failures"][:10]:
         print(f"failed: {line}", file=sys.stderr)
     tail = ""
@@ -106,6 +116,19 @@ def _bench(args: argparse.Namespace) -> int:
     print(f"bench: {stats['total']} episodes ({stats['skipped']} already done, {stats['ok']} ok, "
           f"{stats['failed']} failed) in {stats['seconds']:.1f} s on {stats['workers']} workers{tail}")
     return 1 if stats["failed"] else 0
+
+
+def interrupted_line(plan: BenchPlan) -> str:
+    """What an interrupted bench kept and how to go on: finished episodes stay, the ones that were
+    running are run again by the same command."""
+    from vlmexplore.eval.executors import is_done
+
+    kept = len(plan.skipped) + sum(is_done(plan.out / t.key) for t in plan.tasks)
+    how = signals.received_name() or "interrupted"
+    return (f"bench: stopped ({how}) with {kept} of {plan.total} episodes finished and kept in {plan.out}; the "
+            f"episodes that were running are dropped and no report was written. Run the same command again to "
+            f"resume (finished episodes are skipped), or 'vlmexplore report {plan.out}' for a report of what "
+            f"was kept")
 
 
 def _report(args: argparse.Namespace) -> int:

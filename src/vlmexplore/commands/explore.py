@@ -20,10 +20,13 @@ from vlmexplore.core.errors import UserError
 from vlmexplore.runner.outdir import check_out_dir, removed_on_user_error
 from vlmexplore.runner.registry import METHODS, SELECTORS
 from vlmexplore.runner.terminations import ERROR, INTERRUPTED, VLM_ERROR
+from vlmexplore.util import signals
 
 
 def add_episode_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--world", default="office", help="catalogue name or map file (.yaml map_server, .json HouseExpo)")
+    p.add_argument("--world", default="office",
+                   help="catalogue name ('vlmexplore worlds list'), generated:STYLE[:SEED[:WxH]] (a generated "
+                   "building, e.g. generated:office:7:25x18), or a map file (.yaml map_server, .json HouseExpo)")
     p.add_argument("--method", default="frontier", choices=sorted(METHODS),
                    help="exploration method (frontier = the paper's loop, which takes --selector)")
     p.add_argument("--selector", default=None, choices=sorted(SELECTORS),
@@ -66,14 +69,14 @@ def cmd_explore(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else default_run_dir(args.world, args.method, args.selector, args.seed)
     check_out_dir(out, flag="--out", force=args.force, kind="episode")
     with removed_on_user_error(out):  # a mistake found once the folder was made leaves none behind
-        result = run_episode(spec, out, progress=not args.quiet)
+        result = run_episode(spec, out, progress=not args.quiet, replace=args.force)
     print(summary_line(result) + f" -> {out}")
     termination = result["termination"]
     if termination in (ERROR, VLM_ERROR):
         what = "error during the episode" if termination == ERROR else "the VLM failed"
         print(f"vlmexplore: {what}: {result['error']} (partial results in {out})", file=sys.stderr)
         return 1
-    return 130 if termination == INTERRUPTED else 0
+    return signals.exit_status() if termination == INTERRUPTED else 0  # 130 for Ctrl-C, 143 for SIGTERM
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -85,6 +88,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     add_episode_args(p)
     p.add_argument("--out", default=None, help="episode folder (default: a new folder under runs/)")
     p.add_argument("--force", action="store_true",
-                   help="write into an --out folder that already holds an episode or other files")
-    p.add_argument("--quiet", action="store_true", help="no progress bar or progress lines")
+                   help="write into an --out folder that already holds an episode or other files (the files "
+                   "an earlier episode wrote there are removed first; other files are kept)")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress bar or progress lines")
     p.set_defaults(func=cmd_explore)

@@ -11,6 +11,8 @@ from collections.abc import Sequence
 
 from vlmexplore import __version__
 from vlmexplore.core.errors import UserError
+from vlmexplore.util import signals
+from vlmexplore.util.atomic import storage_failure
 from vlmexplore.util.cli import CliParser
 
 # Modules that add sub-commands: each defines register(subparsers) and sets ``func`` on its parser.
@@ -46,13 +48,21 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return 2
     try:
-        return int(args.func(args) or 0)
+        with signals.stop_signals():  # SIGTERM and SIGHUP end a command as Ctrl-C does
+            return int(args.func(args) or 0)
     except UserError as exc:
         print(f"vlmexplore: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print("vlmexplore: interrupted", file=sys.stderr)
-        return 130
+        name = signals.received_name()
+        print(f"vlmexplore: interrupted{f' ({name})' if name else ''}", file=sys.stderr)
+        return signals.exit_status()
+    except OSError as exc:
+        line = storage_failure(exc)  # a full or read-only disk: one line naming the file
+        if line is None:
+            raise
+        print(f"vlmexplore: error: {line}", file=sys.stderr)
+        return 1
     except BrokenPipeError:  # output piped into `head` and the like
         try:
             sys.stdout = open(os.devnull, "w")  # noqa: SIM115 - silence the flush at exit

@@ -1,18 +1,22 @@
-"""``vlmexplore worlds list`` and ``vlmexplore worlds show NAME|PATH``."""
+"""``vlmexplore worlds list`` and ``vlmexplore worlds show NAME|PATH``.
+
+The world modules (NumPy, Pillow, OpenCV, the generator) are imported when a sub-command runs, not
+when the parser is built: every ``vlmexplore`` command builds this parser, and most never load a
+world here.
+"""
 
 from __future__ import annotations
 
 import argparse
 import json
 import math
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import numpy as np
+from vlmexplore.worlds.label import world_label
 
-from vlmexplore.worlds.catalogue import default_world_name, list_worlds, load_world
-from vlmexplore.worlds.render import save_png, world_image
-from vlmexplore.worlds.start import DEFAULT_ROBOT_RADIUS_M, parse_start, validate_start
-from vlmexplore.worlds.world import FREE, OUT_OF_BOUNDS, WALL, World, WorldError
+if TYPE_CHECKING:
+    from vlmexplore.worlds.world import World
+
 
 
 def register(subparsers: Any) -> None:
@@ -31,8 +35,9 @@ def register(subparsers: Any) -> None:
     p_show.add_argument(
         "world",
         nargs="?",
-        default=default_world_name(),
-        help=f"a catalogue name, generated:STYLE:SEED[:WxH], or a .yaml/.json path (default {default_world_name()})",
+        default=None,
+        help="a catalogue name, generated:STYLE[:SEED[:WxH]], or a .yaml/.json path (default: the catalogue's "
+        "default world, the one explore uses)",
     )
     p_show.add_argument("--json", action="store_true", help="print JSON")
     p_show.add_argument("--png", metavar="FILE", help="write a picture of the ground truth (+y up)")
@@ -50,13 +55,16 @@ def register(subparsers: Any) -> None:
         "--start", metavar="X,Y[,YAW]", default=None, help="check this start pose (m, m, rad)"
     )
     p_show.add_argument(
-        "--robot-radius", type=float, default=DEFAULT_ROBOT_RADIUS_M, help="robot radius (m) for --start"
+        "--robot-radius", type=float, default=None,
+        help="robot radius (m) for --start (default: the paper's robot, as 'explore' checks a start)"
     )
     p_show.set_defaults(func=_cmd_show)
     parser.set_defaults(func=lambda args: (parser.print_help(), 2)[1])
 
 
 def _cmd_list(args: argparse.Namespace) -> int:
+    from vlmexplore.worlds.catalogue import list_worlds
+
     rows = list_worlds()
     if args.json:
         print(json.dumps(rows, indent=2))
@@ -69,7 +77,13 @@ def _cmd_list(args: argparse.Namespace) -> int:
     return 0
 
 
-def world_facts(world: World) -> dict[str, Any]:
+def world_facts(world: World, typed: str | None = None) -> dict[str, Any]:
+    """What ``worlds show`` prints; ``typed`` is what the user typed (the world is named by
+    :func:`~vlmexplore.worlds.label.world_label`, as in episode folders and reports)."""
+    import numpy as np
+
+    from vlmexplore.worlds.world import FREE, OUT_OF_BOUNDS, WALL
+
     counts = np.bincount(world.cells.ravel(), minlength=3)
     w_m, h_m = world.size_m
     free = world.cells == FREE
@@ -81,7 +95,7 @@ def world_facts(world: World) -> dict[str, Any]:
             rooms[name] = rooms.get(name, 0) + 1
     start = list(world.start) if world.start is not None else None
     return {
-        "name": world.name,
+        "name": world_label(typed) if typed else world.name,
         "resolution": world.resolution,
         "width": world.width,
         "height": world.height,
@@ -99,13 +113,20 @@ def world_facts(world: World) -> dict[str, Any]:
 
 
 def _cmd_show(args: argparse.Namespace) -> int:
-    world = load_world(args.world, seed=args.seed, resolution=args.resolution)
+    from vlmexplore.worlds.catalogue import default_world_name, load_world
+    from vlmexplore.worlds.render import save_png, world_image
+    from vlmexplore.worlds.start import DEFAULT_ROBOT_RADIUS_M, parse_start, validate_start
+    from vlmexplore.worlds.world import WorldError
+
+    name = args.world if args.world is not None else default_world_name()
+    world = load_world(name, seed=args.seed, resolution=args.resolution)
     if args.start is not None:
-        if not (math.isfinite(args.robot_radius) and args.robot_radius > 0):
-            raise WorldError(f"--robot-radius must be > 0, not {args.robot_radius}")
+        radius = DEFAULT_ROBOT_RADIUS_M if args.robot_radius is None else args.robot_radius
+        if not (math.isfinite(radius) and radius > 0):
+            raise WorldError(f"--robot-radius must be > 0, not {radius}")
         x, y, yaw = parse_start(args.start)
-        world.start = validate_start(world, x, y, yaw, args.robot_radius)
-    facts = world_facts(world)
+        world.start = validate_start(world, x, y, yaw, radius)
+    facts = world_facts(world, name)
     if args.png:
         try:
             save_png(args.png, world_image(world, world.start, labels=args.labels))

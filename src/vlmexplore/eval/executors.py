@@ -9,8 +9,8 @@ the OOM killer) is found by the parent and recorded the same way; the rest go on
 Local: :class:`concurrent.futures.ProcessPoolExecutor` with the ``spawn`` start method, at most
 ``workers`` episodes in flight. When a worker dies the pool is broken and every episode then in
 flight raises; those are re-run one at a time in a fresh one-worker pool, so only the episode
-that really crashes is recorded as crashed. Workers ignore SIGINT (the parent handles Ctrl-C)
-and exit when the parent dies (a watchdog thread), so a killed bench leaves no orphans writing.
+that really crashes is recorded as crashed. Workers ignore SIGINT, SIGTERM and SIGHUP (the
+parent handles them, as Ctrl-C, and kills the workers) and exit when the parent dies (a watchdog thread), so a killed bench leaves no orphans writing.
 
 Ray: the same task as a Ray remote function; the worker runs into its own local temp folder and
 returns the folder as a tar.gz blob that the driver unpacks and publishes, so the cluster needs
@@ -252,7 +252,9 @@ def _watch_parent(parent: int) -> None:
 
 
 def _worker_init(parent: int) -> None:
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    for name in ("SIGINT", "SIGTERM", "SIGHUP"):  # a terminal's or a scheduler's signal: the parent's to handle
+        if hasattr(signal, name):
+            signal.signal(getattr(signal, name), signal.SIG_IGN)
     threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
 
 

@@ -28,12 +28,15 @@ from vlmexplore import __version__
 from vlmexplore.core.config import Config, make_config
 from vlmexplore.core.errors import EpisodeStop, UserError
 from vlmexplore.core.ports import Pose, Robot, Selector
+from vlmexplore.runner.outdir import clear_episode
 from vlmexplore.runner.progress import Display, Progress, auto_progress
 from vlmexplore.runner.record import SELECTOR_KINDS, EpisodeRecorder, StopCheck
 from vlmexplore.runner.registry import METHODS, SELECTORS, method_factory, selector_factory
 from vlmexplore.runner.stop import StopRule
 from vlmexplore.runner.terminations import ERROR, INTERRUPTED, method_termination
 from vlmexplore.runner.writer import EpisodeWriter
+from vlmexplore.util import signals
+from vlmexplore.util.atomic import storage_failure
 from vlmexplore.util.suggest import unknown_name
 from vlmexplore.worlds.label import world_label
 
@@ -112,7 +115,8 @@ def drive(strategy: Any, robot: Robot, rec: EpisodeRecorder, stop: StopCheck, me
     """Run ``strategy`` to its end; returns (termination, error message or None).
 
     ``interrupts`` end it ``interrupted``; :class:`~vlmexplore.core.errors.EpisodeStop` ends it with
-    its own termination; a :class:`UserError` propagates (bad input, said in one line); any other
+    its own termination; a :class:`UserError` and a failed write (a full or read-only disk,
+    :func:`~vlmexplore.util.atomic.storage_failure`) propagate (said in one line); any other
     exception ends it ``error`` (logged with its traceback, except ``known_errors``: their message
     says it all). A baseline's ``complete`` becomes ``no_frontiers``."""
     try:
@@ -127,6 +131,8 @@ def drive(strategy: Any, robot: Robot, rec: EpisodeRecorder, stop: StopCheck, me
         log.error("episode stopped: %s", exc)
         return ERROR, str(exc)
     except Exception as exc:  # keep what was done, record the error
+        if storage_failure(exc) is not None:
+            raise
         log.exception("episode failed")
         return ERROR, f"{type(exc).__name__}: {exc}"
     return method_termination(termination, method), None
@@ -136,8 +142,13 @@ def run_episode(
     spec: EpisodeSpec,
     out_dir: Path,
     progress: Progress | bool | None = None,
+    replace: bool = False,
 ) -> dict[str, Any]:
     """Run one episode and write its folder; returns the result.json content.
+
+    ``replace``: first remove what an earlier episode wrote into ``out_dir``
+    (:func:`~vlmexplore.runner.outdir.clear_episode`, ``explore --force``), once the inputs are known
+    to be good (before the method is built: a VLM selector opens its record then).
 
     ``progress``: True for a bar on a terminal and progress lines elsewhere
     (:func:`~vlmexplore.runner.progress.auto_progress`), or a :class:`Progress` of one's own.
@@ -154,6 +165,8 @@ def run_episode(
     start = resolve_start(world, spec.start, cfg.sim.robot_radius_m)
     rng = np.random.default_rng(spec.seed)
     out_dir = Path(out_dir)
+    if replace:  # once the world, the start and the config are known to be good
+        clear_episode(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     strategy = build_method(spec.method, spec.selector, cfg, rng, out_dir)
     selector_name = spec.selector if spec.method == "frontier" else ""
@@ -185,7 +198,10 @@ def run_episode(
         rec.close()
     wall = rule.wall_elapsed()
     rec.extra["cpu_time_s"] = time.process_time() - t_cpu0
-    return write_outputs(writer, spec, cfg, world, robot, rec, start, termination, wall, error, selector_name)
+    if termination == INTERRUPTED and signals.received_name():
+        rec.extra["interrupted_by"] = signals.received_name()  # SIGINT (Ctrl-C), SIGTERM or SIGHUP
+    with signals.deferred():  # a signal now waits until the folder is whole
+        return write_outputs(writer, spec, cfg, world, robot, rec, start, termination, wall, error, selector_name)
 
 
 def write_outputs(writer: EpisodeWriter, spec: EpisodeSpec, cfg: Config, world: Any, robot: Any,

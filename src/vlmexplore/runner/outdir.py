@@ -14,13 +14,17 @@ a traceback half-way through, and so that no command overwrites files it did not
   is reused as it is (a bench resumes there, a report is written again); any other non-empty folder
   needs ``force``.
 
-Nothing is created: the folder itself is made by whoever writes the first file. Wrap the run in
+Nothing is created: the folder itself is made by whoever writes the first file. With ``force``,
+``explore`` then calls :func:`clear_episode`, which removes what an earlier episode wrote there
+(:data:`EPISODE_FILES` and the ``vlm/`` record, :data:`EPISODE_RECORD`) and nothing else, so the new
+episode's folder never mixes with the old one's. Wrap the run in
 :func:`removed_on_user_error` so that a bad input found after the folder was made (a provider
 that cannot be built, a start in a wall) leaves no folder behind.
 """
 
 from __future__ import annotations
 
+import fnmatch
 import os
 import shutil
 import stat
@@ -38,6 +42,14 @@ OutKind = Literal["episode", "bench", "report"]
 # files an earlier report leaves in its folder (a bench folder holds them too)
 REPORT_FILES = ("results.csv", "table.md", "report.html")
 _SHOW = 3  # names listed in a message
+
+# what an episode writes at the top of its folder (runner/writer.py, runner/record.py, the bench's
+# labels and error, the ROS node's markers) ...
+EPISODE_FILES = ("config.yaml", "trajectory.csv", "coverage.csv", "episode.npz", "map.png", "result.json",
+                 "decisions.jsonl", "decisions.jsonl.partial", "bench.json", "error.txt", "markers.jsonl")
+# ... and below it: the VLM's record (vlm/record.py, selectors/vlm.py, draw/strip.py)
+EPISODE_RECORD = ("vlm/exchanges.jsonl", "vlm/summary.json", "vlm/[0-9][0-9][0-9][0-9]_request.json",
+                  "vlm/images/[0-9][0-9][0-9][0-9]_*.png", "vlm/images/decision_[0-9][0-9][0-9][0-9]_strip.jpg")
 
 
 class OutDirError(UserError):
@@ -145,6 +157,47 @@ def check_out_dir(
             )
     _probe(out, flag, out)
     return out
+
+
+def _ours(rel: str) -> bool:
+    """Whether ``rel`` (a path inside an episode folder, with /) is a file an episode writes, or the
+    temp file of one (``.map.png.k3j2``, left by a killed write)."""
+    folder, _, name = rel.rpartition("/")
+    if not folder and name in EPISODE_FILES:
+        return True
+    if not folder and name.startswith(".") and any(name.startswith(f".{f}.") for f in EPISODE_FILES):
+        return True
+    return any(fnmatch.fnmatchcase(rel, pattern) for pattern in EPISODE_RECORD)
+
+
+def clear_episode(path: str | Path) -> int:
+    """Remove from folder ``path`` the files an episode writes (see the module docstring) and the
+    folders of the VLM record they leave empty; a user's other files stay. Returns how many files
+    were removed; a file that cannot be removed is an :class:`OutDirError`."""
+    out = Path(path).expanduser()
+    if not out.is_dir():
+        return 0
+    removed = 0
+    for here, _dirs, files in os.walk(out, topdown=False):
+        rel_dir = Path(here).relative_to(out).as_posix()
+        for name in files:
+            rel = name if rel_dir == "." else f"{rel_dir}/{name}"
+            if not _ours(rel):
+                continue
+            try:
+                os.unlink(os.path.join(here, name))
+            except FileNotFoundError:
+                continue
+            except OSError as exc:
+                raise OutDirError(f"--force: cannot remove {_shown(out / rel)} of the earlier episode: "
+                                  f"{exc.strerror or exc}") from None
+            removed += 1
+        if rel_dir in ("vlm", "vlm/images"):
+            try:
+                os.rmdir(here)  # only when empty: a user's file in it keeps it
+            except OSError:
+                pass
+    return removed
 
 
 @contextmanager

@@ -1,8 +1,10 @@
 """What an exploration strategy reports while it runs (decisions, scan points, overlays).
 
 The episode runner owns the recorder and writes the episode folder from it; strategies only
-call these methods. ``decisions.jsonl`` is streamed (one flushed line per decision) so that a
-crash or Ctrl-C loses nothing that was decided.
+call these methods. ``decisions.jsonl`` is streamed (one flushed line per decision) into
+``decisions.jsonl.partial``, renamed to ``decisions.jsonl`` by :meth:`EpisodeRecorder.close`: an
+episode that ends (also by Ctrl-C or an error) loses nothing that was decided, and one that is
+killed or whose disk fills leaves only the ``.partial`` file (see :class:`vlmexplore.util.atomic.LineFile`).
 """
 
 from __future__ import annotations
@@ -11,9 +13,10 @@ import json
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import IO, Any
+from typing import Any
 
 from vlmexplore.core.ports import Frontier
+from vlmexplore.util.atomic import LineFile
 from vlmexplore.util.jsonsafe import jsonable
 from vlmexplore.util.redact import env_secrets, redact
 
@@ -46,31 +49,29 @@ class EpisodeRecorder:
     vlm: VlmTotals = field(default_factory=VlmTotals)
     extra: dict[str, Any] = field(default_factory=dict)  # method-specific numbers for result.json
     secrets: list[str] = field(default_factory=env_secrets)  # masked in decisions.jsonl (API keys)
-    _fh: IO[str] | None = None
+    _fh: LineFile | None = None
 
     def open(self) -> None:
         if self.out_dir is not None and self._fh is None:
-            self.out_dir.mkdir(parents=True, exist_ok=True)
-            self._fh = (self.out_dir / "decisions.jsonl").open("w", encoding="utf-8")
+            self._fh = LineFile(self.out_dir / "decisions.jsonl")
 
     def close(self) -> None:
-        if self._fh is not None:
-            self._fh.close()
-            self._fh = None
+        """Give ``decisions.jsonl`` its name (unless a write to it failed)."""
+        fh, self._fh = self._fh, None
+        if fh is not None:
+            fh.commit()
 
     def decision(self, entry: dict[str, Any]) -> None:
         """One line of decisions.jsonl: pose, candidates, choice, reason, selector, and any events."""
         self.decisions += 1
         entry = {"decision": self.decisions, **entry}
         if self._fh is not None:
-            self._fh.write(json.dumps(redact(jsonable(entry), self.secrets)) + "\n")
-            self._fh.flush()
+            self._fh.write_line(json.dumps(redact(jsonable(entry), self.secrets)))
 
     def event(self, entry: dict[str, Any]) -> None:
         """A line in decisions.jsonl that is not a decision (a fault, a backtrack, a blacklist)."""
         if self._fh is not None:
-            self._fh.write(json.dumps(redact(jsonable(entry), self.secrets)) + "\n")
-            self._fh.flush()
+            self._fh.write_line(json.dumps(redact(jsonable(entry), self.secrets)))
 
     def scan_point(self, x: float, y: float) -> None:
         self.scan_points.append((float(x), float(y)))

@@ -3,7 +3,8 @@
 :class:`CliParser` is an ``argparse.ArgumentParser`` (its sub-command parsers are too) that
 
 - prints a usage error on one line, ``vlmexplore explore: error: ... (see vlmexplore explore
-  --help)``, and exits with code 2, like every other user error;
+  --help)``, and exits with code 2, like every other user error; an unknown option is reported by
+  the sub-command that was given it, so the hint names the help that lists its options;
 - answers a value outside ``choices`` with the nearest choice (``did you mean 'nbv'?``);
 - accepts a value that starts with a minus sign where an option takes one, as users type it:
   ``--start -1,2`` (argparse alone reads ``-1,2`` as an unknown option; ``-1`` alone it accepts);
@@ -24,6 +25,7 @@ from vlmexplore.util.suggest import unknown_name
 # a value that begins like a negative number: -1   -1,2   -.5   -1e3,4
 _NEGATIVE_VALUE = re.compile(r"-\.?[0-9]")
 _RST_LITERAL = re.compile(r"``([^`]+)``")
+_DEEPEST = "_cli_parser"  # namespace attribute: the innermost parser that read the command line
 
 
 class HelpFormatter(argparse.RawDescriptionHelpFormatter):
@@ -113,4 +115,16 @@ class CliParser(argparse.ArgumentParser):
         self, args: Sequence[str] | None = None, namespace: argparse.Namespace | None = None
     ) -> tuple[argparse.Namespace, list[str]]:
         argv = list(sys.argv[1:] if args is None else args)
-        return super().parse_known_args(self._join_negative_values(argv), namespace)
+        ns, extras = super().parse_known_args(self._join_negative_values(argv), namespace)
+        if not hasattr(ns, _DEEPEST):  # the innermost sub-command's parser returns first
+            setattr(ns, _DEEPEST, self)
+        return ns, extras
+
+    def parse_args(  # type: ignore[override]
+        self, args: Sequence[str] | None = None, namespace: argparse.Namespace | None = None
+    ) -> argparse.Namespace:
+        ns, extras = self.parse_known_args(args, namespace)
+        parser = vars(ns).pop(_DEEPEST, self)
+        if extras:
+            parser.error(f"unrecognized arguments: {' '.join(extras)}")
+        return ns
