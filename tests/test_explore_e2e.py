@@ -135,7 +135,7 @@ def test_ctrl_c_writes_partial_results(tmp_path):
                              "--out", str(out), "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True, env=env)
     deadline = time.time() + 60
-    while time.time() < deadline and not (out / "decisions.jsonl").exists():
+    while time.time() < deadline and not (out / "decisions.jsonl.partial").exists():  # named at the end
         time.sleep(0.1)
     time.sleep(1.5)
     proc.send_signal(signal.SIGINT)

@@ -55,7 +55,7 @@ def test_the_documents_are_found() -> None:
 
 # --- every command the documents show is one the command line takes ---------------------------------
 
-CODE_BLOCK = re.compile(r"```(?:bash|sh|console)?\n(.*?)```", re.DOTALL)
+CODE_BLOCK = re.compile(r"```[\w-]*\n(.*?)```", re.DOTALL)  # any language: a block never pairs with the wrong fence
 
 
 def shown_commands(text: str) -> Iterator[list[str]]:
