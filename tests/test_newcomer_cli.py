@@ -220,3 +220,46 @@ def test_help_shows_no_empty_defaults(prog: tuple[str, ...]) -> None:
 def test_bench_help_says_its_vlm_flags_go_with_the_vlm_method() -> None:
     assert "VLM (only with --methods vlm; docs/vlm.md)" in _help("bench")
     assert "VLM (only with --selector vlm; docs/vlm.md)" in _help("explore")
+
+
+# --- explore's flags: -q as the other commands take it, its help names every world form ---------------
+
+
+def test_explore_takes_dash_q_and_prints_only_the_summary(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
+    rc, out, err = cli(capsys, "explore", "--world", "tb3_sandbox", "--max-distance", "1", "-q",
+                       "--out", str(tmp_path / "ep"))
+    assert rc == 0 and err == "" and out.count("\n") == 1 and " -> " in out
+
+
+def test_an_unknown_flag_points_to_the_sub_command_s_help(capsys: pytest.CaptureFixture[str]) -> None:
+    line = one_line_error(capsys, "explore", "--quite")
+    assert line.startswith("vlmexplore explore: error:") and line.endswith("(see vlmexplore explore --help)")
+    line = one_line_error(capsys, "worlds", "show", "office", "--pgn", "x.png")
+    assert line.endswith("(see vlmexplore worlds show --help)")
+
+
+def test_explore_help_names_the_generated_form(capsys: pytest.CaptureFixture[str]) -> None:
+    rc, out, _ = cli(capsys, "explore", "--help")
+    text = " ".join(out.split())
+    assert rc == 0 and "generated:STYLE[:SEED[:WxH]]" in text and "generated:office:7:25x18" in text
+
+
+def test_the_first_progress_line_comes_before_the_simulator_loads(capsys: pytest.CaptureFixture[str],
+                                                                   tmp_path: Path) -> None:
+    rc, _, err = cli(capsys, "explore", "--world", "tb3_sandbox", "--max-distance", "1", "--out", str(tmp_path / "e"))
+    assert rc == 0
+    assert err.splitlines()[0] == f"progress: starting tb3_sandbox with nearest, seed 0, into {tmp_path / 'e'}"
+
+
+def test_worlds_show_names_a_map_as_the_report_does(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
+    """``.../aws_bookstore/map.yaml`` is ``aws_bookstore`` in ``worlds show`` as in episode folders."""
+    from vlmexplore.worlds.label import world_label
+
+    folder = tmp_path / "aws_bookstore"
+    folder.mkdir()
+    (folder / "map.pgm").write_bytes(b"P5\n4 4\n255\n" + bytes([254] * 16))
+    (folder / "map.yaml").write_text("image: map.pgm\nresolution: 0.5\norigin: [0, 0, 0]\n")
+    rc, out, _ = cli(capsys, "worlds", "show", str(folder / "map.yaml"), "--json")
+    assert rc == 0 and json.loads(out)["name"] == "aws_bookstore" == world_label(str(folder / "map.yaml"))
+    rc, out, _ = cli(capsys, "worlds", "show", str(folder / "map.yaml"))
+    assert out.splitlines()[0].split() == ["world", "aws_bookstore"]

@@ -12,8 +12,6 @@ import json
 import math
 from typing import TYPE_CHECKING, Any
 
-from vlmexplore.worlds.label import world_label
-
 if TYPE_CHECKING:
     from vlmexplore.worlds.world import World
 
@@ -82,6 +80,7 @@ def world_facts(world: World, typed: str | None = None) -> dict[str, Any]:
     :func:`~vlmexplore.worlds.label.world_label`, as in episode folders and reports)."""
     import numpy as np
 
+    from vlmexplore.worlds.label import world_label
     from vlmexplore.worlds.world import FREE, OUT_OF_BOUNDS, WALL
 
     counts = np.bincount(world.cells.ravel(), minlength=3)

@@ -177,12 +177,16 @@ def run_episode(
         "overrides": list(spec.overrides), "config_file": spec.config_file, "config": cfg.to_dict(),
     })
 
+    sink = auto_progress() if progress is True else (progress or None)
+    begin = getattr(sink, "begin", None)
+    if begin is not None:  # the first line, once the inputs are good, before the simulator loads
+        begin(f"starting {world_label(spec.world)} with {selector_name or spec.method}, seed {spec.seed}, "
+              f"into {out_dir}")
     robot = SimRobot(world, cfg, np.random.default_rng([spec.seed, 1]), Pose(*start))
     warm_kernels()
     rec = EpisodeRecorder(out_dir=out_dir)
     rec.open()
     rule = StopRule(cfg.limits, robot, lambda: rec.decisions, progress=robot.coverage)
-    sink = auto_progress() if progress is True else (progress or None)
     display = Display(sink, robot)
 
     def stop() -> str | None:

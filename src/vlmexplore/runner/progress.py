@@ -19,6 +19,9 @@ LOG_PERIOD_S = 5.0  # a progress line at most this often when stderr is not a te
 
 
 class Progress(Protocol):
+    """What an episode's display feeds. A sink may also have ``begin(text)``: the runner calls it
+    once, before the simulator loads, so that the first line comes at once."""
+
     def update(self, coverage: float | None, distance_m: float, sim_time_s: float) -> None: ...
 
     def close(self) -> None: ...
@@ -38,7 +41,12 @@ class BarProgress:
         self.bar = tqdm(total=100, unit="%", bar_format="{desc} |{bar}| {n:.1f}% coverage {postfix}", leave=False,
                         file=file if file is not None else sys.stderr)
 
+    def begin(self, text: str) -> None:
+        self.bar.set_description_str(text.split(",")[0])
+        self.bar.refresh()
+
     def update(self, coverage: float | None, distance_m: float, sim_time_s: float) -> None:
+        self.bar.set_description_str("")
         self.bar.n = round(100 * (coverage or 0.0), 1)
         self.bar.set_postfix_str(f"{distance_m:.1f} m, {sim_time_s:.0f} s")
 
@@ -47,7 +55,8 @@ class BarProgress:
 
 
 class LogProgress:
-    """A line at the first update, then one per ``period_s`` of wall time:
+    """``progress: starting office with nearest, seed 0, into runs/...`` at :meth:`begin`, a line at
+    the first update, then one per ``period_s`` of wall time:
     ``progress: coverage 41.2%, 63.0 m, 410 s simulated``."""
 
     def __init__(self, file: IO[str] | None = None, period_s: float = LOG_PERIOD_S, label: str = "progress") -> None:
@@ -55,6 +64,9 @@ class LogProgress:
         self.period_s = period_s
         self.label = label
         self._last: float | None = None
+
+    def begin(self, text: str) -> None:
+        print(f"{self.label}: {text}", file=self.file if self.file is not None else sys.stderr, flush=True)
 
     def update(self, coverage: float | None, distance_m: float, sim_time_s: float) -> None:
         now = time.perf_counter()

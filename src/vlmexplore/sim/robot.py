@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import copy
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -24,9 +25,11 @@ from vlmexplore.sim.geometry import Geometry
 from vlmexplore.sim.kinematics import Kinematics
 from vlmexplore.sim.mapper import OccupancyMapper
 from vlmexplore.sim.raycast import PaddedGrid
-from vlmexplore.sim.render import Renderer
 from vlmexplore.util.angles import wrap_angle
 from vlmexplore.worlds.world import World
+
+if TYPE_CHECKING:
+    from vlmexplore.sim.render import Renderer
 
 
 class SimRobot:
@@ -149,6 +152,10 @@ class SimRobot:
     def render(self, x: float, y: float, yaw: float) -> np.ndarray:
         """RGB view from any pose (the robot does not move)."""
         if self._renderer is None:
+            # imported on the first view: the renderer needs SciPy, which an episode without a
+            # camera (no VLM) never loads (a few hundred ms of every explore's start-up)
+            from vlmexplore.sim.render import Renderer
+
             self._renderer = Renderer(self.geom, self.cfg.sim)
         return self._renderer.render(x, y, yaw)
 
