@@ -134,3 +134,19 @@ def test_force_removes_the_earlier_episode_and_keeps_the_users_files(tmp_path: P
     assert json.loads((out / "result.json").read_text())["method"] == "nbv" and (out / "result.json").read_text() != old
     left = sorted(p.relative_to(out).as_posix() for p in out.rglob("*") if p.is_file())
     assert left == sorted([*WRITTEN, "notes.txt", "vlm/mine.txt"])
+
+
+def test_a_full_disk_in_a_bench_fails_the_episode_in_one_line(tmp_path: Path) -> None:
+    """map.png (133 kB for office) does not fit: the episode is recorded failed with the file named,
+    never published as whole; the bench goes on and says so."""
+    out = tmp_path / "bench"
+    proc = subprocess.run(_cli("bench", "--worlds", "office", "--seeds", "1", "--workers", "1", "--out", str(out),
+                               "-q", "--no-report"), env=_env(), capture_output=True, text=True, timeout=300,
+                          preexec_fn=_limited(125_000))  # noqa: PLW1509
+    assert proc.returncode == 1, proc.stderr[-2000:]
+    assert "Traceback" not in proc.stderr
+    failed = [line for line in proc.stderr.splitlines() if line.startswith("failed: ")]
+    assert len(failed) == 1 and "cannot write" in failed[0] and "map.png: File too large" in failed[0]
+    result = json.loads((out / "office__nearest__seed0" / "result.json").read_text())
+    assert result["status"] == "failed" and "map.png" in result["error"]
+    assert not (out / "office__nearest__seed0" / "map.png").exists()

@@ -44,7 +44,7 @@ from typing import Any
 from vlmexplore import __version__
 from vlmexplore.core.errors import UserError
 from vlmexplore.eval.metrics import BENCH_FILE
-from vlmexplore.util.atomic import atomic_write
+from vlmexplore.util.atomic import atomic_write, storage_failure
 from vlmexplore.util.jsonsafe import jsonable
 from vlmexplore.util.loader import load_attr
 
@@ -194,9 +194,12 @@ def run_into(task: Task, folder: Path) -> dict[str, Any]:
     except BaseException as exc:  # noqa: BLE001 - an episode's failure must not stop the bench
         if isinstance(exc, SystemExit) and exc.code in (0, None):
             error = "the episode called sys.exit()"
-        else:
-            error = f"{type(exc).__name__}: {exc}".strip()
-        (folder / "error.txt").write_text(traceback.format_exc(), encoding="utf-8")
+        else:  # a failed write (a full disk) says so in one line, naming the file
+            error = storage_failure(exc) or f"{type(exc).__name__}: {exc}".strip()
+        try:
+            atomic_write(folder / "error.txt", traceback.format_exc())
+        except OSError:  # the disk that failed the episode: its result.json is still tried
+            pass
     result = read_result(folder)
     if result is None and isinstance(returned, dict) and error is None:
         result = dict(returned)

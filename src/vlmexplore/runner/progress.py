@@ -66,15 +66,20 @@ class LogProgress:
         self._last: float | None = None
 
     def begin(self, text: str) -> None:
-        print(f"{self.label}: {text}", file=self.file if self.file is not None else sys.stderr, flush=True)
+        self._print(f"{self.label}: {text}")
+
+    def _print(self, line: str) -> None:
+        try:
+            print(line, file=self.file if self.file is not None else sys.stderr, flush=True)
+        except (OSError, ValueError):  # a closed or broken stream: progress is not worth a failure
+            pass
 
     def update(self, coverage: float | None, distance_m: float, sim_time_s: float) -> None:
         now = time.perf_counter()
         if self._last is not None and now - self._last < self.period_s:
             return
         self._last = now
-        out = self.file if self.file is not None else sys.stderr
-        print(f"{self.label}: {progress_text(coverage, distance_m, sim_time_s)}", file=out, flush=True)
+        self._print(f"{self.label}: {progress_text(coverage, distance_m, sim_time_s)}")
 
     def close(self) -> None:
         pass
