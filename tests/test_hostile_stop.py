@@ -150,3 +150,19 @@ def test_a_full_disk_in_a_bench_fails_the_episode_in_one_line(tmp_path: Path) ->
     result = json.loads((out / "office__nearest__seed0" / "result.json").read_text())
     assert result["status"] == "failed" and "map.png" in result["error"]
     assert not (out / "office__nearest__seed0" / "map.png").exists()
+
+
+@pytest.mark.parametrize("delay_s", [0.3, 0.8, 1.5])
+def test_a_sigterm_at_any_moment_leaves_no_folder_or_a_whole_one(tmp_path: Path, delay_s: float) -> None:
+    out = tmp_path / "ep"
+    proc = subprocess.Popen(_cli("explore", "--world", "office", "--out", str(out), "-q"), env=_env(),
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(delay_s)
+    proc.send_signal(signal.SIGTERM)
+    _, stderr = proc.communicate(timeout=120)
+    assert proc.returncode in (143, -signal.SIGTERM), stderr[-2000:]  # -15: before Python set its handler
+    assert "Traceback" not in stderr
+    names = {p.name for p in out.iterdir()} if out.exists() else set()
+    assert names in (set(), set(WRITTEN)), names
+    if names:
+        assert json.loads((out / "result.json").read_text())["interrupted_by"] == "SIGTERM"

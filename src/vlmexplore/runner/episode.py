@@ -133,6 +133,8 @@ def drive(strategy: Any, robot: Robot, rec: EpisodeRecorder, stop: StopCheck, me
     except Exception as exc:  # keep what was done, record the error
         if storage_failure(exc) is not None:
             raise
+        if signals.caused_by_stop(exc):  # the signal's exception, wrapped by the C code it reached
+            return INTERRUPTED, None
         log.exception("episode failed")
         return ERROR, f"{type(exc).__name__}: {exc}"
     return method_termination(termination, method), None
@@ -171,25 +173,26 @@ def run_episode(
     strategy = build_method(spec.method, spec.selector, cfg, rng, out_dir)
     selector_name = spec.selector if spec.method == "frontier" else ""
     writer = EpisodeWriter(out_dir)
-    writer.config({
-        "world": spec.world, "method": spec.method, "selector": selector_name, "preset": spec.preset,
-        "seed": spec.seed, "start": list(start), "max_distance": spec.max_distance,
-        "overrides": list(spec.overrides), "config_file": spec.config_file, "config": cfg.to_dict(),
-    })
-
-    sink = auto_progress() if progress is True else (progress or None)
-    begin = getattr(sink, "begin", None)
-    if begin is not None:  # the first line, once the inputs are good, before the simulator loads
-        begin(f"starting {world_label(spec.world)} with {selector_name or spec.method}, seed {spec.seed}, "
-              f"into {out_dir}")
-    robot = SimRobot(world, cfg, np.random.default_rng([spec.seed, 1]), Pose(*start))
-    warm_kernels()
-    rec = EpisodeRecorder(out_dir=out_dir)
-    rec.open()
-    rule = StopRule(cfg.limits, robot, lambda: rec.decisions, progress=robot.coverage)
-    display = Display(sink, robot)
+    with signals.deferred(raise_at_end=False):  # from config.yaml on, a signal ends the episode at its first step
+        writer.config({
+            "world": spec.world, "method": spec.method, "selector": selector_name, "preset": spec.preset,
+            "seed": spec.seed, "start": list(start), "max_distance": spec.max_distance,
+            "overrides": list(spec.overrides), "config_file": spec.config_file, "config": cfg.to_dict(),
+        })
+        sink = auto_progress() if progress is True else (progress or None)
+        begin = getattr(sink, "begin", None)
+        if begin is not None:  # the first line, once the inputs are good, before the simulator loads
+            begin(f"starting {world_label(spec.world)} with {selector_name or spec.method}, seed {spec.seed}, "
+                  f"into {out_dir}")
+        robot = SimRobot(world, cfg, np.random.default_rng([spec.seed, 1]), Pose(*start))
+        warm_kernels()
+        rec = EpisodeRecorder(out_dir=out_dir)
+        rec.open()
+        rule = StopRule(cfg.limits, robot, lambda: rec.decisions, progress=robot.coverage)
+        display = Display(sink, robot)
 
     def stop() -> str | None:
+        signals.raise_pending()  # a signal held back while the episode was set up
         reason = rule()
         display.tick()  # reads the robot only: never changes the episode
         return reason

@@ -201,8 +201,9 @@ def clear_episode(path: str | Path) -> int:
 
 
 @contextmanager
-def removed_on_user_error(path: str | Path) -> Iterator[None]:
-    """Run the block; if it raises a :class:`UserError`, remove the folders it made for ``path``.
+def removed_on_user_error(path: str | Path, begun: str = "config.yaml") -> Iterator[None]:
+    """Run the block; if it raises a :class:`UserError`, or is interrupted (Ctrl-C, SIGTERM) before
+    ``path`` holds ``begun`` (the first file of an episode), remove the folders it made for ``path``.
 
     Only folders that did not exist when the block began are removed (``path`` and any parents
     made with it), so nothing a user had before is touched."""
@@ -215,6 +216,10 @@ def removed_on_user_error(path: str | Path) -> Iterator[None]:
         yield
     except UserError:
         if made is not None:
+            shutil.rmtree(existing / made, ignore_errors=True)
+        raise
+    except KeyboardInterrupt:
+        if made is not None and not (out / begun).exists():
             shutil.rmtree(existing / made, ignore_errors=True)
         raise
 

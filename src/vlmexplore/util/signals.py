@@ -11,7 +11,8 @@ for SIGHUP), as a shell reports a process the signal ended.
 Only the first signal interrupts: later SIGTERM / SIGHUP are noted and ignored, so the files being
 written after the first one are finished (a second Ctrl-C still interrupts, as a user who presses
 it twice means). :func:`deferred` holds a signal back over a block that must not be cut (the last
-files of an episode) and raises it when the block ends.
+files of an episode) and raises it when the block ends, or leaves it to :func:`raise_pending` (an
+episode's set-up: the signal then ends the episode at its first step, recorded as interrupted).
 
 How a command uses it: nothing is needed beyond catching ``KeyboardInterrupt`` where its work is
 saved; it returns ``exit_status()`` after an interruption and may name the signal with
@@ -95,16 +96,37 @@ def stop_signals() -> Iterator[None]:
 
 
 @contextmanager
-def deferred() -> Iterator[None]:
-    """Hold a stop signal back until the block ends, then raise it (see the module docstring)."""
+def deferred(raise_at_end: bool = True) -> Iterator[None]:
+    """Hold a stop signal back until the block ends, then raise it (see the module docstring);
+    with ``raise_at_end`` False it stays pending until :func:`raise_pending`."""
     _state.deferring += 1
     try:
         yield
     finally:
         _state.deferring -= 1
+    if raise_at_end:
+        raise_pending()
+
+
+def raise_pending() -> None:
+    """Raise the stop signal a :func:`deferred` block held back, if any (outside such a block)."""
     if not _state.deferring and _state.pending is not None:
         signum, _state.pending = _state.pending, None
         raise Stopped(signum)
+
+
+def caused_by_stop(exc: BaseException) -> bool:
+    """Whether ``exc`` came of a stop signal: a C function that the handler's exception reached
+    raises ``SystemError: ... returned a result with an exception set`` (or another error) with the
+    :class:`Stopped` as its cause or context."""
+    seen: set[int] = set()
+    cur: BaseException | None = exc
+    while cur is not None and id(cur) not in seen:
+        if isinstance(cur, KeyboardInterrupt):
+            return True
+        seen.add(id(cur))
+        cur = cur.__cause__ or cur.__context__
+    return False
 
 
 def received() -> int | None:
