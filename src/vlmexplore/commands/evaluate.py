@@ -124,8 +124,8 @@ def interrupted_line(plan: BenchPlan) -> str:
     from vlmexplore.eval.executors import is_done
 
     kept = len(plan.skipped) + sum(is_done(plan.out / t.key) for t in plan.tasks)
-    how = signals.received_name() or "interrupted"
-    return (f"bench: stopped ({how}) with {kept} of {plan.total} episodes finished and kept in {plan.out}; the "
+    how = f" ({signals.received_name()})" if signals.received_name() else ""
+    return (f"bench: interrupted{how} with {kept} of {plan.total} episodes finished and kept in {plan.out}; the "
             f"episodes that were running are dropped and no report was written. Run the same command again to "
             f"resume (finished episodes are skipped), or 'vlmexplore report {plan.out}' for a report of what "
             f"was kept")

@@ -16,7 +16,6 @@ if TYPE_CHECKING:
     from vlmexplore.worlds.world import World
 
 
-
 def register(subparsers: Any) -> None:
     parser = subparsers.add_parser(
         "worlds",
