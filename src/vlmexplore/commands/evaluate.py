@@ -111,20 +111,28 @@ def _bench(args: argparse.Namespace) -> int:
         print(f"failed: {line}", file=sys.stderr)
     tail = ""
     if not args.no_report:
-        html = _write_report(plan.out, None, animate=not args.no_animation, embed=args.embed, progress=not args.quiet)
+        try:
+            html = _write_report(plan.out, None, animate=not args.no_animation, embed=args.embed,
+                                 progress=not args.quiet)
+        except KeyboardInterrupt:
+            print(interrupted_line(plan, during_report=True), file=sys.stderr)
+            return signals.exit_status()
         tail = f"; report: {html}"
     print(f"bench: {stats['total']} episodes ({stats['skipped']} already done, {stats['ok']} ok, "
           f"{stats['failed']} failed) in {stats['seconds']:.1f} s on {stats['workers']} workers{tail}")
     return 1 if stats["failed"] else 0
 
 
-def interrupted_line(plan: BenchPlan) -> str:
+def interrupted_line(plan: BenchPlan, during_report: bool = False) -> str:
     """What an interrupted bench kept and how to go on: finished episodes stay, the ones that were
-    running are run again by the same command."""
+    running are run again by the same command; the report can be written on its own."""
     from vlmexplore.eval.executors import is_done
 
     kept = len(plan.skipped) + sum(is_done(plan.out / t.key) for t in plan.tasks)
     how = f" ({signals.received_name()})" if signals.received_name() else ""
+    if during_report:
+        return (f"bench: interrupted{how} while writing the report: all {kept} of {plan.total} episodes are kept "
+                f"in {plan.out}; 'vlmexplore report {plan.out}' writes the report")
     return (f"bench: interrupted{how} with {kept} of {plan.total} episodes finished and kept in {plan.out}; the "
             f"episodes that were running are dropped and no report was written. Run the same command again to "
             f"resume (finished episodes are skipped), or 'vlmexplore report {plan.out}' for a report of what "
