@@ -38,7 +38,6 @@ from vlmexplore.runner.writer import EpisodeWriter
 from vlmexplore.util import signals
 from vlmexplore.util.atomic import storage_failure
 from vlmexplore.util.suggest import unknown_name
-from vlmexplore.worlds.label import world_label
 
 log = logging.getLogger(__name__)
 
@@ -84,6 +83,8 @@ def new_run_dir(name: str, root: Path = Path("runs")) -> Path:
 
 def default_run_dir(world: str, method: str, selector: str, seed: int) -> Path:
     """``runs/<time>-<world label>-<selector or method>-s<seed>``: where ``explore`` writes by default."""
+    from vlmexplore.worlds.label import world_label
+
     name = method if method != "frontier" else selector
     return new_run_dir(f"{world_label(world)}-{name}-s{seed}")
 
@@ -158,6 +159,7 @@ def run_episode(
     """
     from vlmexplore.sim.robot import SimRobot
     from vlmexplore.worlds.catalogue import load_world
+    from vlmexplore.worlds.label import world_label
     from vlmexplore.worlds.resample import resample
     from vlmexplore.worlds.start import resolve_start
 
