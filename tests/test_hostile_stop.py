@@ -166,3 +166,12 @@ def test_a_sigterm_at_any_moment_leaves_no_folder_or_a_whole_one(tmp_path: Path,
     assert names in (set(), set(WRITTEN)), names
     if names:
         assert json.loads((out / "result.json").read_text())["interrupted_by"] == "SIGTERM"
+
+
+@pytest.mark.skipif(not Path("/dev/full").exists(), reason="no /dev/full here")
+def test_a_full_standard_output_is_one_line(tmp_path: Path) -> None:
+    with open("/dev/full", "w") as full:
+        proc = subprocess.run(_cli("worlds", "list"), env=_env(), stdout=full, stderr=subprocess.PIPE, text=True,
+                              timeout=120)
+    assert proc.returncode == 1
+    assert proc.stderr.strip() == "vlmexplore: error: cannot write the output: No space left on device"

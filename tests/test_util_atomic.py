@@ -82,7 +82,7 @@ def test_a_failed_line_keeps_the_partial_name(tmp_path: Path) -> None:
 def test_storage_failure_is_one_line_for_storage_errors_only() -> None:
     assert storage_failure(OSError(errno.ENOSPC, "No space left on device", "/x/y.csv")) == (
         "cannot write /x/y.csv: No space left on device")
-    assert storage_failure(OSError(errno.EFBIG, "File too large")) == "cannot write: File too large"
+    assert storage_failure(OSError(errno.EFBIG, "File too large")) == "cannot write the output: File too large"
     assert storage_failure(OSError(errno.ECONNREFUSED, "refused")) is None
     assert storage_failure(ValueError("x")) is None
     shown = str(WriteError(errno.ENOSPC, "No space left on device", "a\nb\x1b[2J" + "/d" * 100 + "/map.png"))

@@ -55,8 +55,8 @@ def storage_failure(exc: BaseException) -> str | None:
     if isinstance(exc, WriteError):
         return str(exc)
     if isinstance(exc, OSError) and exc.errno in STORAGE_ERRNOS:
-        where = f" {shown_path(exc.filename)}" if exc.filename else ""
-        return f"cannot write{where}: {exc.strerror or exc}"
+        where = shown_path(exc.filename) if exc.filename else "the output"  # no name: a stream (stdout)
+        return f"cannot write {where}: {exc.strerror or exc}"
     return None
 
 
