@@ -263,3 +263,16 @@ def test_worlds_show_names_a_map_as_the_report_does(capsys: pytest.CaptureFixtur
     assert rc == 0 and json.loads(out)["name"] == "aws_bookstore" == world_label(str(folder / "map.yaml"))
     rc, out, _ = cli(capsys, "worlds", "show", str(folder / "map.yaml"))
     assert out.splitlines()[0].split() == ["world", "aws_bookstore"]
+
+
+def test_building_the_parser_loads_no_heavy_library() -> None:
+    """Every ``vlmexplore`` call builds the parser of every command: none of them may pull in the
+    numeric or imaging libraries (seconds of start-up on a busy machine) before a command runs."""
+    code = ("import sys; from vlmexplore.commands.main import build_parser; build_parser(); "
+            "print(' '.join(m for m in ('numpy', 'scipy', 'PIL', 'cv2', 'numba', 'matplotlib', 'skimage', 'tcod', "
+            "'tqdm', 'ray', 'openai', 'anthropic', 'google.genai') if m in sys.modules))")
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(Path(__file__).resolve().parents[1] / "src"),
+                                                        os.environ.get("PYTHONPATH", "")]))
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert proc.stdout.split() == []
