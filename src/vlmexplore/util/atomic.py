@@ -23,9 +23,9 @@ from typing import IO
 
 PARTIAL_SUFFIX = ".partial"
 # errors of the storage, not of the program: full, over quota, over the file-size limit, read-only,
-# an I/O error, no permission
+# an I/O error, no permission, something else in the way (a file where a folder goes, or the reverse)
 STORAGE_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.EROFS, errno.EIO, errno.EACCES,
-                            errno.EPERM})
+                            errno.EPERM, errno.EEXIST, errno.ENOTDIR, errno.EISDIR})
 
 
 def shown_path(path: object, limit: int = 120) -> str:
