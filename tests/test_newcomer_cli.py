@@ -165,7 +165,8 @@ def test_explore_prints_progress_lines_not_a_bar(tmp_path: Path) -> None:
                    cwd=tmp_path)
     assert done.returncode == 0, done.stderr[-2000:]
     lines = done.stderr.strip().splitlines()
-    assert lines and all(x.startswith("progress: coverage ") for x in lines), lines
+    assert lines[0].startswith("progress: starting tb3_sandbox with nearest, seed 0, into ")
+    assert lines[1:] and all(x.startswith("progress: coverage ") for x in lines[1:]), lines
     assert "\r" not in done.stderr
 
 
