@@ -175,3 +175,29 @@ def test_a_full_standard_output_is_one_line(tmp_path: Path) -> None:
                               timeout=120)
     assert proc.returncode == 1
     assert proc.stderr.strip() == "vlmexplore: error: cannot write the output: No space left on device"
+
+
+def test_sigterm_while_the_vlm_thinks_ends_the_episode_with_its_record(tmp_path: Path) -> None:
+    """The signal reaches the episode inside a request that would take a minute: the episode ends
+    at once, interrupted, with its folder and the VLM's record."""
+    from fakes.servers import FakeVlmServer, slow
+    from fakes.vlmctx import FAKE_KEY
+
+    out = tmp_path / "ep"
+    with FakeVlmServer(default=slow(60)) as srv:
+        env = {**_env(), "OPENAI_API_KEY": FAKE_KEY}
+        proc = subprocess.Popen(_cli("explore", "--world", "office", "--selector", "vlm", "--vlm-provider", "openai",
+                                     "--vlm-base-url", srv.url("openai"), "--vlm-model", srv.model_id, "--out", str(out),
+                                     "-q"),
+                                env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        _wait_for(lambda: bool(srv.posts()), proc)  # the first decision is being asked
+        t0 = time.monotonic()
+        proc.send_signal(signal.SIGTERM)
+        stdout, stderr = proc.communicate(timeout=60)
+        waited = time.monotonic() - t0
+    assert proc.returncode == 143, stderr[-2000:]
+    assert "Traceback" not in stderr and waited < 30  # not the minute the request would take
+    result = json.loads((out / "result.json").read_text())
+    assert result["termination"] == "interrupted" and result["interrupted_by"] == "SIGTERM"
+    assert (out / "vlm").is_dir() and (out / "decisions.jsonl").is_file()
+    assert stdout.startswith("interrupted: ")
