@@ -9,8 +9,9 @@ the OOM killer) is found by the parent and recorded the same way; the rest go on
 Local: :class:`concurrent.futures.ProcessPoolExecutor` with the ``spawn`` start method, at most
 ``workers`` episodes in flight. When a worker dies the pool is broken and every episode then in
 flight raises; those are re-run one at a time in a fresh one-worker pool, so only the episode
-that really crashes is recorded as crashed. Workers ignore SIGINT, SIGTERM and SIGHUP (the
-parent handles them, as Ctrl-C, and kills the workers) and exit when the parent dies (a watchdog thread), so a killed bench leaves no orphans writing.
+that really crashes is recorded as crashed. Workers ignore SIGINT and SIGHUP (a terminal sends
+them to the whole process group; the parent handles them, and SIGTERM, as Ctrl-C, and kills the
+workers) and exit when the parent dies (a watchdog thread), so a killed bench leaves no orphans writing.
 
 Ray: the same task as a Ray remote function; the worker runs into its own local temp folder and
 returns the folder as a tar.gz blob that the driver unpacks and publishes, so the cluster needs
@@ -255,7 +256,9 @@ def _watch_parent(parent: int) -> None:
 
 
 def _worker_init(parent: int) -> None:
-    for name in ("SIGINT", "SIGTERM", "SIGHUP"):  # a terminal's or a scheduler's signal: the parent's to handle
+    # a terminal's Ctrl-C and hang-up reach the whole process group: the parent's to handle. SIGTERM
+    # keeps its default: it is how the pool itself stops the workers left when one dies.
+    for name in ("SIGINT", "SIGHUP"):
         if hasattr(signal, name):
             signal.signal(getattr(signal, name), signal.SIG_IGN)
     threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
