@@ -66,7 +66,8 @@ def test_a_stop_signal_ends_explore_as_ctrl_c_does(tmp_path: Path, sig: signal.S
     result = json.loads((out / "result.json").read_text())
     assert result["termination"] == "interrupted" and result["interrupted_by"] == sig.name
     lines = (out / "decisions.jsonl").read_text().splitlines()
-    assert lines and sum('"decision"' in line for line in lines) == result["decisions"]  # every line kept
+    decided = [line for line in lines if line.startswith('{"decision": ')]  # the rest: events, outcomes
+    assert lines and len(decided) == result["decisions"]  # every decision's line kept
     assert [p.name for p in out.iterdir() if p.name.startswith(".")] == []  # no temp file left
 
 
