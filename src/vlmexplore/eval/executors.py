@@ -9,8 +9,9 @@ the OOM killer) is found by the parent and recorded the same way; the rest go on
 Local: :class:`concurrent.futures.ProcessPoolExecutor` with the ``spawn`` start method, at most
 ``workers`` episodes in flight. When a worker dies the pool is broken and every episode then in
 flight raises; those are re-run one at a time in a fresh one-worker pool, so only the episode
-that really crashes is recorded as crashed. Workers ignore SIGINT (the parent handles Ctrl-C)
-and exit when the parent dies (a watchdog thread), so a killed bench leaves no orphans writing.
+that really crashes is recorded as crashed. Workers ignore SIGINT and SIGHUP (a terminal sends
+them to the whole process group; the parent handles them, and SIGTERM, as Ctrl-C, and kills the
+workers) and exit when the parent dies (a watchdog thread), so a killed bench leaves no orphans writing.
 
 Ray: the same task as a Ray remote function; the worker runs into its own local temp folder and
 returns the folder as a tar.gz blob that the driver unpacks and publishes, so the cluster needs
@@ -45,7 +46,7 @@ from vlmexplore import __version__
 from vlmexplore.core.errors import UserError
 from vlmexplore.eval.metrics import BENCH_FILE
 from vlmexplore.runner.episode import EpisodeSpec
-from vlmexplore.util.atomic import atomic_write
+from vlmexplore.util.atomic import atomic_write, storage_failure
 from vlmexplore.util.jsonsafe import jsonable
 from vlmexplore.util.loader import load_attr
 
@@ -193,9 +194,12 @@ def run_into(task: Task, folder: Path) -> dict[str, Any]:
     except BaseException as exc:  # noqa: BLE001 - an episode's failure must not stop the bench
         if isinstance(exc, SystemExit) and exc.code in (0, None):
             error = "the episode called sys.exit()"
-        else:
-            error = f"{type(exc).__name__}: {exc}".strip()
-        (folder / "error.txt").write_text(traceback.format_exc(), encoding="utf-8")
+        else:  # a failed write (a full disk) says so in one line, naming the file
+            error = storage_failure(exc) or f"{type(exc).__name__}: {exc}".strip()
+        try:
+            atomic_write(folder / "error.txt", traceback.format_exc())
+        except OSError:  # the disk that failed the episode: its result.json is still tried
+            pass
     result = read_result(folder)
     if result is None and isinstance(returned, dict) and error is None:
         result = dict(returned)
@@ -251,7 +255,11 @@ def _watch_parent(parent: int) -> None:
 
 
 def _worker_init(parent: int) -> None:
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # a terminal's Ctrl-C and hang-up reach the whole process group: the parent's to handle. SIGTERM
+    # keeps its default: it is how the pool itself stops the workers left when one dies.
+    for name in ("SIGINT", "SIGHUP"):
+        if hasattr(signal, name):
+            signal.signal(getattr(signal, name), signal.SIG_IGN)
     threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
 
 

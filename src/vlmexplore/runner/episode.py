@@ -38,12 +38,13 @@ from vlmexplore.runner.live import (
     make_run_config,
     run_loop,
 )
+from vlmexplore.runner.outdir import clear_episode
 from vlmexplore.runner.progress import Display, Progress, auto_progress
 from vlmexplore.runner.record import SELECTOR_KINDS, EpisodeRecorder
 from vlmexplore.runner.registry import METHODS, SELECTORS
-from vlmexplore.runner.terminations import ERROR
+from vlmexplore.runner.terminations import ERROR, INTERRUPTED
 from vlmexplore.runner.writer import EpisodeWriter
-from vlmexplore.util import jit
+from vlmexplore.util import jit, signals
 from vlmexplore.util.suggest import unknown_name
 
 log = logging.getLogger(__name__)
@@ -100,11 +101,15 @@ def run_episode(
     out_dir: Path,
     progress: Progress | bool | None = None,
     selector_hook: SelectorHook | None = None,
+    replace: bool = False,
 ) -> dict[str, Any]:
     """Run one episode and write its folder; returns the result.json content.
 
     ``selector_hook`` wraps the paper's loop's selector (the decision sets' capture uses it to
-    watch every decision without changing it).
+    watch every decision without changing it). ``replace``: first remove what an earlier episode
+    wrote into ``out_dir`` (:func:`~vlmexplore.runner.outdir.clear_episode`, ``explore --force``),
+    once the inputs are known to be good (before the method is built: a VLM selector opens its
+    record then).
 
     ``progress``: True for a bar on a terminal and progress lines elsewhere
     (:func:`~vlmexplore.runner.progress.auto_progress`), or a :class:`Progress` of one's own.
@@ -112,6 +117,7 @@ def run_episode(
     """
     from vlmexplore.sim.robot import SimRobot
     from vlmexplore.worlds.catalogue import load_world
+    from vlmexplore.worlds.label import world_label
     from vlmexplore.worlds.resample import resample
     from vlmexplore.worlds.start import resolve_start
 
@@ -121,29 +127,38 @@ def run_episode(
     start = resolve_start(world, spec.start, cfg.sim.robot_radius_m)
     rng = np.random.default_rng(spec.seed)
     out_dir = Path(out_dir)
+    if replace:  # once the world, the start and the config are known to be good
+        clear_episode(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     strategy = build_method(spec.method, spec.selector, cfg, rng, out_dir, selector_hook)
     selector_name = spec.selector if spec.method == "frontier" else ""
     writer = EpisodeWriter(out_dir)
-    writer.config({
-        "world": spec.world, "method": spec.method, "selector": selector_name, "preset": spec.preset,
-        "seed": spec.seed, "start": list(start), "max_distance": spec.max_distance,
-        "overrides": list(spec.overrides), "config_file": spec.config_file, "config": cfg.to_dict(),
-    })
-
-    robot = SimRobot(world, cfg, np.random.default_rng([spec.seed, 1]), Pose(*start))
-    warm_kernels()
-    rec = EpisodeRecorder(out_dir=out_dir)
-    sink = auto_progress() if progress is True else (progress or None)
-    display = Display(sink, robot)
+    with signals.deferred(raise_at_end=False):  # from config.yaml on, a signal ends the episode at its first step
+        writer.config({
+            "world": spec.world, "method": spec.method, "selector": selector_name, "preset": spec.preset,
+            "seed": spec.seed, "start": list(start), "max_distance": spec.max_distance,
+            "overrides": list(spec.overrides), "config_file": spec.config_file, "config": cfg.to_dict(),
+        })
+        sink = auto_progress() if progress is True else (progress or None)
+        begin = getattr(sink, "begin", None)
+        if begin is not None:  # the first line, once the inputs are good, before the simulator loads
+            begin(f"starting {world_label(spec.world)} with {selector_name or spec.method}, seed {spec.seed}, "
+                  f"into {out_dir}")
+        robot = SimRobot(world, cfg, np.random.default_rng([spec.seed, 1]), Pose(*start))
+        warm_kernels()
+        rec = EpisodeRecorder(out_dir=out_dir)
+        display = Display(sink, robot)
     try:  # the display reads the robot only: it never changes the episode
         res = run_loop(spec.run_spec(), cfg, robot, rec, out_dir, robot.coverage, tick=display.tick,
                        strategy=strategy)
     finally:
         display.close()
     rec.extra["cpu_time_s"] = res.cpu_s
-    return write_outputs(writer, spec, cfg, world, robot, rec, start, res.termination, res.wall_s, res.error,
-                         selector_name)
+    if res.termination == INTERRUPTED and signals.received_name():
+        rec.extra["interrupted_by"] = signals.received_name()  # SIGINT (Ctrl-C), SIGTERM or SIGHUP
+    with signals.deferred():  # a signal now waits until the folder is whole
+        return write_outputs(writer, spec, cfg, world, robot, rec, start, res.termination, res.wall_s, res.error,
+                             selector_name)
 
 
 def write_outputs(writer: EpisodeWriter, spec: EpisodeSpec, cfg: Config, world: Any, robot: Any,

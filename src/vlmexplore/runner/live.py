@@ -41,6 +41,8 @@ from vlmexplore.runner.registry import method_factory, selector_factory
 from vlmexplore.runner.stop import COVERAGE_MIN_GAIN, StopRule
 from vlmexplore.runner.terminations import ERROR, FINISHED, INTERRUPTED, REJECTED, STUCK, method_termination
 from vlmexplore.runner.writer import EpisodeWriter
+from vlmexplore.util import signals
+from vlmexplore.util.atomic import storage_failure
 
 log = logging.getLogger(__name__)
 
@@ -101,7 +103,8 @@ def drive(strategy: Any, robot: Robot, rec: EpisodeRecorder, stop: StopCheck, me
     """Run ``strategy`` to its end; returns (termination, error message or None).
 
     ``interrupts`` end it ``interrupted``; :class:`~vlmexplore.core.errors.EpisodeStop` ends it with
-    its own termination; a :class:`UserError` propagates (bad input, said in one line); any other
+    its own termination; a :class:`UserError` and a failed write (a full or read-only disk,
+    :func:`~vlmexplore.util.atomic.storage_failure`) propagate (said in one line); any other
     exception ends it ``error`` (logged with its traceback, except ``known_errors``: their message
     says it all). A baseline's ``complete`` becomes ``no_frontiers``."""
     try:
@@ -116,6 +119,10 @@ def drive(strategy: Any, robot: Robot, rec: EpisodeRecorder, stop: StopCheck, me
         log.error("episode stopped: %s", exc)
         return ERROR, str(exc)
     except Exception as exc:  # keep what was done, record the error
+        if storage_failure(exc) is not None:
+            raise
+        if signals.caused_by_stop(exc):  # the signal's exception, wrapped by the C code it reached
+            return INTERRUPTED, None
         log.exception("episode failed")
         return ERROR, f"{type(exc).__name__}: {exc}"
     return method_termination(termination, method), None
@@ -154,6 +161,7 @@ def run_loop(spec: RunSpec, cfg: Config, robot: Any, rec: EpisodeRecorder, out_d
             on_rule(rule)
 
         def stop() -> str | None:
+            signals.raise_pending()  # a signal held back while the episode was set up
             reason = rule()
             if tick is not None:
                 tick()
