@@ -330,3 +330,56 @@ def test_the_standard_set_is_big_fresh_and_small_enough_to_ship() -> None:
     size = sum(p.stat().st_size for p in root.rglob("*") if p.is_file())
     assert size <= 10 * 1024 * 1024
     assert h["vlmexplore"] and h["config"]["preset"] == "default"
+
+
+def test_sigterm_keeps_every_scored_decision_and_the_same_command_resumes(small_set: Path, tmp_path: Path) -> None:
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from fakes.servers import slow
+
+    out = tmp_path / "score"
+    env = {**os.environ, "OPENAI_API_KEY": FAKE_KEY}
+    with FakeVlmServer(lambda req: slow(0.4, "0\nslowly")) as srv:
+        cmd = [sys.executable, "-m", "vlmexplore.commands.main", "decisions", "score", str(small_set), "--selector",
+               "vlm", "--vlm-provider", "openai", "--vlm-base-url", srv.url("openai"), "--vlm-model", "fake-vl-model",
+               "--out", str(out), "-q"]
+        proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        rows = out / "vlm-openai-fake-vl-model" / "scores.jsonl"
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and (not rows.exists() or len(rows.read_text().splitlines()) < 2):
+            time.sleep(0.2)
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=60)
+        assert proc.returncode == 143
+        assert "interrupted (SIGTERM)" in err and "resume" in err and "Traceback" not in err
+        kept = _rows(rows.parent)
+        assert 2 <= len(kept) < len(read_set(small_set).decisions)
+        done = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    ids = [r["id"] for r in _rows(rows.parent)]
+    assert sorted(ids) == sorted(d.id for d in read_set(small_set).decisions) and len(ids) == len(set(ids))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("policy", ["first", "last"])
+def test_a_blind_model_through_a_server_scores_like_random_on_the_standard_set(policy: str, tmp_path: Path,
+                                                                             monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("OPENAI_API_KEY", FAKE_KEY)
+
+    def act(req):  # type: ignore[no-untyped-def]
+        n = req.n_images_last_turn() - 1  # the frontier images (the map is one)
+        return text(f"{0 if policy == 'first' else n - 1}\nwithout looking")
+
+    with FakeVlmServer(act) as srv:
+        summary = score_set(builtin_set(), [Contender("blind", "vlm", ["vlm.provider=openai", "vlm.model=fake-vl-model",
+                                                                       f"vlm.base_url={srv.url('openai')}"])],
+                            tmp_path, progress=False, sample=40)
+    rows = [r for r in _rows(tmp_path / "blind") if not r["excluded"]]
+    assert len(rows) == 40 and all(r["valid"] for r in rows)
+    diff = np.array([r["regret_m"] - r["random_regret_m"] for r in rows])
+    spread = np.array([r["regret_m"] for r in rows]).std() + 1e-9
+    assert abs(diff.mean()) < 3 * spread / np.sqrt(len(rows))
+    assert summary["contenders"][0]["calls"] == 40

@@ -9,6 +9,7 @@ from pathlib import Path
 
 from vlmexplore.commands.args import given_vlm_flags, unused_vlm_flags
 from vlmexplore.core.errors import UserError
+from vlmexplore.util import signals
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -106,9 +107,15 @@ def cmd_make(args: argparse.Namespace) -> int:
         worlds, seeds = _worlds(args.worlds or "office,apartment"), _seeds(args.seeds or "1")
         preset, random_start = args.preset, args.random_start
         command = "vlmexplore decisions make " + " ".join(shlex.quote(a) for a in sys.argv[3:]) if len(sys.argv) > 3 else ""
-    header = make_set(worlds, seeds, Path(args.out), preset, args.overrides,
-                      "jpeg" if args.image_format == "jpeg" else "png", args.force, progress=not args.quiet,
-                      random_start=random_start, workers=args.workers, command=command)
+    try:
+        header = make_set(worlds, seeds, Path(args.out), preset, args.overrides,
+                          "jpeg" if args.image_format == "jpeg" else "png", args.force, progress=not args.quiet,
+                          random_start=random_start, workers=args.workers, command=command)
+    except KeyboardInterrupt:
+        how = f" ({signals.received_name()})" if signals.received_name() else ""
+        print(f"decisions make: interrupted{how}; a set is written whole at its end, so none was written to "
+              f"{args.out}; run the same command with --force to start again", file=sys.stderr)
+        return signals.exit_status()
     print(f"decision set: {header['decisions']} decisions from {len(header['episodes'])} episodes -> {args.out}")
     return 0
 
@@ -178,8 +185,14 @@ def cmd_score(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else Path("runs") / "decisions-score"
     check_out_dir(out, force=True)
     check_providers(path, contenders)
-    summary = score_set(path, contenders, out, chat=args.chat, seed=args.seed, shuffle_seed=args.shuffle_seed,
-                        progress=not args.quiet, sample=args.sample)
+    try:
+        summary = score_set(path, contenders, out, chat=args.chat, seed=args.seed, shuffle_seed=args.shuffle_seed,
+                            progress=not args.quiet, sample=args.sample)
+    except KeyboardInterrupt:
+        how = f" ({signals.received_name()})" if signals.received_name() else ""
+        print(f"decisions score: interrupted{how}; every decision scored so far is kept in {out}; run the same "
+              "command again to resume (scored decisions are not asked again)", file=sys.stderr)
+        return signals.exit_status()
     print(table(summary["contenders"] + summary["references"]))
     print(f"{summary['scored']}, from {summary['episodes']} episodes of {path}; "
           f"{'a fresh chat per decision' if args.chat == 'fresh' else 'one chat per episode'}.")
