@@ -217,6 +217,19 @@ def contender_key(ds: DecisionSet, c: Contender, cfg: Config, chat: str, seed: i
     return key
 
 
+def contender_keys(out: Path) -> list[tuple[Path, dict[str, Any]]]:
+    """Every contender folder of a score output with its ``key.json`` (unreadable ones left out)."""
+    found = []
+    for key_file in sorted(out.glob(f"*/{KEY_FILE}")):
+        try:
+            key = json.loads(key_file.read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            continue
+        if isinstance(key, dict):
+            found.append((key_file.parent, key))
+    return found
+
+
 def _check_key(folder: Path, key: dict[str, Any]) -> None:
     path = folder / KEY_FILE
     if path.exists():
@@ -353,14 +366,7 @@ def replay_root(replay_dir: Path) -> Path:
     else its one VLM contender folder."""
     if (replay_dir / KEY_FILE).is_file():
         return replay_dir
-    found = []
-    for key_file in sorted(replay_dir.glob(f"*/{KEY_FILE}")):
-        try:
-            key = json.loads(key_file.read_text(encoding="utf-8"))
-        except (OSError, ValueError):
-            continue
-        if isinstance(key, dict) and key.get("selector") == "vlm":
-            found.append(key_file.parent)
+    found = [folder for folder, key in contender_keys(replay_dir) if key.get("selector") == "vlm"]
     if len(found) != 1:
         what = "no VLM contender" if not found else f"{len(found)} VLM contenders ({', '.join(p.name for p in found)})"
         raise UserError(f"--vlm-replay {replay_dir}: holds {what}; give the contender's folder itself")
@@ -516,14 +522,10 @@ def write_summary(ds: DecisionSet, out: Path, chat: str, seed: int, shuffle_seed
     wanted = sampled(ds, sample, seed)
     wanted_ids = {d.id for d in wanted}
     summaries = []
-    for key_file in sorted(out.glob(f"*/{KEY_FILE}")):
-        try:
-            key = json.loads(key_file.read_text(encoding="utf-8"))
-        except (OSError, ValueError):
+    for folder, key in contender_keys(out):
+        if key.get("set") != ds.content_hash or key.get("sample", 0) != sample:
             continue
-        if not isinstance(key, dict) or key.get("set") != ds.content_hash or int(key.get("sample") or 0) != sample:
-            continue
-        rows = [r for r in _read_rows(key_file.parent / SCORES).values() if r.get("id") in wanted_ids]
+        rows = [r for r in _read_rows(folder / SCORES).values() if r.get("id") in wanted_ids]
         if len(rows) < len(wanted):
             continue  # interrupted: resumes on the next run
         summaries.append(summarise(str(key.get("contender")), rows, seed))
