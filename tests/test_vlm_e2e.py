@@ -8,6 +8,7 @@ import logging
 from pathlib import Path
 
 import pytest
+import yaml
 
 from fakes.servers import Act, FakeVlmServer, Request, status, text
 from fakes.vlmctx import FAKE_KEY
@@ -60,8 +61,20 @@ def test_explore_with_a_fake_vlm_then_replay(tmp_path: Path, monkeypatch: pytest
     assert later and later[0].messages()[1]["role"] == "model"
     vlm = res["vlm"]
     assert vlm["answered"] + vlm["fallbacks"] + vlm["unreadable"] == len(vlm_dec) and vlm["answered"] > 0
+    # Every count matches the record: one exchanges.jsonl line per request; the script's one 500
+    # (retried) and one garbage reply (corrected).
+    exchanges = [json.loads(x) for x in (live / "vlm" / "exchanges.jsonl").read_text().splitlines()]
+    assert len(exchanges) == vlm["requests"] == res["vlm_calls"] == len(srv.posts())
+    assert vlm["failed_requests"] == sum(e["error"] is not None for e in exchanges) == 1
+    assert (vlm["retries"], vlm["corrected"], vlm["invalid_replies"], vlm["fallbacks"]) == (1, 1, 1, 0)
+    assert (res["vlm_retries"], res["vlm_corrections"], res["vlm_invalid_replies"]) == (1, 1, 1)
+    assert all(e["model"] == "fake-vl-model" for e in exchanges)  # the server's model, failed requests too
+    run_config = yaml.safe_load((live / "config.yaml").read_text())
+    assert run_config["config"]["vlm"]["model"] == "fake-vl-model"  # a rerun from it asks the same model
     printed = capsys.readouterr().out
-    assert f"; VLM: {vlm['answered']} decisions, {vlm['fallbacks']} fallbacks" in printed
+    n = vlm["requests"]
+    assert f"; VLM: {vlm['answered']} decisions (1 corrected), 0 fallbacks; {n} requests, 1 invalid reply, 1 retry" \
+        in printed
     live_warnings = [r for r in caplog.records if r.levelno >= logging.WARNING and r.name.startswith("vlmexplore")]
     assert any("failed" in r.getMessage() for r in live_warnings)  # the scripted 500
     caplog.clear()

@@ -91,7 +91,10 @@ def test_second_decision_carries_the_first_and_old_images_drop(
     assert [m["role"] for m in m3] == ["user", "model", "user", "model", "user"]
     n_img = [sum(1 for k, _ in m["parts"] if k == "image") for m in m3]
     assert n_img == [0, 0, 4, 0, 4]  # the oldest turn's images dropped, its text kept
-    assert any(v == "Image for Frontier 2." for _, v in m3[0]["parts"])
+    old = "\n".join(v for _, v in m3[0]["parts"])  # one string where no image is left (OpenAI, Anthropic)
+    assert "Image for Frontier 2." in old and "[image omitted]" in old
+    if proto != "gemini":
+        assert all(isinstance(m3[k]["raw"], str) for k in (0, 1)) and not isinstance(m3[2]["raw"], str)
 
 
 @pytest.mark.parametrize("proto", PROTOCOLS)

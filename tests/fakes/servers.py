@@ -9,7 +9,19 @@ it. Replies to POSTs are scripted per request: a list of :class:`Act` consumed i
 ``status(401)``). Every request is recorded (method, path, headers, JSON body).
 
 Hostile acts: ``trickle`` sends its whole response (status line, headers, body) one byte every
-``delay_s``; ``echo_headers`` answers ``0`` and then the request's headers, keys included.
+``delay_s``; ``echo_headers`` answers ``0`` and then the request's headers, keys included;
+``html`` a 200 with an HTML page; ``wrong_types`` a 200 whose JSON has the protocol's fields with
+the wrong types; ``huge`` a 200 whose reply text is ``size`` bytes; ``endless`` a chunked 200 that
+never ends (until the client leaves, or ``size`` bytes); ``redirect`` a ``status`` (301/307...) to
+``location``; ``tokens`` a good reply whose usage counts are ``usage``.
+
+An OpenAI request with ``"stream": true`` is answered as the OpenAI API streams: server-sent
+events, one ``chat.completion.chunk`` per word, then the usage chunk when
+``stream_options.include_usage`` asks for it, then ``data: [DONE]``.
+
+The wire protocols answered are those of the provider registry
+(:data:`vlmexplore.vlm.providers.PROVIDERS`): :data:`WIRE_PROTOCOLS` lists them, and a protocol
+there that this server cannot speak fails at import.
 """
 
 from __future__ import annotations
@@ -23,17 +35,27 @@ from dataclasses import dataclass, field
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from typing import Any
 
+from vlmexplore.vlm.providers import PROVIDERS
+
+WIRE_PROTOCOLS = tuple(e.protocol for e in PROVIDERS.values() if e.protocol)
+_SPOKEN = ("gemini", "openai", "anthropic")
+assert set(WIRE_PROTOCOLS) <= set(_SPOKEN), f"the fake server cannot speak {set(WIRE_PROTOCOLS) - set(_SPOKEN)}"
+
 
 @dataclass
 class Act:
     """What the server does with one request."""
 
-    kind: str = "text"  # text | empty | refuse | status | slow | trickle | echo_headers
+    kind: str = "text"  # text | empty | refuse | status | slow | trickle | echo_headers | html | wrong_types
+    #                      | huge | endless | tokens
     text: str = "0\nIt is the nearest."
     status: int = 200
     retry_after: str | None = None
     delay_s: float = 0.0
     message: str = ""  # error message in the error body (e.g. one that echoes the key)
+    location: str = ""  # where a redirect points
+    size: int = 0  # bytes of a huge or endless reply
+    usage: tuple[Any, Any] = (0, 0)  # the token counts a "tokens" reply reports
 
 
 def text(t: str) -> Act:
@@ -53,9 +75,28 @@ def trickle(every_s: float = 0.2, t: str = "0") -> Act:
     return Act("trickle", text=t, delay_s=every_s)
 
 
+def redirect(location: str, code: int = 307) -> Act:
+    return Act("status", status=code, location=location)
+
+
+def huge(size: int) -> Act:
+    return Act("huge", size=size)
+
+
+def endless(limit: int = 50_000_000) -> Act:
+    """A chunked reply that goes on until the client leaves (or ``limit`` bytes, so a test cannot hang)."""
+    return Act("endless", size=limit)
+
+
+def tokens(t_in: Any, t_out: Any, t: str = "0") -> Act:
+    return Act("tokens", text=t, usage=(t_in, t_out))
+
+
 EMPTY = Act("empty")
 REFUSE = Act("refuse")
 ECHO_HEADERS = Act("echo_headers")
+HTML = Act("html")
+WRONG_TYPES = Act("wrong_types")
 
 
 @dataclass
@@ -77,8 +118,13 @@ class Request:
             return "anthropic"
         return "other"
 
+    @property
+    def stream(self) -> bool:
+        return self.protocol == "openai" and bool(self.body.get("stream"))
+
     def messages(self) -> list[dict[str, Any]]:
-        """The chat turns, normalised: [{role: user|model, parts: [("text", str) | ("image", bytes)]}]."""
+        """The chat turns, normalised: [{role: user|model, parts: [("text", str) | ("image", bytes)]}]
+        (OpenAI and Anthropic add ``raw``: the content as sent, a string or a list of parts)."""
         out: list[dict[str, Any]] = []
         if self.protocol == "gemini":
             for c in self.body.get("contents", []):
@@ -103,7 +149,8 @@ class Request:
                         elif p.get("type") == "image_url":
                             url = p["image_url"]["url"]
                             parts.append(("image", base64.b64decode(url.split(",", 1)[1])))
-                out.append({"role": "model" if m.get("role") == "assistant" else "user", "parts": parts})
+                out.append({"role": "model" if m.get("role") == "assistant" else "user", "parts": parts,
+                            "raw": content})
         elif self.protocol == "anthropic":
             for m in self.body.get("messages", []):
                 parts = []
@@ -116,7 +163,8 @@ class Request:
                             parts.append(("text", p["text"]))
                         elif p.get("type") == "image":
                             parts.append(("image", base64.b64decode(p["source"]["data"])))
-                out.append({"role": "model" if m.get("role") == "assistant" else "user", "parts": parts})
+                out.append({"role": "model" if m.get("role") == "assistant" else "user", "parts": parts,
+                            "raw": content})
         return out
 
     def n_images_last_turn(self) -> int:
@@ -140,6 +188,8 @@ class FakeVlmServer:
     model_id: str = "fake-vl-model"
     served: tuple[str, ...] | None = None  # model names served (None: any; the list shows model_id)
     models_act: Act | None = None  # how model lookups (GET) are answered instead, e.g. status(401)
+    host: str = "127.0.0.1"  # another loopback address (127.0.0.2) makes a second host
+    endless_sent: list[int] = field(default_factory=list)  # bytes each endless reply sent before the client left
 
     def __post_init__(self) -> None:
         self._lock = threading.Lock()
@@ -175,7 +225,8 @@ class FakeVlmServer:
                 path = self.path.split("?", 1)[0].rstrip("/")
                 act = server.models_act
                 if act is not None and act.kind == "status":
-                    self._reply(act.status, _error_body(proto, act.status, act.message))
+                    headers = {"Location": act.location} if act.location else {}
+                    self._reply(act.status, _error_body(proto, act.status, act.message), headers)
                 elif path.endswith("/models"):
                     names = list(server.served) if server.served is not None else [server.model_id]
                     self._reply(200, {"object": "list", "data": [
@@ -229,11 +280,54 @@ class FakeVlmServer:
                     act = Act("text", text="0\n" + json.dumps(req.headers))
                 if act.kind == "status":
                     headers = {"Retry-After": act.retry_after} if act.retry_after is not None else {}
+                    if act.location:
+                        headers["Location"] = act.location
                     self._reply(act.status, _error_body(req.protocol, act.status, act.message), headers)
+                    return
+                if act.kind == "html":
+                    self._raw(200, b"<html><body><h1>Welcome to nginx!</h1></body></html>", "text/html")
+                    return
+                if act.kind == "endless":
+                    self._endless(act.size)
+                    return
+                if act.kind == "wrong_types":
+                    self._reply(200, _wrong_types(req.protocol))
+                    return
+                if act.kind == "huge":
+                    act = Act("text", text="1" + " x" * (act.size // 2))
+                if req.stream:
+                    self._raw(200, _sse(req, act, server.model_id), "text/event-stream")
                     return
                 self._reply(200, _ok_body(req, act, server.model_id))
 
-        self._httpd = ThreadingHTTPServer(("127.0.0.1", 0), Handler)
+            def _raw(self, code: int, data: bytes, content_type: str) -> None:
+                try:
+                    self.send_response(code)
+                    self.send_header("Content-Type", content_type)
+                    self.send_header("Content-Length", str(len(data)))
+                    self.end_headers()
+                    self.wfile.write(data)
+                except (BrokenPipeError, ConnectionResetError):
+                    pass
+
+            def _endless(self, limit: int) -> None:
+                self.close_connection = True
+                piece = b"data: " + b"x" * 65536 + b"\n"
+                sent = 0
+                try:
+                    self.send_response(200)
+                    self.send_header("Content-Type", "application/json")
+                    self.send_header("Transfer-Encoding", "chunked")
+                    self.end_headers()
+                    while sent < limit:
+                        self.wfile.write(f"{len(piece):x}\r\n".encode() + piece + b"\r\n")
+                        sent += len(piece)
+                except (BrokenPipeError, ConnectionResetError):  # the client left, as it must
+                    pass
+                with server._lock:
+                    server.endless_sent.append(sent)
+
+        self._httpd = ThreadingHTTPServer((self.host, 0), Handler)
         self._httpd.daemon_threads = True
         self._thread = threading.Thread(target=self._httpd.serve_forever, kwargs={"poll_interval": 0.02},
                                         daemon=True)
@@ -253,7 +347,7 @@ class FakeVlmServer:
 
     def url(self, protocol: str) -> str:
         """The base_url each SDK wants: OpenAI's includes /v1, the others do not."""
-        root = f"http://127.0.0.1:{self.port}"
+        root = f"http://{self.host}:{self.port}"
         return root + "/v1" if protocol == "openai" else root
 
     def posts(self) -> list[Request]:
@@ -281,10 +375,40 @@ def _error_body(protocol: str, code: int, message: str = "") -> dict[str, Any]:
     return {"error": {"message": message, "type": "server_error", "code": code}}
 
 
+def _wrong_types(protocol: str) -> dict[str, Any]:
+    """The protocol's fields, each of the wrong type."""
+    if protocol == "gemini":
+        return {"candidates": [{"content": {"role": "model", "parts": 7}}], "usageMetadata": "many"}
+    if protocol == "openai":
+        return {"id": 5, "object": "chat.completion", "choices": "abc", "usage": [1, 2]}
+    return {"id": "msg", "type": "message", "role": "assistant", "content": 7, "stop_reason": 3, "usage": "x"}
+
+
+def _sse(req: Request, act: Act, model: str) -> bytes:
+    """The OpenAI streaming answer: one chunk per word, the finish, the usage if asked, [DONE]."""
+    body = _ok_body(req, act, model)
+    msg = body["choices"][0]["message"]
+    base = {"id": "chatcmpl-fake", "object": "chat.completion.chunk", "created": 0, "model": model}
+    chunks: list[dict[str, Any]] = [{**base, "choices": [{"index": 0, "delta": {"role": "assistant", "content": ""},
+                                                          "finish_reason": None}]}]
+    if msg.get("refusal"):
+        chunks.append({**base, "choices": [{"index": 0, "delta": {"refusal": msg["refusal"]}, "finish_reason": None}]})
+    words = (msg.get("content") or "").split(" ")
+    for i, w in enumerate(words if msg.get("content") else []):
+        piece = w if i == 0 else " " + w
+        chunks.append({**base, "choices": [{"index": 0, "delta": {"content": piece}, "finish_reason": None}]})
+    chunks.append({**base, "choices": [{"index": 0, "delta": {}, "finish_reason": "stop"}]})
+    if (req.body.get("stream_options") or {}).get("include_usage"):
+        chunks.append({**base, "choices": [], "usage": body["usage"]})
+    return b"".join(b"data: " + json.dumps(c).encode() + b"\n\n" for c in chunks) + b"data: [DONE]\n\n"
+
+
 def _ok_body(req: Request, act: Act, model: str) -> dict[str, Any]:
     t_in = _tokens(req)
     reply = "" if act.kind == "empty" else act.text
     t_out = max(1, len(reply) // 4) if reply else 0
+    if act.kind == "tokens":
+        t_in, t_out = act.usage
     if req.protocol == "gemini":
         usage = {"promptTokenCount": t_in, "candidatesTokenCount": t_out, "totalTokenCount": t_in + t_out}
         if act.kind == "refuse":

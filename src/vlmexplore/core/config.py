@@ -47,6 +47,7 @@ RetryErrors = Literal["transient", "all"]
 EmptyReply = Literal["invalid", "retry"]
 OnError = Literal["fallback", "stop"]
 ReplyParser = Literal["forgiving", "strict"]
+VlmCheck = Literal["models", "vision", "off"]
 MapOrientation = Literal["north_up", "code"]
 MapScale = Literal["fit", "native"]
 ImageFormat = Literal["png", "jpeg"]
@@ -210,7 +211,12 @@ class VlmConfig:
     empty_reply: EmptyReply = "invalid"  # an empty reply is an "invalid" answer, or an error to "retry" (paper code)
     on_error: OnError = "fallback"  # a question that fails for good: "fallback" selector, or "stop" the episode
     temperature: float | None = num(0.0, 0.0, 2.0)  # None: not sent, the SDK's default applies (paper code)
-    max_output_tokens: int = num(8192, 1, 1000000)  # includes thinking tokens (gemini-2.5-pro thinks before answering)
+    max_output_tokens: int = num(256, 1, 1000000)  # the answer: a number and a short reason
+    thinking_tokens: int = num(8192, 0, 1000000)  # added to the cap for models that think inside it (Gemini 2.5, OpenAI's own API)
+    max_reply_bytes: int = num(1000000, 1000, 1000000000)  # a reply (or a stream) past this many bytes is a bad reply, its body dropped
+    stream: bool = True  # OpenAI-compatible: stream the reply, so a request cut at its deadline stops the server's generation
+    max_chat_tokens: int = num(0, 1000, 100000000, zero_ok=True)  # estimated tokens a request may hold; older turns are dropped past it (0: no bound)
+    check: VlmCheck = "models"  # before the episode: "models" (the server, key and model), "vision" (and that the model reads an image), "off"
     prompt: str = "paper_code"  # a shipped prompt ("paper_code", "paper_text") or a file path
     parser: ReplyParser = "forgiving"  # "forgiving" (number dressed in markup, prefix words) or "strict": int(first line)
     keep_images_turns: int = num(3, 0, 1000)  # older turns keep their text, drop their images

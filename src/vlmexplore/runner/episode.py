@@ -35,6 +35,7 @@ from vlmexplore.runner.stop import StopRule
 from vlmexplore.runner.terminations import ERROR, INTERRUPTED, method_termination
 from vlmexplore.runner.writer import EpisodeWriter
 from vlmexplore.util.suggest import unknown_name
+from vlmexplore.vlm.counts import counts_line
 from vlmexplore.worlds.label import world_label
 
 log = logging.getLogger(__name__)
@@ -208,11 +209,7 @@ def write_outputs(writer: EpisodeWriter, spec: EpisodeSpec, cfg: Config, world: 
         "sim_time_s": sim_time,
         "wall_time_s": wall,
         "realtime_factor": sim_time / wall if wall > 0 else None,
-        "vlm_calls": rec.vlm.calls,
-        "vlm_wait_s": rec.vlm.wait_s,
-        "vlm_tokens_in": rec.vlm.tokens_in,
-        "vlm_tokens_out": rec.vlm.tokens_out,
-        "vlm_fallbacks": rec.vlm.fallbacks,
+        **vlm_fields(rec),
         "sensing_steps": getattr(robot, "sensing_steps", None),
         "collisions": getattr(robot, "collisions", None),  # motions the ground truth stopped
         "scan_points": [list(p) for p in rec.scan_points],
@@ -256,15 +253,29 @@ def goals_summary(goals: dict[str, int] | None) -> str:
     return f" (the selector chose {chosen} of {total} goals)" if total else ""
 
 
+def vlm_fields(rec: EpisodeRecorder) -> dict[str, Any]:
+    """result.json's ``vlm_*`` numbers: the VLM selector's own counts when it ran (they include the
+    requests of a decision that failed inside the selector), else the decisions' sums."""
+    c = rec.extra.get("vlm") or {}
+    return {
+        "vlm_calls": c.get("requests", rec.vlm.calls),
+        "vlm_wait_s": c.get("wait_s", rec.vlm.wait_s),
+        "vlm_tokens_in": c.get("tokens_in", rec.vlm.tokens_in),
+        "vlm_tokens_out": c.get("tokens_out", rec.vlm.tokens_out),
+        "vlm_fallbacks": c.get("fallbacks", rec.vlm.fallbacks),
+        "vlm_invalid_replies": c.get("invalid_replies", 0),
+        "vlm_corrections": c.get("corrected", 0),
+        "vlm_retries": c.get("retries", 0),
+    }
+
+
 def vlm_summary(vlm: dict[str, Any] | None) -> str:
-    """``; VLM: 12 decisions, 2 fallbacks`` (a replay says whose), or "" without a VLM."""
+    """``; VLM: 12 decisions (2 corrected), 1 fallback; 15 requests, 2 invalid replies, 1 retry``
+    (a replay says whose), or "" without a VLM."""
     if not vlm:
         return ""
     label = f"VLM (replay of {vlm['replay_of']})" if vlm.get("replay_of") else "VLM"
-    text = f"; {label}: {vlm.get('answered', 0)} decisions, {vlm.get('fallbacks', 0)} fallbacks"
-    if vlm.get("unreadable"):
-        text += f", {vlm['unreadable']} unreadable (all candidates blacklisted)"
-    return text
+    return f"; {label}: {counts_line(vlm)}"
 
 
 __all__ = ["EpisodeSpec", "build_method", "build_selector", "default_run_dir", "drive", "make_run_config",

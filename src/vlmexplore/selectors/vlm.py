@@ -20,10 +20,13 @@ key; the decision's time limit ``vlm.decision_timeout_s``):
 - ``vlm.on_error = "stop"`` (``paper``: the exception left after its retries ended the run): raises
   :class:`~vlmexplore.vlm.chat.VlmError`, an ``EpisodeStop`` whose termination is ``vlm_error``.
 
-Every fault, retry, new chat, corrective turn and fallback is in ``Choice.events``.
+Every fault, retry, new chat, context reset, corrective turn and fallback is in ``Choice.events``.
 ``Choice.latency_s`` is what the robot must wait (the calls and the retry delays),
-``tokens_in``/``tokens_out``/``calls`` what it cost. :meth:`VlmSelector.summary` counts the
-decisions the model made and those that fell back.
+``tokens_in``/``tokens_out``/``calls`` what it cost. Everything is counted in one
+:class:`~vlmexplore.vlm.counts.VlmCounts`, :attr:`VlmSelector.counts` (shared with the chat
+session): :meth:`VlmSelector.summary` gives it whole, and each decision's own counts go into its
+line of ``decisions.jsonl`` as ``Choice.record["vlm_counts"]``. An unexpected failure inside the
+selector falls back (``fallback:selector_error``) and is counted there too.
 
 :func:`make_selector` checks the provider before the episode starts
 (:func:`vlmexplore.vlm.preflight.check`): an unreachable server, an unknown model or a refused key
@@ -42,10 +45,13 @@ from typing import Any
 import numpy as np
 
 from vlmexplore.core.config import Config
+from vlmexplore.core.errors import UserError
 from vlmexplore.core.ports import Choice, DecisionContext, DecisionRecord, Selector
 from vlmexplore.draw.strip import save_strip
+from vlmexplore.util.printable import printable
 from vlmexplore.util.redact import redact
 from vlmexplore.vlm.chat import EmptyReply, TextPart, VlmError
+from vlmexplore.vlm.counts import VlmCounts
 from vlmexplore.vlm.parse import PARSERS, parse
 from vlmexplore.vlm.preflight import check
 from vlmexplore.vlm.prompt import corrective_text, decision_parts, load_prompt, prompt_pngs
@@ -104,11 +110,7 @@ class VlmSelector:
         self.replay_of = str(getattr(self.provider, "source", "")) if self.provider.simulated else ""
         if self.replay_of:
             log.info("VLM answers are a replay of %s (no network)", self.replay_of)
-        self.decisions = 0  # times asked
-        self.answered = 0  # choices the model made (vlm, vlm:corrected)
-        self.unreadable = 0  # unreadable replies answered by blacklisting every candidate (paper rule)
-        self.fallbacks = 0
-        self.skipped_forced = 0
+        self.counts: VlmCounts = self.session.counts  # one set of counts, the session's and the selector's
         self._asked: dict[int, str] = {}  # step -> how the choice was made (for outcome notes)
 
     # -- the decision -------------------------------------------------------------------------
@@ -120,7 +122,7 @@ class VlmSelector:
             raise VlmError(f"VLM decision at step {ctx.step} failed ({cause}"
                            f"{': ' + error if error else ''}); vlm.on_error is 'stop'")
         fb = self.fallback.choose(ctx)
-        self.fallbacks += 1
+        self.counts.fallbacks += 1
         base.events.append({"event": "fallback", "cause": cause, "selector": self.fallback.name, "index": fb.index})
         if self.provider.simulated:
             log.info("replayed: VLM decision at step %d fell back to %s (%s)", ctx.step, self.fallback.name, cause)
@@ -147,7 +149,18 @@ class VlmSelector:
             shots[i] = ctx.capture(i)
             return shots[i]
 
-        choice = self._decide(replace(ctx, capture=capture))
+        before = self.counts.copy()
+        try:
+            choice = self._decide(replace(ctx, capture=capture))
+        except (VlmError, UserError):
+            raise
+        except Exception as exc:  # noqa: BLE001 - a bug or an input nobody foresaw: fall back, counted
+            self.counts.selector_errors += 1
+            log.warning("VLM selector failed at step %d (%s: %s)", ctx.step, type(exc).__name__,
+                        printable(str(exc))[:200])
+            choice = Choice(index=-1, reason="vlm", events=[{"event": "selector_error", "error": type(exc).__name__}])
+            choice = self._fallback(ctx, "selector_error", choice)
+        choice.record["vlm_counts"] = {k: v for k, v in self.counts.minus(before).as_dict().items() if v}
         if shots and self.out_dir is not None and self.vcfg.record:  # paper Figure 4(e), beside the exchanges
             try:
                 save_strip(self.out_dir / "vlm" / "images", ctx.step, [shots[i] for i in sorted(shots)], choice.index)
@@ -157,12 +170,12 @@ class VlmSelector:
 
     def _decide(self, ctx: DecisionContext) -> Choice:
         n = len(ctx.frontiers)
-        self.decisions += 1
         if n == 0:
             return Choice(index=-1, reason="no_frontier")
         if n == 1 and self.vcfg.skip_forced:
-            self.skipped_forced += 1
+            self.counts.skipped_forced += 1
             return Choice(index=0, reason="forced")
+        self.counts.decisions += 1
         choice = Choice(index=-1, reason="vlm")
         if self.session.disabled:
             choice.events.append({"event": "provider_disabled", "message": self.session.disabled})
@@ -177,6 +190,7 @@ class VlmSelector:
             return self._failed(ctx, res, choice)
         parsed = parse(res.reply.text, n, self.vcfg.parser)
         if parsed.index is None:
+            self.counts.unreadable_replies += 1
             choice.events.append({"event": "invalid_reply", "reason": parsed.reason, "reply": res.reply.text[:200]})
             if self.vcfg.corrective_turn:
                 choice.events.append({"event": "corrective_turn", "reason": parsed.reason})
@@ -189,20 +203,22 @@ class VlmSelector:
                 if parsed.index is not None:
                     choice.index, choice.reason, choice.reasoning = parsed.index, "vlm:corrected", parsed.reasoning
                     self._asked[ctx.step] = "your choice"
-                    self.answered += 1
+                    self.counts.answered += 1
+                    self.counts.corrected += 1
                     return choice
+                self.counts.unreadable_replies += 1
                 choice.events.append({"event": "invalid_reply", "reason": parsed.reason,
                                       "reply": res2.reply.text[:200]})
             if self.vcfg.invalid_reply_rule == "blacklist_all":
                 choice.index, choice.reason = -1, "blacklist_all"
                 choice.events.append({"event": "blacklist_all", "reason": parsed.reason})
                 self._asked[ctx.step] = "blacklist_all"
-                self.unreadable += 1
+                self.counts.blacklisted_all += 1
                 return choice
             return self._fallback(ctx, "invalid_reply", choice)
         choice.index, choice.reasoning = parsed.index, parsed.reasoning
         self._asked[ctx.step] = "your choice"
-        self.answered += 1
+        self.counts.answered += 1
         return choice
 
     def _failed(self, ctx: DecisionContext, res: Any, choice: Choice) -> Choice:
@@ -224,12 +240,12 @@ class VlmSelector:
         self.session.note(f"Previous decision: frontier {record.choice}{who} was {result}.")
 
     def summary(self) -> dict[str, Any]:
-        t = self.session.totals
-        return {"provider": self.provider.name, "model": self.provider.model, "decisions": self.decisions,
-                "answered": self.answered, "unreadable": self.unreadable, "fallbacks": self.fallbacks,
-                "calls": t["calls"], "wait_s": round(t["latency_s"], 3), "tokens_in": t["tokens_in"],
-                "tokens_out": t["tokens_out"], "failed_requests": t["failures"], "new_chats": t["new_chats"],
-                "skipped_forced": self.skipped_forced, "replay_of": self.replay_of}
+        """Provider, model (the one actually used), replay source and every count
+        (:class:`~vlmexplore.vlm.counts.VlmCounts`); ``calls`` and ``unreadable`` are the older names
+        of ``requests`` and ``blacklisted_all``."""
+        c = self.counts.as_dict()
+        return {"provider": self.provider.name, "model": self.provider.model, "replay_of": self.replay_of, **c,
+                "calls": c["requests"], "unreadable": c["blacklisted_all"]}
 
     def close(self) -> None:
         if self.session.log.folder is not None:
@@ -251,6 +267,8 @@ def make_selector(cfg: Config, rng: np.random.Generator, out_dir: Path | None = 
     except BaseException:
         sel.close()
         raise
+    if sel.provider.model and not cfg.vlm.model and not sel.provider.simulated:
+        cfg.vlm.model = sel.provider.model  # the model the server chose, so config.yaml reruns the same one
     return sel
 
 

@@ -43,6 +43,17 @@ class Turn:
         return sum(1 for p in self.parts if isinstance(p, ImagePart))
 
 
+MAX_TOKENS_COUNT = 10**9  # a token count a server reports above this (or below 0) is not believed
+
+
+def token_count(value: object) -> int:
+    """A token count as a server reported it, if it is believable: an integer in
+    0..:data:`MAX_TOKENS_COUNT`; anything else (negative, 10^30, a string, a float) counts as 0."""
+    if isinstance(value, bool) or not isinstance(value, int):
+        return 0
+    return value if 0 <= value <= MAX_TOKENS_COUNT else 0
+
+
 @dataclass
 class Reply:
     text: str
@@ -51,6 +62,10 @@ class Reply:
     latency_s: float = 0.0
     model: str = ""
     finish: str = ""
+
+    def __post_init__(self) -> None:
+        self.tokens_in = token_count(self.tokens_in)
+        self.tokens_out = token_count(self.tokens_out)
 
 
 # ---- errors -----------------------------------------------------------------------------------
@@ -120,6 +135,29 @@ class AuthError(ClientError):
     kind = "auth"
 
 
+class Redirected(ClientError):
+    """The server redirected to another host (or scheme, or port): not followed, so the key is
+    sent only to the host the user named."""
+
+    kind = "redirected"
+
+
+class ContextOverflow(ClientError):
+    """The request is longer than the model's context (a 400 that says so): the session shortens
+    the chat and sends it once more."""
+
+    kind = "context_overflow"
+
+
+class BadReply(ProviderError):
+    """A reply that is not an answer of the protocol: HTML, JSON of the wrong types, a stream with
+    no event, or more than ``vlm.max_reply_bytes`` (its body is dropped unread). Retried like a
+    server error: a proxy's error page is usually passing."""
+
+    kind = "bad_reply"
+    retryable = True
+
+
 class EmptyReply(ProviderError):
     """The model answered with no text: an unreadable reply, or an error retried
     (``vlm.empty_reply``)."""
@@ -138,7 +176,7 @@ class VlmError(EpisodeStop):
 ERROR_TYPES: dict[str, type[ProviderError]] = {
     cls.kind: cls
     for cls in (ProviderError, ProviderTimeout, NetworkError, ServerError, RateLimited, ClientError, Refused,
-                ModelNotFound, AuthError, EmptyReply)
+                ModelNotFound, AuthError, Redirected, ContextOverflow, BadReply, EmptyReply)
 }
 
 

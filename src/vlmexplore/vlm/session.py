@@ -21,14 +21,21 @@
   turn included, within the ``budget_s`` the selector gives (``vlm.decision_timeout_s`` per decision).
   Both count what the robot waits (:attr:`AskResult.latency_s`), so a replay gives up at the same
   point as the recorded run.
+- Context: a 400 that says the request exceeds the model's context
+  (:class:`~vlmexplore.vlm.chat.ContextOverflow`) cuts the chat to the question being asked (a
+  fresh chat with the current map) and sends it once more, whatever ``max_attempts`` says; the
+  ``context_reset`` event and count record it. ``vlm.max_chat_tokens`` bounds the chat before it
+  is sent: the oldest turns are dropped (in user/model pairs) while the estimate
+  (:func:`estimate_tokens`) is over it.
 - A refused key (401/403) that is not retried disables the provider for the rest of the episode.
 - Time: :attr:`AskResult.latency_s` is what the robot waited: every call's latency plus every
   retry delay. With a simulated provider (replay) the delays are counted, not slept; otherwise
   they are slept with the injected ``sleep`` (tests pass one that does not wait).
 - Secrets: a reply is scrubbed of the key (and base-URL credentials) before anything keeps it,
   so a server that echoes the request's headers cannot put the key in a record or a reasoning.
-- Every attempt is recorded (:mod:`vlmexplore.vlm.record`). Faults are logged as warnings, or, in
-  a replay, as info lines that say they are replayed.
+- Every attempt is recorded (:mod:`vlmexplore.vlm.record`), with the model the provider is using
+  by then, and counted (:class:`~vlmexplore.vlm.counts.VlmCounts`, shared with the selector).
+  Faults are logged as warnings, or, in a replay, as info lines that say they are replayed.
 """
 
 from __future__ import annotations
@@ -45,6 +52,8 @@ from vlmexplore.core.config import VlmConfig
 from vlmexplore.util.redact import redact
 from vlmexplore.vlm.chat import (
     AuthError,
+    BadReply,
+    ContextOverflow,
     EmptyReply,
     ImagePart,
     Part,
@@ -55,6 +64,7 @@ from vlmexplore.vlm.chat import (
     TextPart,
     Turn,
 )
+from vlmexplore.vlm.counts import VlmCounts
 from vlmexplore.vlm.providers.base import Provider
 from vlmexplore.vlm.record import ExchangeLog
 
@@ -62,6 +72,14 @@ log = logging.getLogger(__name__)
 
 OMITTED = "[image omitted]"
 EMPTY_PLACEHOLDER = "(empty reply)"
+IMAGE_TOKENS = 768  # the estimate for one image (a 768 px map is about this many for Qwen2.5-VL; Gemini counts 258)
+
+
+def estimate_tokens(turns: list[Turn]) -> int:
+    """A rough size of a request in tokens: 4 characters of text a token, :data:`IMAGE_TOKENS`
+    an image (for ``vlm.max_chat_tokens``; servers count their own way)."""
+    return sum(sum(len(p.text) for p in t.parts if isinstance(p, TextPart)) // 4 + 1 + IMAGE_TOKENS * t.n_images
+               for t in turns)
 
 
 def wall_sleep(seconds: float) -> None:
@@ -90,8 +108,7 @@ class ChatSession:
         self.disabled: str = ""  # why the provider is off for the rest of the episode
         self._sleep = sleep if sleep is not None else wall_sleep
         self.log = ExchangeLog(record_dir, provider.secrets(), provider.name, provider.model)
-        self.totals = {"calls": 0, "latency_s": 0.0, "tokens_in": 0, "tokens_out": 0, "failures": 0,
-                       "new_chats": 0}
+        self.counts = VlmCounts()
 
     # -- the chat ---------------------------------------------------------------------------------
 
@@ -113,6 +130,22 @@ class ChatSession:
             else:
                 out.append(t)
         return out
+
+    def _fit(self, kind: str, res: AskResult) -> list[Turn]:
+        """The history as sent, its oldest turns dropped while it is over ``vlm.max_chat_tokens``."""
+        sent = self.view()
+        budget = self.cfg.max_chat_tokens
+        if budget <= 0 or estimate_tokens(sent) <= budget:
+            return sent
+        dropped = 0
+        while len(self.history) > 2 and estimate_tokens(sent) > budget:
+            del self.history[:2]  # a user turn and the model's reply: the chat stays user/model/user...
+            dropped += 2
+            sent = self.view()
+        if dropped:
+            self.counts.trimmed_turns += dropped
+            res.events.append({"event": "trimmed", "kind": kind, "turns": dropped, "budget": budget})
+        return sent
 
     def _secrets(self) -> list[str]:
         return self.provider.secrets()
@@ -153,7 +186,10 @@ class ChatSession:
         self.history.append(turn)
         attempts = max(1, self.cfg.max_attempts)
         secrets = self._secrets()
-        for attempt in range(1, attempts + 1):
+        attempt = 0
+        reset = False  # the chat was cut to this question after a context overflow (once a question)
+        while attempt < attempts:
+            attempt += 1
             left = budget_s - res.latency_s
             if left <= 0:
                 res.error = ProviderTimeout(f"the decision's time limit (vlm.decision_timeout_s) ran out after "
@@ -161,7 +197,7 @@ class ChatSession:
                 res.events.append({"event": "give_up", "kind": kind, "reason": "decision_timeout"})
                 break
             timeout = min(self.cfg.timeout_s, left)
-            sent = self.view()
+            sent = self._fit(kind, res)
             reply: Reply | None = None
             err: ProviderError | None = None
             try:
@@ -175,6 +211,7 @@ class ChatSession:
             if reply is not None:
                 reply.text = redact(reply.text, secrets)  # a reply that echoes the key keeps none of it
             res.calls += 1
+            self.log.model = self.provider.model  # the model the check or a request has named by now
             # Rounded as recorded, so that a replay adds up to the very same simulated wait.
             lat = round(reply.latency_s if reply is not None else (err.latency_s if err else 0.0), 6)
             res.latency_s += lat
@@ -193,6 +230,8 @@ class ChatSession:
                 res.error = None
                 break
             assert err is not None
+            self.counts.failed_requests += 1
+            self.counts.bad_replies += isinstance(err, BadReply)
             msg = redact(str(err), secrets)
             ev: dict[str, Any] = {"event": "fault", "kind": kind, "error": err.kind, "attempt": attempt,
                                   "message": msg, "latency_s": round(lat, 3)}
@@ -201,6 +240,18 @@ class ChatSession:
             res.events.append(ev)
             self._warn("VLM %s request failed (%s, attempt %d/%d): %s", kind, err.kind, attempt, attempts, msg)
             res.error = err
+            if isinstance(err, ContextOverflow) and not reset and len(self.history) > 1:
+                # The chat outgrew the model's context: a fresh chat holding only this question, sent once more.
+                reset = True
+                attempts += 1
+                self.log.write(step=step, kind=kind, attempt=attempt, sent=sent, timeout_s=timeout,
+                               reply=None, error=err)
+                dropped = len(self.history) - 1
+                self.history = [turn]
+                self.counts.context_resets += 1
+                res.events.append({"event": "context_reset", "kind": kind, "attempt": attempt + 1,
+                                   "turns_dropped": dropped})
+                continue
             delay: float | None = None
             retry = self._retryable(err) and attempt < attempts
             if isinstance(err, AuthError) and not retry:
@@ -219,6 +270,7 @@ class ChatSession:
                            reply=None, error=err, delay_s=delay or 0.0)
             if delay is None:
                 break
+            self.counts.retries += 1
             res.events.append({"event": "retry", "kind": kind, "attempt": attempt + 1, "delay_s": round(delay, 3)})
             res.latency_s += delay
             if not self.provider.simulated and delay > 0:
@@ -226,17 +278,18 @@ class ChatSession:
             if self.cfg.retry_new_chat:
                 # The paper's code: a new chat with no history, holding only the question retried.
                 self.history = [turn]
-                self.totals["new_chats"] += 1
+                self.counts.new_chats += 1
                 res.events.append({"event": "new_chat", "kind": kind, "attempt": attempt + 1})
         if res.reply is None:
             if self.history and self.history[-1] is turn:
                 self.history.pop()  # the chat stays user/model alternating; the notes go with the next turn
             self.pending_notes = notes + self.pending_notes
-            self.totals["failures"] += 1
-        self.totals["calls"] += res.calls
-        self.totals["latency_s"] += res.latency_s
-        self.totals["tokens_in"] += res.tokens_in
-        self.totals["tokens_out"] += res.tokens_out
+            self.counts.unanswered += 1
+        c = self.counts
+        c.requests += res.calls
+        c.wait_s += res.latency_s
+        c.tokens_in += res.tokens_in
+        c.tokens_out += res.tokens_out
         return res
 
     def close(self) -> None:

@@ -7,11 +7,10 @@
 from __future__ import annotations
 
 import base64
-import time
 from typing import Any
 
 from vlmexplore.core.config import VlmConfig
-from vlmexplore.util.redact import url_secrets
+from vlmexplore.util.printable import printable
 from vlmexplore.vlm.chat import (
     EmptyReply,
     ImagePart,
@@ -24,108 +23,85 @@ from vlmexplore.vlm.chat import (
     TextPart,
     Turn,
 )
-from vlmexplore.vlm.providers.base import (
-    elapsed_error_message,
-    error_for_status,
-    key_from_env,
-    require_sdk,
-    split_query,
-)
-from vlmexplore.vlm.providers.deadline import deadline
+from vlmexplore.vlm.providers.base import SdkProvider, error_for_status, split_query
 
 DEFAULT_MODEL = "claude-sonnet-4-5"
 KEY_VARS = ("ANTHROPIC_API_KEY",)
 
 
-class AnthropicProvider:
+def _content(turn: Turn) -> str | list[dict[str, Any]]:
+    """A user turn's content: one string when it is text only, else text and image blocks in order."""
+    if not turn.n_images:
+        return turn.text
+    content: list[dict[str, Any]] = []
+    for p in turn.parts:
+        if isinstance(p, TextPart):
+            content.append({"type": "text", "text": p.text})
+        elif isinstance(p, ImagePart):
+            content.append({"type": "image", "source": {
+                "type": "base64", "media_type": "image/png", "data": base64.b64encode(p.png).decode("ascii")}})
+    return content
+
+
+class AnthropicProvider(SdkProvider):
     name = "anthropic"
-    simulated = False
+    sdk_module = "anthropic"
+    KEY_VARS = KEY_VARS
+    DEFAULT_MODEL = DEFAULT_MODEL
+    check_request = "GET /v1/models/{model}"
 
     def __init__(self, cfg: VlmConfig) -> None:
-        require_sdk("anthropic", "anthropic")
+        super().__init__(cfg)
         import anthropic
 
-        from vlmexplore.vlm.providers.http import deadline_client
-
         self._anthropic = anthropic
-        self._cfg = cfg
-        self._key = key_from_env(KEY_VARS, "anthropic")
-        self._http_client = deadline_client(cfg.base_url, cfg.timeout_s)
         base, query = split_query(cfg.base_url)
-        self._client = anthropic.Anthropic(api_key=self._key, base_url=base or None, max_retries=0,
+        self._client = anthropic.Anthropic(api_key=self.key, base_url=base or None, max_retries=0,
                                            timeout=cfg.timeout_s,
-                                           http_client=self._http_client, default_query=query or None)
-        self.model = cfg.model or DEFAULT_MODEL
-        self.key_vars = KEY_VARS
-        self.has_key = True
-
-    def secrets(self) -> list[str]:
-        return [self._key] + url_secrets(self._cfg.base_url)
+                                           http_client=self.http_client, default_query=query or None)
+        self._closables.insert(0, self._client)
 
     def check(self, timeout_s: float) -> list[str]:
-        t0 = time.monotonic()
         try:
-            with deadline(timeout_s):
-                info = self._client.with_options(timeout=timeout_s).models.retrieve(self.model)
-        except Exception as exc:  # noqa: BLE001 - mapped to typed errors below
-            err = self._map(exc, time.monotonic() - t0)
+            info, _ = self.request(
+                lambda: self._client.with_options(timeout=timeout_s).models.retrieve(self.model), timeout_s)
+        except ProviderError as err:
             if err.status == 404:
                 raise ModelNotFound(f"model {self.model!r} not found: {err}") from None
-            raise err from None
-        return [str(getattr(info, "id", self.model))]
+            raise
+        return [printable(str(getattr(info, "id", self.model)))[:200]]
 
     @staticmethod
     def _messages(history: list[Turn]) -> list[dict[str, Any]]:
-        out: list[dict[str, Any]] = []
-        for turn in history:
-            if turn.role == "model":
-                out.append({"role": "assistant", "content": [{"type": "text", "text": turn.text}]})
-                continue
-            content: list[dict[str, Any]] = []
-            for p in turn.parts:
-                if isinstance(p, TextPart):
-                    content.append({"type": "text", "text": p.text})
-                elif isinstance(p, ImagePart):
-                    content.append({"type": "image", "source": {
-                        "type": "base64", "media_type": "image/png",
-                        "data": base64.b64encode(p.png).decode("ascii")}})
-            out.append({"role": "user", "content": content})
-        return out
+        return [{"role": "assistant", "content": t.text} if t.role == "model" else
+                {"role": "user", "content": _content(t)} for t in history]
 
     def send(self, history: list[Turn], timeout_s: float) -> Reply:
-        t0 = time.monotonic()
-        try:
-            with deadline(timeout_s):
-                r = self._client.with_options(timeout=timeout_s).messages.create(
-                    model=self.model, max_tokens=self._cfg.max_output_tokens,
-                    messages=self._messages(history))  # type: ignore[arg-type]
-        except Exception as exc:  # noqa: BLE001 - mapped to typed errors below
-            raise self._map(exc, time.monotonic() - t0) from None
-        latency = time.monotonic() - t0
+        r, latency = self.request(lambda: self._client.with_options(timeout=timeout_s).messages.create(
+            model=self.model, max_tokens=self.cfg.max_output_tokens,
+            messages=self._messages(history)), timeout_s)  # type: ignore[arg-type]
+        return self.reading(lambda: self._read(r, latency), latency)
+
+    def _read(self, r: Any, latency: float) -> Reply:
         usage = getattr(r, "usage", None)
-        t_in = int(getattr(usage, "input_tokens", 0) or 0) if usage else 0
-        t_out = int(getattr(usage, "output_tokens", 0) or 0) if usage else 0
+        t_in = getattr(usage, "input_tokens", 0) if usage else 0
+        t_out = getattr(usage, "output_tokens", 0) if usage else 0
+        stop = printable(str(r.stop_reason))[:40]
         if r.stop_reason == "refusal":
             raise Refused("model refused: stop_reason refusal", latency)
-        text = "".join(getattr(b, "text", "") for b in r.content if getattr(b, "type", "") == "text")
+        text = "".join(b.text for b in r.content if getattr(b, "type", "") == "text")
         if not text.strip():
-            raise EmptyReply(f"no text in the reply (stop_reason {r.stop_reason})", latency)
-        return Reply(text, t_in, t_out, latency, getattr(r, "model", None) or self.model, str(r.stop_reason))
+            raise EmptyReply(f"no text in the reply (stop_reason {stop})", latency)
+        model = getattr(r, "model", None)
+        return Reply(text, t_in, t_out, latency, printable(model)[:200] if isinstance(model, str) and model
+                     else self.model, stop)
 
-    def _map(self, exc: BaseException, latency: float) -> ProviderError:
+    def _map_sdk(self, exc: BaseException, msg: str, latency: float) -> ProviderError | None:
         a = self._anthropic
-        msg = elapsed_error_message(exc, self.secrets())
         if isinstance(exc, a.APITimeoutError):
             return ProviderTimeout(msg, latency)
         if isinstance(exc, a.APIConnectionError):
             return NetworkError(msg, latency)
         if isinstance(exc, a.APIStatusError):
             return error_for_status(int(exc.status_code), msg, exc.response.headers.get("retry-after"), latency)
-        return ProviderError(msg, latency)
-
-    def close(self) -> None:
-        for c in (self._client, self._http_client):  # the SDK may leave a client it was given open
-            try:
-                c.close()
-            except Exception:  # noqa: BLE001 - closing is best effort
-                pass
+        return None

@@ -8,25 +8,22 @@ None sends none (the paper's code). :meth:`GeminiProvider.check` looks the model
 
 from __future__ import annotations
 
-import time
 from typing import Any
 
 from vlmexplore.core.config import VlmConfig
-from vlmexplore.util.redact import url_secrets
+from vlmexplore.util.printable import printable
 from vlmexplore.vlm.chat import (
     EmptyReply,
     ImagePart,
     ModelNotFound,
-    NetworkError,
     ProviderError,
-    ProviderTimeout,
     Refused,
     Reply,
     TextPart,
     Turn,
+    token_count,
 )
-from vlmexplore.vlm.providers.base import elapsed_error_message, error_for_status, key_from_env, require_sdk
-from vlmexplore.vlm.providers.deadline import deadline
+from vlmexplore.vlm.providers.base import SdkProvider, error_for_status
 
 DEFAULT_MODEL = "gemini-2.5-pro"
 KEY_VARS = ("GEMINI_API_KEY", "GOOGLE_API_KEY")
@@ -34,50 +31,40 @@ _BLOCKED = {"SAFETY", "PROHIBITED_CONTENT", "BLOCKLIST", "SPII", "RECITATION", "
             "IMAGE_PROHIBITED_CONTENT", "LANGUAGE"}
 
 
-class GeminiProvider:
+class GeminiProvider(SdkProvider):
     name = "gemini"
-    simulated = False
+    sdk_module = "google.genai"
+    KEY_VARS = KEY_VARS
+    DEFAULT_MODEL = DEFAULT_MODEL
+    check_request = "models.get (GET /{version}/models/{model})"
 
     def __init__(self, cfg: VlmConfig) -> None:
-        require_sdk("google.genai", "gemini")
-        self._key = key_from_env(KEY_VARS, "gemini")
+        super().__init__(cfg)
         from google import genai
         from google.genai import types
 
-        from vlmexplore.vlm.providers.http import deadline_client
-
         self._types = types
-        self.model = cfg.model or DEFAULT_MODEL
-        self._cfg = cfg
         opts: dict[str, Any] = {"timeout": int(max(1.0, cfg.timeout_s * 1000)),
-                                "retry_options": types.HttpRetryOptions(attempts=1)}
+                                "retry_options": types.HttpRetryOptions(attempts=1),
+                                "httpx_client": self.http_client}
         if cfg.base_url:
             opts["base_url"] = cfg.base_url
-        self._http_client = deadline_client(cfg.base_url, cfg.timeout_s)
-        opts["httpx_client"] = self._http_client
-        self._timeout_s = cfg.timeout_s
-        self._client = genai.Client(api_key=self._key, http_options=types.HttpOptions(**opts))
-        self.key_vars = KEY_VARS
-        self.has_key = True
-
-    def secrets(self) -> list[str]:
-        return [self._key] + url_secrets(self._cfg.base_url)
+        self._client = genai.Client(api_key=self.key, http_options=types.HttpOptions(**opts))
+        self._closables.insert(0, self._client)
 
     def _http(self, timeout_s: float) -> Any:
         t = self._types
         return t.HttpOptions(timeout=int(max(1.0, timeout_s * 1000)), retry_options=t.HttpRetryOptions(attempts=1))
 
     def check(self, timeout_s: float) -> list[str]:
-        t0 = time.monotonic()
         try:
-            with deadline(timeout_s):
-                info = self._client.models.get(model=self.model, config={"http_options": self._http(timeout_s)})
-        except Exception as exc:  # noqa: BLE001 - mapped to typed errors below
-            err = self._map(exc, time.monotonic() - t0)
+            info, _ = self.request(lambda: self._client.models.get(
+                model=self.model, config={"http_options": self._http(timeout_s)}), timeout_s)
+        except ProviderError as err:
             if err.status == 404:
                 raise ModelNotFound(f"model {self.model!r} not found: {err}") from None
-            raise err from None
-        return [str(getattr(info, "name", "") or self.model)]
+            raise
+        return [printable(str(getattr(info, "name", "") or self.model))[:200]]
 
     def _contents(self, history: list[Turn]) -> list[Any]:
         t = self._types
@@ -95,31 +82,28 @@ class GeminiProvider:
     def send(self, history: list[Turn], timeout_s: float) -> Reply:
         t = self._types
         config = t.GenerateContentConfig(
-            temperature=self._cfg.temperature,  # None: not sent
-            max_output_tokens=self._cfg.max_output_tokens,
+            temperature=self.cfg.temperature,  # None: not sent
+            max_output_tokens=self.cfg.max_output_tokens + self.cfg.thinking_tokens,  # 2.5 models think inside it
             http_options=self._http(timeout_s),
         )
-        t0 = time.monotonic()
-        try:
-            with deadline(timeout_s):
-                r = self._client.models.generate_content(model=self.model, contents=self._contents(history),
-                                                         config=config)
-        except Exception as exc:  # noqa: BLE001 - mapped to typed errors below
-            raise self._map(exc, time.monotonic() - t0) from None
-        latency = time.monotonic() - t0
+        r, latency = self.request(lambda: self._client.models.generate_content(
+            model=self.model, contents=self._contents(history), config=config), timeout_s)
+        return self.reading(lambda: self._read(r, latency), latency)
+
+    def _read(self, r: Any, latency: float) -> Reply:
         usage = r.usage_metadata
-        t_in = int(getattr(usage, "prompt_token_count", 0) or 0) if usage else 0
+        t_in = getattr(usage, "prompt_token_count", 0) if usage else 0
         t_out = 0
-        if usage:
-            t_out = int(getattr(usage, "candidates_token_count", 0) or 0) + int(
-                getattr(usage, "thoughts_token_count", 0) or 0)
+        if usage:  # thinking counts as output
+            t_out = token_count(getattr(usage, "candidates_token_count", 0)) + token_count(
+                getattr(usage, "thoughts_token_count", 0))
         fb = getattr(r, "prompt_feedback", None)
         if fb is not None and getattr(fb, "block_reason", None):
-            raise Refused(f"prompt blocked: {fb.block_reason}", latency)
+            raise Refused(f"prompt blocked: {printable(fb.block_reason)[:60]}", latency)
         if not r.candidates:
             raise EmptyReply("no candidates in the reply", latency)
         cand = r.candidates[0]
-        finish = str(getattr(cand.finish_reason, "value", cand.finish_reason) or "")
+        finish = printable(getattr(cand.finish_reason, "value", cand.finish_reason) or "")[:40]
         if finish in _BLOCKED:
             raise Refused(f"reply blocked: finishReason {finish}", latency)
         texts = []
@@ -128,29 +112,16 @@ class GeminiProvider:
         text = "".join(texts)
         if not text.strip():
             raise EmptyReply(f"no text in the reply (finishReason {finish or 'none'})", latency)
-        return Reply(text, t_in, t_out, latency, getattr(r, "model_version", None) or self.model, finish)
+        model = getattr(r, "model_version", None)
+        return Reply(text, t_in, t_out, latency, printable(model)[:200] if isinstance(model, str) and model
+                     else self.model, finish)
 
-    def _map(self, exc: BaseException, latency: float) -> ProviderError:
+    def _map_sdk(self, exc: BaseException, msg: str, latency: float) -> ProviderError | None:
         from google.genai import errors as ge
 
-        msg = elapsed_error_message(exc, self.secrets())
         if isinstance(exc, ge.APIError):
             resp = getattr(exc, "response", None)
             headers = getattr(resp, "headers", None) if resp is not None else None
             retry_after = headers.get("retry-after") if headers is not None else None
             return error_for_status(int(getattr(exc, "code", 0) or 0), msg, retry_after, latency)
-        name = exc.__class__.__name__
-        if "Timeout" in name:
-            return ProviderTimeout(msg, latency)
-        if any(k in name for k in ("Connect", "Network", "Transport", "Protocol", "RemoteProtocol", "Read")):
-            return NetworkError(msg, latency)
-        if isinstance(exc, OSError):
-            return NetworkError(msg, latency)
-        return ProviderError(msg, latency)
-
-    def close(self) -> None:
-        for c in (self._client, self._http_client):  # the SDK leaves a client it was given open
-            try:
-                c.close()
-            except Exception:  # noqa: BLE001 - closing is best effort
-                pass
+        return None

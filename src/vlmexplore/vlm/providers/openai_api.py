@@ -4,17 +4,24 @@ Key from ``OPENAI_API_KEY``. With ``vlm.base_url`` (e.g. ``http://localhost:8000
 may be absent: local servers ignore it, so a placeholder is sent. With a base URL and no model
 name, the server's first listed model (``GET /models``) is used. :meth:`OpenAIProvider.check` lists
 the models and checks the one asked for is among them. ``vlm.temperature`` None sends none.
+
+A message whose content is text only is sent as one string (the chat templates that local servers
+build in keep only string content); content parts are used where images go. With
+``vlm.stream`` the reply is streamed (``stream_options.include_usage`` asks for the token counts),
+so a request cut at its deadline closes the connection, which stops the server's generation.
 """
 
 from __future__ import annotations
 
 import base64
 import time
+import urllib.parse
 from typing import Any
 
 from vlmexplore.core.config import VlmConfig
-from vlmexplore.util.redact import url_secrets
+from vlmexplore.util.printable import printable
 from vlmexplore.vlm.chat import (
+    BadReply,
     EmptyReply,
     ImagePart,
     ModelNotFound,
@@ -26,55 +33,56 @@ from vlmexplore.vlm.chat import (
     TextPart,
     Turn,
 )
-from vlmexplore.vlm.providers.base import (
-    elapsed_error_message,
-    error_for_status,
-    key_from_env,
-    require_sdk,
-    split_query,
-)
-from vlmexplore.vlm.providers.deadline import deadline
+from vlmexplore.vlm.providers.base import SHAPE_ERRORS, SdkProvider, error_for_status, split_query
 
 DEFAULT_MODEL = "gpt-4o"  # the model the paper compared against
 KEY_VARS = ("OPENAI_API_KEY",)
 PLACEHOLDER_KEY = "not-needed"
 
 
-class OpenAIProvider:
+def _content(turn: Turn) -> str | list[dict[str, Any]]:
+    """A user turn's content: one string when it is text only, else text and image parts in order."""
+    if not turn.n_images:
+        return turn.text
+    content: list[dict[str, Any]] = []
+    for p in turn.parts:
+        if isinstance(p, TextPart):
+            content.append({"type": "text", "text": p.text})
+        elif isinstance(p, ImagePart):
+            b64 = base64.b64encode(p.png).decode("ascii")
+            content.append({"type": "image_url", "image_url": {"url": f"data:image/png;base64,{b64}"}})
+    return content
+
+
+class OpenAIProvider(SdkProvider):
     name = "openai"
-    simulated = False
+    sdk_module = "openai"
+    KEY_VARS = KEY_VARS
+    DEFAULT_MODEL = DEFAULT_MODEL
+    check_request = "GET /v1/models"
+    lists_models = True  # check() lists the models (a server may have no such list)
 
     def __init__(self, cfg: VlmConfig) -> None:
-        require_sdk("openai", "openai")
+        super().__init__(cfg, key_required=not cfg.base_url)
         import openai
 
-        from vlmexplore.vlm.providers.http import deadline_client
-
         self._openai = openai
-        self._cfg = cfg
-        self._key = key_from_env(KEY_VARS, "openai", required=not cfg.base_url)
-        self._http_client = deadline_client(cfg.base_url, cfg.timeout_s)
         base, query = split_query(cfg.base_url)
-        self._client = openai.OpenAI(api_key=self._key or PLACEHOLDER_KEY, base_url=base or None,
+        self._client = openai.OpenAI(api_key=self.key or PLACEHOLDER_KEY, base_url=base or None,
                                      max_retries=0, timeout=cfg.timeout_s,
-                                     http_client=self._http_client, default_query=query or None)
+                                     http_client=self.http_client, default_query=query or None)
+        self._closables.insert(0, self._client)
         self.model = cfg.model or ("" if cfg.base_url else DEFAULT_MODEL)
-        self.key_vars = KEY_VARS
-        self.has_key = bool(self._key)
+        if cfg.base_url:
+            self.check_request = f"GET {urllib.parse.urlsplit(base).path.rstrip('/')}/models"
 
-    def secrets(self) -> list[str]:
-        return ([self._key] if self._key else []) + url_secrets(self._cfg.base_url)
+    def list_models(self, timeout_s: float) -> list[str]:
+        """The model ids the server lists (``GET /models``), made printable."""
+        page, latency = self.request(lambda: self._client.with_options(timeout=timeout_s).models.list(), timeout_s)
+        return self.reading(lambda: [printable(str(m.id))[:200] for m in page.data], latency)  # type: ignore[arg-type,return-value]
 
     def check(self, timeout_s: float) -> list[str]:
-        t0 = time.monotonic()
-        try:
-            with deadline(timeout_s):
-                ids = [m.id for m in self._client.with_options(timeout=timeout_s).models.list().data]
-        except Exception as exc:  # noqa: BLE001 - mapped to typed errors below
-            err = self._map(exc, time.monotonic() - t0)
-            if err.status in (404, 405) and self._cfg.base_url and self.model:
-                return []  # a server without a model list (some proxies): nothing more to check here
-            raise err from None
+        ids = self.list_models(timeout_s)
         if not self.model:
             if not ids:
                 raise ModelNotFound("the server lists no model: pass --vlm-model")
@@ -85,68 +93,103 @@ class OpenAIProvider:
 
     @staticmethod
     def _messages(history: list[Turn]) -> list[dict[str, Any]]:
-        out: list[dict[str, Any]] = []
-        for turn in history:
-            if turn.role == "model":
-                out.append({"role": "assistant", "content": turn.text})
-                continue
-            content: list[dict[str, Any]] = []
-            for p in turn.parts:
-                if isinstance(p, TextPart):
-                    content.append({"type": "text", "text": p.text})
-                elif isinstance(p, ImagePart):
-                    b64 = base64.b64encode(p.png).decode("ascii")
-                    content.append({"type": "image_url", "image_url": {"url": f"data:image/png;base64,{b64}"}})
-            out.append({"role": "user", "content": content})
-        return out
+        return [{"role": "assistant", "content": t.text} if t.role == "model" else
+                {"role": "user", "content": _content(t)} for t in history]
+
+    def _kwargs(self, history: list[Turn]) -> dict[str, Any]:
+        c = self.cfg
+        kwargs: dict[str, Any] = {"model": self.model, "messages": self._messages(history)}
+        if c.temperature is not None:
+            kwargs["temperature"] = c.temperature
+        if c.base_url:
+            kwargs["max_tokens"] = c.max_output_tokens  # what vLLM / Ollama / llama.cpp read
+        else:  # OpenAI's reasoning models spend part of it thinking
+            kwargs["max_completion_tokens"] = c.max_output_tokens + c.thinking_tokens
+        if c.stream:
+            kwargs["stream"] = True
+            kwargs["stream_options"] = {"include_usage": True}
+        return kwargs
 
     def send(self, history: list[Turn], timeout_s: float) -> Reply:
         if not self.model:
             self.check(timeout_s)
-        kwargs: dict[str, Any] = {"model": self.model, "messages": self._messages(history)}
-        if self._cfg.temperature is not None:
-            kwargs["temperature"] = self._cfg.temperature
-        if self._cfg.base_url:
-            kwargs["max_tokens"] = self._cfg.max_output_tokens  # what vLLM / Ollama read
-        else:
-            kwargs["max_completion_tokens"] = self._cfg.max_output_tokens
-        t0 = time.monotonic()
-        try:
-            with deadline(timeout_s):
-                r = self._client.with_options(timeout=timeout_s).chat.completions.create(**kwargs)
-        except Exception as exc:  # noqa: BLE001 - mapped to typed errors below
-            raise self._map(exc, time.monotonic() - t0) from None
-        latency = time.monotonic() - t0
+        kwargs = self._kwargs(history)
+        if not self.cfg.stream:
+            r, latency = self.request(lambda: self._client.with_options(timeout=timeout_s).chat.completions.create(
+                **kwargs), timeout_s)
+            return self.reading(lambda: self._whole(r, latency), latency)
+        return self.request(lambda: self._streamed(kwargs, timeout_s), timeout_s)[0]
+
+    def _whole(self, r: Any, latency: float) -> Reply:
+        if isinstance(r, (str, bytes)):
+            raise BadReply("the reply is not JSON (the server sent text or HTML)", latency)
         usage = getattr(r, "usage", None)
-        t_in = int(getattr(usage, "prompt_tokens", 0) or 0) if usage else 0
-        t_out = int(getattr(usage, "completion_tokens", 0) or 0) if usage else 0
         if not r.choices:
             raise EmptyReply("no choices in the reply", latency)
         ch = r.choices[0]
         msg = ch.message
         if getattr(msg, "refusal", None):
-            raise Refused(f"model refused: {str(msg.refusal)[:120]}", latency)
-        if ch.finish_reason == "content_filter":
-            raise Refused("reply blocked: finish_reason content_filter", latency)
+            raise Refused(f"model refused: {printable(str(msg.refusal))[:120]}", latency)
         text = msg.content or ""
-        if not text.strip():
-            raise EmptyReply(f"no text in the reply (finish_reason {ch.finish_reason})", latency)
-        return Reply(text, t_in, t_out, latency, getattr(r, "model", None) or self.model, str(ch.finish_reason))
+        return self._reply(text, ch.finish_reason, usage, getattr(r, "model", None), latency)
 
-    def _map(self, exc: BaseException, latency: float) -> ProviderError:
+    def _reply(self, text: Any, finish: Any, usage: Any, model: Any, latency: float) -> Reply:
+        if not isinstance(text, str):
+            raise BadReply(f"the reply's text is a {type(text).__name__}, not text", latency)
+        if finish == "content_filter":
+            raise Refused("reply blocked: finish_reason content_filter", latency)
+        if not text.strip():
+            raise EmptyReply(f"no text in the reply (finish_reason {printable(finish)[:40]})", latency)
+        t_in = getattr(usage, "prompt_tokens", 0) if usage is not None else 0
+        t_out = getattr(usage, "completion_tokens", 0) if usage is not None else 0
+        used = printable(model)[:200] if isinstance(model, str) and model else self.model
+        return Reply(text, t_in, t_out, latency, used, printable(finish)[:40])
+
+    def _streamed(self, kwargs: dict[str, Any], timeout_s: float) -> Reply:
+        """Read the stream chunk by chunk; leaving early (the deadline, a fault) closes it, and so
+        the connection, which tells the server to stop generating."""
+        t0 = time.monotonic()
+        stream = self._client.with_options(timeout=timeout_s).chat.completions.create(**kwargs)
+        if isinstance(stream, (str, bytes)) or not hasattr(stream, "close"):
+            raise BadReply("the reply is not a stream of events (the server sent text or HTML)", 0.0)
+        texts: list[str] = []
+        finish: Any = ""
+        usage: Any = None
+        model: Any = None
+        events = 0
+        try:
+            for chunk in stream:
+                events += 1
+                usage = getattr(chunk, "usage", None) or usage
+                model = getattr(chunk, "model", None) or model
+                for ch in chunk.choices or []:
+                    delta = ch.delta
+                    if getattr(delta, "refusal", None):
+                        raise Refused(f"model refused: {printable(str(delta.refusal))[:120]}", time.monotonic() - t0)
+                    piece = getattr(delta, "content", None)
+                    if piece is not None:
+                        if not isinstance(piece, str):
+                            raise BadReply(f"a streamed piece of text is a {type(piece).__name__}",
+                                           time.monotonic() - t0)
+                        texts.append(piece)
+                    finish = ch.finish_reason or finish
+        except ProviderError:
+            raise
+        except SHAPE_ERRORS as exc:
+            raise BadReply(f"the stream is not an openai answer ({type(exc).__name__})", time.monotonic() - t0) from None
+        finally:
+            stream.close()
+        latency = time.monotonic() - t0
+        if not events:
+            raise BadReply("the stream held no event (the server sent text or HTML?)", latency)
+        return self._reply("".join(texts), finish, usage, model, latency)
+
+    def _map_sdk(self, exc: BaseException, msg: str, latency: float) -> ProviderError | None:
         o = self._openai
-        msg = elapsed_error_message(exc, self.secrets())
         if isinstance(exc, o.APITimeoutError):
             return ProviderTimeout(msg, latency)
         if isinstance(exc, o.APIConnectionError):
             return NetworkError(msg, latency)
         if isinstance(exc, o.APIStatusError):
             return error_for_status(int(exc.status_code), msg, exc.response.headers.get("retry-after"), latency)
-        return ProviderError(msg, latency)
-
-    def close(self) -> None:
-        for c in (self._client, self._http_client):  # the SDK may leave a client it was given open
-            try:
-                c.close()
-            except Exception:  # noqa: BLE001 - closing is best effort
-                pass
+        return None

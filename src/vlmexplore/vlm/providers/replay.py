@@ -29,6 +29,7 @@ class ReplayDiverged(UserError):
 class ReplayProvider:
     name = "replay"
     simulated = True
+    check_request = "none (the record was read)"
 
     def __init__(self, cfg: VlmConfig) -> None:
         if not cfg.replay_file:
