@@ -79,6 +79,12 @@ def redirect(location: str, code: int = 307) -> Act:
     return Act("status", status=code, location=location)
 
 
+def drip(every_s: float, t: str) -> Act:
+    """A streamed answer (OpenAI ``stream: true``) whose headers come at once and then one event
+    every ``every_s`` seconds, as a slow model generates."""
+    return Act("drip", text=t, delay_s=every_s)
+
+
 def huge(size: int) -> Act:
     return Act("huge", size=size)
 
@@ -190,6 +196,7 @@ class FakeVlmServer:
     models_act: Act | None = None  # how model lookups (GET) are answered instead, e.g. status(401)
     host: str = "127.0.0.1"  # another loopback address (127.0.0.2) makes a second host
     endless_sent: list[int] = field(default_factory=list)  # bytes each endless reply sent before the client left
+    trickled: list[tuple[int, int]] = field(default_factory=list)  # (bytes sent, bytes in all) of each trickle
 
     def __post_init__(self) -> None:
         self._lock = threading.Lock()
@@ -244,18 +251,21 @@ class FakeVlmServer:
                 else:
                     self._reply(404, _error_body(proto, 404, "not found"))
 
-            def _trickle(self, payload: Any, every_s: float) -> None:
-                data = json.dumps(payload).encode()
-                raw = (f"HTTP/1.1 200 OK\r\nContent-Type: application/json\r\nContent-Length: {len(data)}\r\n\r\n"
+            def _trickle(self, data: bytes, every_s: float, content_type: str) -> None:
+                raw = (f"HTTP/1.1 200 OK\r\nContent-Type: {content_type}\r\nContent-Length: {len(data)}\r\n\r\n"
                        .encode() + data)
                 self.close_connection = True
+                i = 0
                 try:
                     for i in range(len(raw)):
                         self.wfile.write(raw[i:i + 1])
                         self.wfile.flush()
                         time.sleep(every_s)
+                    i = len(raw)
                 except (BrokenPipeError, ConnectionResetError):  # the client gave up, as it must
                     pass
+                with server._lock:
+                    server.trickled.append((i, len(raw)))
 
             def do_POST(self) -> None:  # noqa: N802
                 n = int(self.headers.get("Content-Length") or 0)
@@ -274,7 +284,9 @@ class FakeVlmServer:
                 if act.kind == "slow":
                     time.sleep(act.delay_s)
                 if act.kind == "trickle":
-                    self._trickle(_ok_body(req, act, server.model_id), act.delay_s)
+                    self._trickle(_sse(req, act, server.model_id) if req.stream else
+                                  json.dumps(_ok_body(req, act, server.model_id)).encode(), act.delay_s,
+                                  "text/event-stream" if req.stream else "application/json")
                     return
                 if act.kind == "echo_headers":
                     act = Act("text", text="0\n" + json.dumps(req.headers))
@@ -289,6 +301,9 @@ class FakeVlmServer:
                     return
                 if act.kind == "endless":
                     self._endless(act.size)
+                    return
+                if act.kind == "drip":
+                    self._drip(_sse(req, act, server.model_id).split(b"\n\n"), act.delay_s)
                     return
                 if act.kind == "wrong_types":
                     self._reply(200, _wrong_types(req.protocol))
@@ -309,6 +324,27 @@ class FakeVlmServer:
                     self.wfile.write(data)
                 except (BrokenPipeError, ConnectionResetError):
                     pass
+
+            def _drip(self, events: list[bytes], every_s: float) -> None:
+                self.close_connection = True
+                events = [e + b"\n\n" for e in events if e]
+                k = 0
+                try:
+                    self.send_response(200)
+                    self.send_header("Content-Type", "text/event-stream")
+                    self.send_header("Transfer-Encoding", "chunked")
+                    self.end_headers()
+                    for e in events:
+                        self.wfile.write(f"{len(e):x}\r\n".encode() + e + b"\r\n")
+                        self.wfile.flush()
+                        k += 1
+                        time.sleep(every_s)
+                    self.wfile.write(b"0\r\n\r\n")
+                    k = len(events)
+                except (BrokenPipeError, ConnectionResetError):  # the client left: a real server stops generating
+                    pass
+                with server._lock:
+                    server.trickled.append((k, len(events)))
 
             def _endless(self, limit: int) -> None:
                 self.close_connection = True
@@ -349,6 +385,13 @@ class FakeVlmServer:
         """The base_url each SDK wants: OpenAI's includes /v1, the others do not."""
         root = f"http://{self.host}:{self.port}"
         return root + "/v1" if protocol == "openai" else root
+
+    def settled(self, what: Callable[[], object], within_s: float = 10.0) -> None:
+        """Wait (at most ``within_s``) until ``what()`` is true: a handler thread finishing after
+        its client left."""
+        end = time.monotonic() + within_s
+        while not what() and time.monotonic() < end:
+            time.sleep(0.02)
 
     def posts(self) -> list[Request]:
         return [r for r in self.requests if r.method == "POST"]
@@ -393,7 +436,8 @@ def _sse(req: Request, act: Act, model: str) -> bytes:
                                                           "finish_reason": None}]}]
     if msg.get("refusal"):
         chunks.append({**base, "choices": [{"index": 0, "delta": {"refusal": msg["refusal"]}, "finish_reason": None}]})
-    words = (msg.get("content") or "").split(" ")
+    content = msg.get("content") or ""
+    words = content.split(" ") if len(content) < 5000 else [content]  # a huge reply goes in one piece
     for i, w in enumerate(words if msg.get("content") else []):
         piece = w if i == 0 else " " + w
         chunks.append({**base, "choices": [{"index": 0, "delta": {"content": piece}, "finish_reason": None}]})

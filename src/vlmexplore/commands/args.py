@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 
 from vlmexplore.core.config import PRESETS
+from vlmexplore.vlm.providers import provider_help
 
 RANDOM_START_HELP = ("start at a random safe pose chosen by --seed instead of the world's start "
                      "(the one 'vlmexplore worlds show' prints)")
@@ -43,7 +44,7 @@ def add_vlm_args(p: argparse.ArgumentParser, used_with: str = "--selector vlm") 
     """The ``--vlm-*`` flags (for ``--selector vlm``, or what ``used_with`` says); returns the group
     so a command may add to it."""
     g = p.add_argument_group(f"VLM (only with {used_with}; docs/vlm.md)")
-    g.add_argument("--vlm-provider", default=None, help="gemini, openai, anthropic or replay (vlm.provider)")
+    g.add_argument("--vlm-provider", default=None, help=provider_help("vlm.provider"))
     g.add_argument("--vlm-model", default=None, help="model name (vlm.model; default: the provider's)")
     g.add_argument("--vlm-base-url", default=None,
                    help="server URL, e.g. http://localhost:8000/v1 for vLLM / Ollama (vlm.base_url)")
@@ -53,10 +54,13 @@ def add_vlm_args(p: argparse.ArgumentParser, used_with: str = "--selector vlm") 
                    help="when the VLM fails a decision for good: use the fallback selector, or stop the "
                    "episode with termination vlm_error (vlm.on_error; default: the preset's, "
                    "fallback in default, stop in paper)")
+    g.add_argument("--vlm-check", default=None, choices=["models", "vision", "off"],
+                   help="the check before the run (vlm.check): the server, key and model; also that the model "
+                   "reads an image; or none (for a server that cannot be checked)")
     return g
 
 
-VLM_FLAGS = ("vlm_provider", "vlm_model", "vlm_base_url", "vlm_replay", "vlm_on_error")
+VLM_FLAGS = ("vlm_provider", "vlm_model", "vlm_base_url", "vlm_replay", "vlm_on_error", "vlm_check")
 
 
 def given_vlm_flags(args: argparse.Namespace) -> list[str]:
@@ -82,6 +86,8 @@ def vlm_overrides(args: argparse.Namespace) -> list[str]:
         out.append(f"vlm.base_url={args.vlm_base_url}")
     if getattr(args, "vlm_on_error", None):
         out.append(f"vlm.on_error={args.vlm_on_error}")
+    if getattr(args, "vlm_check", None):
+        out.append(f"vlm.check={args.vlm_check}")
     if getattr(args, "vlm_replay", None):
         out.append(f"vlm.replay_file={args.vlm_replay}")
         if not getattr(args, "vlm_provider", None):

@@ -8,6 +8,7 @@ from pathlib import Path
 
 from vlmexplore.commands.args import given_vlm_flags, unused_vlm_flags
 from vlmexplore.core.errors import UserError
+from vlmexplore.vlm.providers import provider_help
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -39,7 +40,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     s.add_argument("set", nargs="?", default=None, help="decision set folder (default: the built-in set)")
     s.add_argument("--selector", action="append", default=[],
                    help="selector(s) to score, comma-separated or repeated: nearest, random, gain, vlm")
-    s.add_argument("--vlm-provider", default=None, help="gemini, openai, anthropic or replay")
+    s.add_argument("--vlm-provider", default=None, help=provider_help())
     s.add_argument("--vlm-model", action="append", default=[], help="model name; repeat to compare several models")
     s.add_argument("--vlm-base-url", default=None, help="e.g. http://localhost:8000/v1 for vLLM / Ollama")
     s.add_argument("--vlm-replay", default=None, help="a previous score output folder of a VLM contender to replay")

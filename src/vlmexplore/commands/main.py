@@ -20,6 +20,7 @@ COMMAND_MODULES = (
     "vlmexplore.commands.oracle",  # oracle
     "vlmexplore.commands.evaluate",  # bench, report
     "vlmexplore.commands.decisions",  # decisions make / score
+    "vlmexplore.commands.vlm",  # vlm check
     "vlmexplore.commands.ros",  # ros, ros-sim
 )
 
