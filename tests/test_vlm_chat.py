@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fakes.servers import WIRE_PROTOCOLS, Act, FakeVlmServer, Request, status, text
+from fakes.servers import WIRE_PROTOCOLS, FakeVlmServer, status, text
 from fakes.vlmctx import FAKE_KEY, KEY_VARS, make_ctx, vlm_config
 from vlmexplore.commands.main import build_parser, main
 from vlmexplore.core.ports import DecisionRecord, Pose
@@ -126,46 +126,44 @@ def test_a_token_budget_bounds_the_chat(tmp_path: Path, monkeypatch: pytest.Monk
     assert [m["role"] for m in srv.posts()[-1].messages()][0] == "user"  # still user/model/user...
 
 
-def _reads_numbers(req: Request) -> Act:
-    """A model that reads the vision check's number: the image is compared with each number's."""
-    images = [v for m in req.messages() for k, v in m["parts"] if k == "image"]
-    for n in range(10, 100):
-        if images and images[0] == number_image(n):
-            return text(f"{n}")
-    return text("I cannot see any image.")
-
-
 def test_vlm_check_says_whether_the_model_reads_images(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
                                                        capsys: pytest.CaptureFixture[str]) -> None:
     args = ["vlm", "check", "--vlm-provider", "openai"]
-    with FakeVlmServer(_reads_numbers) as srv:
+    with FakeVlmServer() as srv:
         assert main([*args, "--vlm-base-url", srv.url("openai")]) == 0
     out = capsys.readouterr().out.splitlines()
     assert out[0].startswith("VLM check: http://127.0.0.1") and "serves model fake-vl-model" in out[0]
     assert re.fullmatch(r"vision check: model fake-vl-model read the number \d\d in the test image: it can read images",
                         out[1])
-    assert srv.posts()[0].body["max_tokens"] <= 32  # cheap
-    with FakeVlmServer(default=text("I cannot see any image.")) as srv:
+    (asked,) = srv.vision_checks
+    assert asked.body["max_tokens"] <= 32 and asked.messages()[0]["parts"][1][1] == number_image(int(out[1].split()[7]))
+    with FakeVlmServer(reads_images=False) as srv:
         assert main([*args, "--vlm-base-url", srv.url("openai")]) == 1
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "did not read the number" in err[0] and "cannot read images" in err[0]
     with FakeVlmServer(served=("other",)) as srv:
         assert main([*args, "--vlm-base-url", srv.url("openai"), "--vlm-model", "m"]) == 2
-    assert len(srv.posts()) == 0
+    assert len(srv.posts()) == len(srv.vision_checks) == 0
 
 
-def test_a_text_only_model_is_reported_before_the_run(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+@pytest.mark.parametrize("given", [[], ["--vlm-check", "vision"]], ids=["auto", "vision"])
+def test_a_text_only_model_is_reported_before_the_run(given: list[str], tmp_path: Path,
+                                                      capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "ep"
-    with FakeVlmServer(default=text("7\nThere is a seven.")) as srv:
-        rc = main(["explore", "--world", "tb3_sandbox", "--selector", "vlm", "--vlm-provider", "openai",
-                   "--vlm-base-url", srv.url("openai"), "--vlm-check", "vision", "--out", str(out), "--quiet"])
+    run = ["explore", "--world", "tb3_sandbox", "--selector", "vlm", "--vlm-provider", "openai", *given]
+    with FakeVlmServer(reads_images=False) as srv:
+        rc = main([*run, "--vlm-base-url", srv.url("openai"), "--out", str(out), "--quiet"])
     err = capsys.readouterr().err.strip().splitlines()
-    assert rc == 2 and len(err) == 1 and "cannot read images" in err[0]
-    assert len(srv.posts()) == 1 and not out.exists()  # one cheap request, no episode
-    with FakeVlmServer(_reads_numbers) as srv:
-        rc = main(["explore", "--world", "tb3_sandbox", "--selector", "vlm", "--vlm-provider", "openai",
-                   "--vlm-base-url", srv.url("openai"), "--vlm-check", "vision", "--out", str(out), "--quiet"])
+    assert rc == 2 and len(err) == 1 and "cannot read images" in err[0] and "--vlm-check models" in err[0]
+    assert len(srv.vision_checks) == 1 and not srv.posts() and not out.exists()  # one cheap request, no episode
+    with FakeVlmServer() as srv:
+        rc = main([*run, "--vlm-base-url", srv.url("openai"), "--out", str(out), "--quiet"])
     assert rc == 0 and json.loads((out / "result.json").read_text())["termination"] == "complete"
+    assert len(srv.vision_checks) == 1
+    with FakeVlmServer(reads_images=False) as srv:
+        rc = main([*run, "--vlm-base-url", srv.url("openai"), "--vlm-check", "models", "--out", str(out),
+                   "--force", "--quiet"])
+    assert rc == 0 and not srv.vision_checks
 
 
 def test_one_registry_names_the_providers_everywhere(capsys: pytest.CaptureFixture[str]) -> None:

@@ -6,7 +6,10 @@ OpenAI-compatible (``.../chat/completions``, ``GET .../models``) and Anthropic (
 it. Replies to POSTs are scripted per request: a list of :class:`Act` consumed in order (then
 ``default``), or a callable ``f(request) -> Act``; model lookups (GETs) answer from ``served``
 (None: any model name is served; the list holds ``model_id``), or ``models_act`` when set (e.g.
-``status(401)``). Every request is recorded (method, path, headers, JSON body).
+``status(401)``). Every request is recorded (method, path, headers, JSON body). The vision check
+a run makes first is answered as a vision model would (or, with ``reads_images=False``, as a
+text-only one), recorded in ``vision_checks`` and not in ``requests``, so that scripts and counts
+are those of the episode.
 
 Hostile acts: ``trickle`` sends its whole response (status line, headers, body) one byte every
 ``delay_s``; ``echo_headers`` answers ``0`` and then the request's headers, keys included;
@@ -197,6 +200,8 @@ class FakeVlmServer:
     host: str = "127.0.0.1"  # another loopback address (127.0.0.2) makes a second host
     endless_sent: list[int] = field(default_factory=list)  # bytes each endless reply sent before the client left
     trickled: list[tuple[int, int]] = field(default_factory=list)  # (bytes sent, bytes in all) of each trickle
+    reads_images: bool = True  # the vision check's question is answered right (False: as a text-only model)
+    vision_checks: list[Request] = field(default_factory=list)  # those questions (kept out of requests)
 
     def __post_init__(self) -> None:
         self._lock = threading.Lock()
@@ -275,9 +280,14 @@ class FakeVlmServer:
                 except json.JSONDecodeError:
                     body = {}
                 req = Request("POST", self.path, {k.lower(): v for k, v in self.headers.items()}, body, raw)
+                seen = _vision_answer(req, server.reads_images)
                 with server._lock:
-                    server.requests.append(req)
-                    act = server._next(req)
+                    if seen is not None:  # the check before a run, answered as a model would
+                        server.vision_checks.append(req)
+                        act = seen
+                    else:
+                        server.requests.append(req)
+                        act = server._next(req)
                 if req.protocol == "other":
                     self._reply(404, {"error": {"code": 404, "message": "not found"}})
                     return
@@ -416,6 +426,22 @@ def _error_body(protocol: str, code: int, message: str = "") -> dict[str, Any]:
                 400: "invalid_request_error"}.get(code, "api_error")
         return {"type": "error", "error": {"type": kind, "message": message}}
     return {"error": {"message": message, "type": "server_error", "code": code}}
+
+
+def _vision_answer(req: Request, reads_images: bool) -> Act | None:
+    """For the vision check's question (:data:`vlmexplore.vlm.vision.QUESTION`): the number drawn in
+    its image (found by drawing each candidate number the same way), or, for a text-only model, prose."""
+    from vlmexplore.vlm.vision import QUESTION, number_image
+
+    msgs = req.messages() if req.protocol != "other" else []
+    if len(msgs) != 1 or not any(k == "text" and v == QUESTION for k, v in msgs[0]["parts"]):
+        return None
+    images = [v for k, v in msgs[0]["parts"] if k == "image"]
+    if reads_images and images:
+        for n in range(0, 1000):
+            if images[0] == number_image(n):
+                return text(str(n))
+    return text("I cannot see any image, but here is a poem about numbers.")
 
 
 def _wrong_types(protocol: str) -> dict[str, Any]:

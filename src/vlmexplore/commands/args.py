@@ -54,9 +54,9 @@ def add_vlm_args(p: argparse.ArgumentParser, used_with: str = "--selector vlm") 
                    help="when the VLM fails a decision for good: use the fallback selector, or stop the "
                    "episode with termination vlm_error (vlm.on_error; default: the preset's, "
                    "fallback in default, stop in paper)")
-    g.add_argument("--vlm-check", default=None, choices=["models", "vision", "off"],
+    g.add_argument("--vlm-check", default=None, choices=["auto", "models", "vision", "off"],
                    help="the check before the run (vlm.check): the server, key and model; also that the model "
-                   "reads an image; or none (for a server that cannot be checked)")
+                   "reads an image; none; auto (the default): vision with --vlm-base-url, else models")
     return g
 
 

@@ -47,7 +47,7 @@ RetryErrors = Literal["transient", "all"]
 EmptyReply = Literal["invalid", "retry"]
 OnError = Literal["fallback", "stop"]
 ReplyParser = Literal["forgiving", "strict"]
-VlmCheck = Literal["models", "vision", "off"]
+VlmCheck = Literal["auto", "models", "vision", "off"]
 MapOrientation = Literal["north_up", "code"]
 MapScale = Literal["fit", "native"]
 ImageFormat = Literal["png", "jpeg"]
@@ -216,7 +216,7 @@ class VlmConfig:
     max_reply_bytes: int = num(1000000, 1000, 1000000000)  # a reply (or a stream) past this many bytes is a bad reply, its body dropped
     stream: bool = True  # OpenAI-compatible: stream the reply, so a request cut at its deadline stops the server's generation
     max_chat_tokens: int = num(0, 1000, 100000000, zero_ok=True)  # estimated tokens a request may hold; older turns are dropped past it (0: no bound)
-    check: VlmCheck = "models"  # before the episode: "models" (the server, key and model), "vision" (and that the model reads an image), "off"
+    check: VlmCheck = "auto"  # before the episode: "models" (server, key, model), "vision" (and that the model reads an image), "off"; "auto": vision with a base_url, else models
     prompt: str = "paper_code"  # a shipped prompt ("paper_code", "paper_text") or a file path
     parser: ReplyParser = "forgiving"  # "forgiving" (number dressed in markup, prefix words) or "strict": int(first line)
     keep_images_turns: int = num(3, 0, 1000)  # older turns keep their text, drop their images

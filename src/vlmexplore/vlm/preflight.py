@@ -15,7 +15,9 @@ An OpenAI-compatible server that cannot list its models (``GET /models`` answers
 passes with one warning when a model is named (``--vlm-model``), since the list is the only thing
 missing. ``vlm.check`` (``--vlm-check``) chooses the check: ``models`` (the above), ``vision`` (the
 above, then :func:`vlmexplore.vlm.vision.vision_check`: a text-only model fails before the run),
-or ``off`` (no request at all; the first decision finds out).
+``off`` (no request at all; the first decision finds out), or ``auto`` (the default): ``vision``
+with a ``vlm.base_url`` (a server of one's own, where text-only models are common), ``models``
+for a vendor's API.
 
 A failure later, during the episode, is handled by ``vlm.on_error``.
 """
@@ -23,6 +25,7 @@ A failure later, during the episode, is handled by ``vlm.on_error``.
 from __future__ import annotations
 
 import logging
+from dataclasses import replace
 
 from vlmexplore.core.config import VlmConfig
 from vlmexplore.util.printable import printable
@@ -94,7 +97,8 @@ def check(vcfg: VlmConfig, provider: Provider | None = None) -> list[str]:
     """Check the provider of ``vcfg`` (or the one given) as ``vcfg.check`` says; returns the models
     it lists. Raises :class:`ProviderSetupError` with one line when the episode cannot work.
     A rate limit (429) passes: the server is there and took the key."""
-    if vcfg.check == "off":
+    mode = check_mode(vcfg)
+    if mode == "off":
         log.info("VLM check skipped (vlm.check = off)")
         return []
     own = provider is None
@@ -104,20 +108,21 @@ def check(vcfg: VlmConfig, provider: Provider | None = None) -> list[str]:
     finally:
         if own:
             prov.close()
-    if vcfg.check == "vision" and not prov.simulated:
+    if mode == "vision" and not prov.simulated:
         from vlmexplore.vlm.vision import vision_check
 
-        seen = vision_check(vcfg if prov.model == vcfg.model else _named(vcfg, prov.model))
+        seen = vision_check(replace(vcfg, model=prov.model or vcfg.model))
         if not seen.ok:
-            raise ProviderSetupError(seen.line)
+            raise ProviderSetupError(seen.line + "; --vlm-check models skips this check")
         log.info("%s", seen.line)
     return listed
 
 
-def _named(vcfg: VlmConfig, model: str) -> VlmConfig:
-    from dataclasses import replace
-
-    return replace(vcfg, model=model)
+def check_mode(vcfg: VlmConfig) -> str:
+    """``vlm.check`` with ``auto`` resolved: ``vision`` with a base URL, else ``models``."""
+    if vcfg.check == "auto":
+        return "vision" if vcfg.base_url else "models"
+    return vcfg.check
 
 
 def _models(vcfg: VlmConfig, prov: Provider) -> list[str]:

@@ -8,7 +8,9 @@ the models and checks the one asked for is among them. ``vlm.temperature`` None 
 A message whose content is text only is sent as one string (the chat templates that local servers
 build in keep only string content); content parts are used where images go. With
 ``vlm.stream`` the reply is streamed (``stream_options.include_usage`` asks for the token counts),
-so a request cut at its deadline closes the connection, which stops the server's generation.
+so a request cut at its deadline closes the connection, which stops the server's generation. A
+stream without usage (llama-cpp-python sends none) counts one output token a streamed piece (what
+llama.cpp and vLLM send) and no input tokens.
 """
 
 from __future__ import annotations
@@ -16,7 +18,7 @@ from __future__ import annotations
 import base64
 import time
 import urllib.parse
-from typing import Any
+from typing import Any, NamedTuple
 
 from vlmexplore.core.config import VlmConfig
 from vlmexplore.util.printable import printable
@@ -52,6 +54,11 @@ def _content(turn: Turn) -> str | list[dict[str, Any]]:
             b64 = base64.b64encode(p.png).decode("ascii")
             content.append({"type": "image_url", "image_url": {"url": f"data:image/png;base64,{b64}"}})
     return content
+
+
+class _Usage(NamedTuple):
+    prompt_tokens: int
+    completion_tokens: int
 
 
 class OpenAIProvider(SdkProvider):
@@ -156,7 +163,7 @@ class OpenAIProvider(SdkProvider):
         finish: Any = ""
         usage: Any = None
         model: Any = None
-        events = 0
+        events = pieces = 0
         try:
             for chunk in stream:
                 events += 1
@@ -172,6 +179,7 @@ class OpenAIProvider(SdkProvider):
                             raise BadReply(f"a streamed piece of text is a {type(piece).__name__}",
                                            time.monotonic() - t0)
                         texts.append(piece)
+                        pieces += bool(piece)
                     finish = ch.finish_reason or finish
         except ProviderError:
             raise
@@ -182,6 +190,8 @@ class OpenAIProvider(SdkProvider):
         latency = time.monotonic() - t0
         if not events:
             raise BadReply("the stream held no event (the server sent text or HTML?)", latency)
+        if usage is None:  # a server that reports no usage in a stream (llama-cpp-python): one token a piece
+            usage = _Usage(0, pieces)
         return self._reply("".join(texts), finish, usage, model, latency)
 
     def _map_sdk(self, exc: BaseException, msg: str, latency: float) -> ProviderError | None:
