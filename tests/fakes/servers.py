@@ -335,18 +335,24 @@ class FakeVlmServer:
                 except (BrokenPipeError, ConnectionResetError):
                     pass
 
-            def _drip(self, events: list[bytes], every_s: float) -> None:
+            def _chunked_head(self, content_type: str) -> None:
                 self.close_connection = True
+                self.send_response(200)
+                self.send_header("Content-Type", content_type)
+                self.send_header("Transfer-Encoding", "chunked")
+                self.end_headers()
+
+            def _chunk(self, data: bytes) -> None:
+                self.wfile.write(f"{len(data):x}\r\n".encode() + data + b"\r\n")
+                self.wfile.flush()
+
+            def _drip(self, events: list[bytes], every_s: float) -> None:
                 events = [e + b"\n\n" for e in events if e]
                 k = 0
                 try:
-                    self.send_response(200)
-                    self.send_header("Content-Type", "text/event-stream")
-                    self.send_header("Transfer-Encoding", "chunked")
-                    self.end_headers()
+                    self._chunked_head("text/event-stream")
                     for e in events:
-                        self.wfile.write(f"{len(e):x}\r\n".encode() + e + b"\r\n")
-                        self.wfile.flush()
+                        self._chunk(e)
                         k += 1
                         time.sleep(every_s)
                     self.wfile.write(b"0\r\n\r\n")
@@ -357,16 +363,12 @@ class FakeVlmServer:
                     server.trickled.append((k, len(events)))
 
             def _endless(self, limit: int) -> None:
-                self.close_connection = True
                 piece = b"data: " + b"x" * 65536 + b"\n"
                 sent = 0
                 try:
-                    self.send_response(200)
-                    self.send_header("Content-Type", "application/json")
-                    self.send_header("Transfer-Encoding", "chunked")
-                    self.end_headers()
+                    self._chunked_head("application/json")
                     while sent < limit:
-                        self.wfile.write(f"{len(piece):x}\r\n".encode() + piece + b"\r\n")
+                        self._chunk(piece)
                         sent += len(piece)
                 except (BrokenPipeError, ConnectionResetError):  # the client left, as it must
                     pass

@@ -20,27 +20,17 @@ from vlmexplore.vlm.chat import (
     ProviderTimeout,
     Refused,
     Reply,
-    TextPart,
     Turn,
 )
-from vlmexplore.vlm.providers.base import SdkProvider, error_for_status, split_query
+from vlmexplore.vlm.providers.base import SdkProvider, error_for_status, split_query, turn_content
 
 DEFAULT_MODEL = "claude-sonnet-4-5"
 KEY_VARS = ("ANTHROPIC_API_KEY",)
 
 
-def _content(turn: Turn) -> str | list[dict[str, Any]]:
-    """A user turn's content: one string when it is text only, else text and image blocks in order."""
-    if not turn.n_images:
-        return turn.text
-    content: list[dict[str, Any]] = []
-    for p in turn.parts:
-        if isinstance(p, TextPart):
-            content.append({"type": "text", "text": p.text})
-        elif isinstance(p, ImagePart):
-            content.append({"type": "image", "source": {
-                "type": "base64", "media_type": "image/png", "data": base64.b64encode(p.png).decode("ascii")}})
-    return content
+def _image(p: ImagePart) -> dict[str, Any]:
+    return {"type": "image", "source": {"type": "base64", "media_type": "image/png",
+                                        "data": base64.b64encode(p.png).decode("ascii")}}
 
 
 class AnthropicProvider(SdkProvider):
@@ -74,7 +64,7 @@ class AnthropicProvider(SdkProvider):
     @staticmethod
     def _messages(history: list[Turn]) -> list[dict[str, Any]]:
         return [{"role": "assistant", "content": t.text} if t.role == "model" else
-                {"role": "user", "content": _content(t)} for t in history]
+                {"role": "user", "content": turn_content(t, _image)} for t in history]
 
     def send(self, history: list[Turn], timeout_s: float) -> Reply:
         r, latency = self.request(lambda: self._client.with_options(timeout=timeout_s).messages.create(

@@ -21,12 +21,14 @@ from vlmexplore.vlm.chat import (
     BadReply,
     ClientError,
     ContextOverflow,
+    ImagePart,
     NetworkError,
     ProviderError,
     ProviderTimeout,
     RateLimited,
     Reply,
     ServerError,
+    TextPart,
     Turn,
     parse_retry_after,
 )
@@ -148,6 +150,16 @@ def error_for_status(code: int, msg: str, retry_after: str | None, latency: floa
         err = ClientError(msg, latency)
     err.status = code
     return err
+
+
+def turn_content(turn: Turn, image_block: Callable[[ImagePart], dict[str, Any]]) -> str | list[dict[str, Any]]:
+    """A user turn's content as the OpenAI and Anthropic APIs take it: one string when it is text
+    only (the chat formats built into local servers keep only string content), else its text and
+    image blocks (``image_block``, the vendor's) in order."""
+    if not turn.n_images:
+        return turn.text
+    return [{"type": "text", "text": p.text} if isinstance(p, TextPart) else image_block(p)
+            for p in turn.parts if isinstance(p, (TextPart, ImagePart))]
 
 
 # Failures of reading a reply whose JSON has the wrong shape (a list where an object goes, a number

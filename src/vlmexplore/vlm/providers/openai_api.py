@@ -32,28 +32,23 @@ from vlmexplore.vlm.chat import (
     ProviderTimeout,
     Refused,
     Reply,
-    TextPart,
     Turn,
 )
-from vlmexplore.vlm.providers.base import SHAPE_ERRORS, SdkProvider, error_for_status, split_query
+from vlmexplore.vlm.providers.base import (
+    SHAPE_ERRORS,
+    SdkProvider,
+    error_for_status,
+    split_query,
+    turn_content,
+)
 
 DEFAULT_MODEL = "gpt-4o"  # the model the paper compared against
 KEY_VARS = ("OPENAI_API_KEY",)
 PLACEHOLDER_KEY = "not-needed"
 
 
-def _content(turn: Turn) -> str | list[dict[str, Any]]:
-    """A user turn's content: one string when it is text only, else text and image parts in order."""
-    if not turn.n_images:
-        return turn.text
-    content: list[dict[str, Any]] = []
-    for p in turn.parts:
-        if isinstance(p, TextPart):
-            content.append({"type": "text", "text": p.text})
-        elif isinstance(p, ImagePart):
-            b64 = base64.b64encode(p.png).decode("ascii")
-            content.append({"type": "image_url", "image_url": {"url": f"data:image/png;base64,{b64}"}})
-    return content
+def _image(p: ImagePart) -> dict[str, Any]:
+    return {"type": "image_url", "image_url": {"url": f"data:image/png;base64,{base64.b64encode(p.png).decode('ascii')}"}}
 
 
 class _Usage(NamedTuple):
@@ -101,7 +96,7 @@ class OpenAIProvider(SdkProvider):
     @staticmethod
     def _messages(history: list[Turn]) -> list[dict[str, Any]]:
         return [{"role": "assistant", "content": t.text} if t.role == "model" else
-                {"role": "user", "content": _content(t)} for t in history]
+                {"role": "user", "content": turn_content(t, _image)} for t in history]
 
     def _kwargs(self, history: list[Turn]) -> dict[str, Any]:
         c = self.cfg
