@@ -46,9 +46,14 @@ def _figures(label: str, ex: list[dict], wall: float) -> None:
         if e["error"]:
             errors[e["error"]["kind"]] = errors.get(e["error"]["kind"], 0) + 1
     out = [e["tokens_out"] for e in ex if not e["error"]]
+    inp = [e["tokens_in"] for e in ex if not e["error"]]
+    if not lat:
+        print(f"{label}: no request recorded")
+        return
     print(f"{label}: {len(ex)} requests in {wall:.0f} s; latency mean {statistics.fmean(lat):.1f} s, "
-          f"max {max(lat):.1f} s (vlm.timeout_s 60); output tokens mean "
-          f"{statistics.fmean(out) if out else 0:.0f}, max {max(out, default=0)}; faults {errors or 'none'}")
+          f"max {max(lat):.1f} s (vlm.timeout_s 60); tokens in mean {statistics.fmean(inp) if inp else 0:.0f}, "
+          f"out mean {statistics.fmean(out) if out else 0:.0f} (max {max(out, default=0)}); "
+          f"faults {errors or 'none'}")
 
 
 def main() -> int:
@@ -77,18 +82,20 @@ def main() -> int:
         rc, wall, text = _cli("explore", "--world", args.world, *vlm, "--out", str(work / "refused"), "--quiet")
         print(f"explore with the defaults: exit {rc} in {wall:.1f} s: {text.splitlines()[-1]}")
         ep = work / "explore"
-        rc, wall, text = _cli("explore", "--world", args.world, *vlm, "--vlm-check", "models", "--out", str(ep),
-                              "--quiet", "--force")
-        print(f"explore --vlm-check models: exit {rc}: {text.splitlines()[-1] if text else ''}")
+        text_only = ["--set", "vlm.send_images=false"]  # the registry's model reads no image
+        rc, wall, text = _cli("explore", "--world", args.world, *vlm, "--vlm-check", "models", *text_only,
+                              "--out", str(ep), "--quiet", "--force")
+        print(f"explore --vlm-check models --set vlm.send_images=false: exit {rc}: "
+              f"{text.splitlines()[-1] if text else ''}")
         if (ep / "vlm").is_dir():
             _figures("  explore", _exchanges(ep / "vlm"), wall)
         the_set, score = work / "set", work / "score"
         _cli("decisions", "make", "--worlds", args.world, "--seeds", "1", "--out", str(the_set), "--force",
              "--image-format", "jpeg")
         rc, wall, text = _cli("decisions", "score", str(the_set), *vlm[2:], "--selector", "vlm",
-                              "--set", "vlm.check=models",
+                              "--set", "vlm.check=models", *text_only, "--set", "vlm.stream=false",
                               "--out", str(score), "-q")
-        print(f"decisions score: exit {rc}")
+        print(f"decisions score (unstreamed, so the server counts the prompt): exit {rc}")
         print("\n".join("  " + ln for ln in text.splitlines() if ln.startswith("|")))
         if score.is_dir():
             _figures("  decisions score", _exchanges(score), wall)

@@ -16,6 +16,7 @@ from fakes.vlmctx import FAKE_KEY, KEY_VARS, make_ctx, vlm_config
 from vlmexplore.commands.main import build_parser, main
 from vlmexplore.core.ports import DecisionRecord, Pose
 from vlmexplore.selectors.vlm import make_selector
+from vlmexplore.vlm.prompt import builtin_prompt
 from vlmexplore.vlm.providers import PROVIDERS, Provider, make_provider
 from vlmexplore.vlm.vision import number_image
 
@@ -46,6 +47,17 @@ def test_text_only_turns_go_as_plain_strings(proto: str, tmp_path: Path, monkeyp
     raws = [m["raw"] for m in second.messages()]
     assert isinstance(raws[1], str) and isinstance(raws[2], str)  # the reply and the corrective turn
     assert "Reply again" in raws[2]
+
+
+def test_a_text_only_model_can_be_sent_the_text_alone(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    with FakeVlmServer([text("2")]) as srv:
+        sel = _selector("openai", srv, tmp_path, monkeypatch, send_images=False)
+        ch = sel.choose(make_ctx(n=3))
+        sel.close()
+    assert ch.index == 2
+    (msg,) = srv.posts()[0].messages()
+    assert isinstance(msg["raw"], str) and msg["raw"].startswith(builtin_prompt("paper_code"))
+    assert "Current occupancy map." in msg["raw"] and "Image for Frontier 2." in msg["raw"]
 
 
 @pytest.mark.parametrize("proto", PROTOCOLS)

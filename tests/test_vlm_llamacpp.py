@@ -61,10 +61,21 @@ def test_vlm_check_reports_a_text_only_model(server: str, capsys: pytest.Capture
     assert len(lines) == 1 and "cannot read images" in lines[0]
 
 
-def test_explore_end_to_end(server: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_explore_refuses_a_text_only_model_before_the_run(server: str, tmp_path: Path,
+                                                         capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "ep"
     rc = main(["explore", "--world", "tb3_sandbox", "--selector", "vlm", "--vlm-provider", "openai",
-               "--vlm-base-url", server, "--vlm-check", "models", "--out", str(out), "--quiet"])
+               "--vlm-base-url", server, "--out", str(out), "--quiet"])
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(lines) == 1 and "cannot read images" in lines[0] and not out.exists()
+
+
+def test_explore_end_to_end(server: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    # The text alone, as a text-only model can take it; streamed (the default), so cancellable.
+    out = tmp_path / "ep"
+    rc = main(["explore", "--world", "tb3_sandbox", "--selector", "vlm", "--vlm-provider", "openai",
+               "--vlm-base-url", server, "--vlm-check", "models", "--set", "vlm.send_images=false",
+               "--out", str(out), "--quiet"])
     assert rc == 0
     res = json.loads((out / "result.json").read_text())
     ex = _exchanges(out / "vlm")
@@ -88,11 +99,13 @@ def test_decisions_score_end_to_end(server: str, tmp_path: Path, capsys: pytest.
     # Unstreamed here, so that the server reports the prompt's size: the whole prompt reached the model.
     rc = main(["decisions", "score", str(the_set), "--selector", "vlm", "--vlm-provider", "openai",
                "--vlm-base-url", server, "--set", "vlm.stream=false", "--set", "vlm.check=models",
+               "--set", "vlm.send_images=false",
                "--out", str(out), "-q"])
     assert rc == 0
     ex = _exchanges(out)
     _check_record(ex)
-    assert all(e["tokens_in"] >= 200 for e in ex if e["kind"] == "decision" and not e["error"])  # prompt whole
+    # The paper's prompt alone is about 250 tokens: every decision's whole prompt reached the model.
+    assert all(e["tokens_in"] >= 200 for e in ex if e["kind"] == "decision" and not e["error"])
     rows = [json.loads(x) for f in out.rglob("scores.jsonl") for x in f.read_text().splitlines()]
     assert rows and sum(r["calls"] for r in rows) == len(ex)
     assert not [r for r in rows if r["reason"] in ("fallback:client_error", "fallback:timeout")]

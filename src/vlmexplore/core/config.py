@@ -216,6 +216,7 @@ class VlmConfig:
     max_reply_bytes: int = num(1000000, 1000, 1000000000)  # a reply (or a stream) past this many bytes is a bad reply, its body dropped
     stream: bool = True  # OpenAI-compatible: stream the reply, so a request cut at its deadline stops the server's generation
     max_chat_tokens: int = num(0, 1000, 100000000, zero_ok=True)  # estimated tokens a request may hold; older turns are dropped past it (0: no bound)
+    send_images: bool = True  # false: each decision's text without its images (a text-only model: plumbing checks, a blind baseline)
     check: VlmCheck = "auto"  # before the episode: "models" (server, key, model), "vision" (and that the model reads an image), "off"; "auto": vision with a base_url, else models
     prompt: str = "paper_code"  # a shipped prompt ("paper_code", "paper_text") or a file path
     parser: ReplyParser = "forgiving"  # "forgiving" (number dressed in markup, prefix words) or "strict": int(first line)

@@ -50,7 +50,7 @@ from vlmexplore.core.ports import Choice, DecisionContext, DecisionRecord, Selec
 from vlmexplore.draw.strip import save_strip
 from vlmexplore.util.printable import printable
 from vlmexplore.util.redact import redact
-from vlmexplore.vlm.chat import EmptyReply, TextPart, VlmError
+from vlmexplore.vlm.chat import EmptyReply, ImagePart, TextPart, VlmError
 from vlmexplore.vlm.counts import VlmCounts
 from vlmexplore.vlm.parse import PARSERS, parse
 from vlmexplore.vlm.preflight import check
@@ -182,6 +182,8 @@ class VlmSelector:
             return self._fallback(ctx, "provider_disabled", choice)
         map_png, images = prompt_pngs(ctx, self.vcfg, [ctx.capture(i) for i in range(n)])
         parts = decision_parts(self.prompt, map_png, images)
+        if not self.vcfg.send_images:  # a text-only model: the same text, every caption included
+            parts = [p for p in parts if not isinstance(p, ImagePart)]
 
         budget = self.vcfg.decision_timeout_s
         res = self.session.ask(parts, ctx.step, "decision", budget_s=budget)

@@ -26,7 +26,7 @@ from vlmexplore.vlm.chat import ImagePart, ProviderError, TextPart, Turn
 from vlmexplore.vlm.providers import make_provider
 
 QUESTION = "What number is written in this image? Reply with the number only."
-ANSWER_TOKENS = 32  # the reply is a number; a model that rambles is cut here
+ANSWER_TOKENS = 16  # the reply is a number; a model that rambles is cut here
 
 
 @dataclass(frozen=True)
@@ -70,4 +70,5 @@ def vision_check(vcfg: VlmConfig, number: int | None = None) -> VisionResult:
                                                       f"image: it can read images")
     return VisionResult(False, number, reply.text,
                         f"vision check: {who} did not read the number {number} in the test image (it answered "
-                        f"{shown!r}): it cannot read images, or not well enough for --selector vlm")
+                        f"{shown!r}): it cannot read images, or not well enough for --selector vlm (a text-only model "
+                        "runs with --set vlm.send_images=false, on the text alone)")
