@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from fakes.servers import (
+    GZIP,
     HTML,
     WIRE_PROTOCOLS,
     WRONG_TYPES,
@@ -135,6 +136,17 @@ def test_a_reply_over_the_size_cap_is_dropped_unread(proto: str, tmp_path: Path,
     assert first["error"]["kind"] == "bad_reply" and "max_reply_bytes" in first["error"]["message"]
     assert first["reply"] is None
     assert max(f.stat().st_size for f in tmp_path.rglob("*.json*")) < 100_000  # no copy of the body anywhere
+
+
+def test_a_compressed_reply_is_refused_so_the_cap_bounds_what_is_decoded(tmp_path: Path,
+                                                                          monkeypatch: pytest.MonkeyPatch) -> None:
+    with FakeVlmServer([GZIP]) as srv:
+        sel = _selector("anthropic", srv, tmp_path, monkeypatch, max_attempts=1)
+        ch = sel.choose(make_ctx())
+        sel.close()
+    assert srv.posts()[0].headers["accept-encoding"] == "identity"
+    assert ch.fallback and ch.reason == "fallback:bad_reply"
+    assert "compressed (gzip)" in next(e for e in ch.events if e["event"] == "fault")["message"]
 
 
 def test_an_endless_stream_ends_at_the_size_cap(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:

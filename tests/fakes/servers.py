@@ -16,7 +16,7 @@ Hostile acts: ``trickle`` sends its whole response (status line, headers, body) 
 ``html`` a 200 with an HTML page; ``wrong_types`` a 200 whose JSON has the protocol's fields with
 the wrong types; ``huge`` a 200 whose reply text is ``size`` bytes; ``endless`` a chunked 200 that
 never ends (until the client leaves, or ``size`` bytes); ``redirect`` a ``status`` (301/307...) to
-``location``; ``tokens`` a good reply whose usage counts are ``usage``.
+``location``; ``gzip`` a good reply, compressed although it was asked uncompressed; ``tokens`` a good reply whose usage counts are ``usage``.
 
 An OpenAI request with ``"stream": true`` is answered as the OpenAI API streams: server-sent
 events, one ``chat.completion.chunk`` per word, then the usage chunk when
@@ -30,6 +30,7 @@ there that this server cannot speak fails at import.
 from __future__ import annotations
 
 import base64
+import gzip
 import json
 import threading
 import time
@@ -105,6 +106,7 @@ EMPTY = Act("empty")
 REFUSE = Act("refuse")
 ECHO_HEADERS = Act("echo_headers")
 HTML = Act("html")
+GZIP = Act("gzip")
 WRONG_TYPES = Act("wrong_types")
 
 
@@ -305,6 +307,18 @@ class FakeVlmServer:
                     if act.location:
                         headers["Location"] = act.location
                     self._reply(act.status, _error_body(req.protocol, act.status, act.message), headers)
+                    return
+                if act.kind == "gzip":  # a compressed reply (a bomb would be small here, huge unpacked)
+                    data = gzip.compress(json.dumps(_ok_body(req, Act("text", text=act.text), server.model_id)).encode())
+                    try:
+                        self.send_response(200)
+                        self.send_header("Content-Type", "application/json")
+                        self.send_header("Content-Encoding", "gzip")
+                        self.send_header("Content-Length", str(len(data)))
+                        self.end_headers()
+                        self.wfile.write(data)
+                    except (BrokenPipeError, ConnectionResetError):
+                        pass
                     return
                 if act.kind == "html":
                     self._raw(200, b"<html><body><h1>Welcome to nginx!</h1></body></html>", "text/html")

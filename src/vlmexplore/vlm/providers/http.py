@@ -180,12 +180,14 @@ class DeadlineTransport(httpx2.HTTPTransport):
             raise OtherHost(self._named, _shown(request.url))
         request.headers["Accept-Encoding"] = "identity"
         response = super().handle_request(request)
-        length = response.headers.get("content-length", "")
+        length = response.headers.get("content-length", "").strip()
         encoding = response.headers.get("content-encoding", "identity").strip().lower()
-        if (length.strip().isdigit() and int(length) > self._cap) or encoding not in ("", "identity"):
+        if encoding not in ("", "identity"):
             response.close()
-            raise TooLarge(self._cap, f"of {length} bytes") if encoding in ("", "identity") else TooLarge(
-                self._cap, f"compressed ({shorten(printable(encoding), 20)}), so of unknown size,")
+            raise TooLarge(self._cap, f"compressed ({shorten(printable(encoding), 20)}), so of unknown size,")
+        if length.isdigit() and int(length) > self._cap:
+            response.close()
+            raise TooLarge(self._cap, f"of {length} bytes")
         response.stream = _Capped(response.stream, self._cap)
         return response
 
