@@ -67,6 +67,7 @@ def main() -> int:
         print(f"bench_llamacpp: skipped: {why}")
         return 0
     work = Path(args.out or tempfile.mkdtemp(prefix="bench-llamacpp-"))
+    work.mkdir(parents=True, exist_ok=True)
     model, why = model_file(python, work / "model")
     if model is None:
         print(f"bench_llamacpp: skipped: {why}")
