@@ -35,7 +35,6 @@ from vlmexplore.runner.stop import StopRule
 from vlmexplore.runner.terminations import ERROR, INTERRUPTED, method_termination
 from vlmexplore.runner.writer import EpisodeWriter
 from vlmexplore.util.suggest import unknown_name
-from vlmexplore.vlm.counts import counts_line
 from vlmexplore.worlds.label import world_label
 
 log = logging.getLogger(__name__)
@@ -267,6 +266,28 @@ def vlm_fields(rec: EpisodeRecorder) -> dict[str, Any]:
         "vlm_corrections": c.get("corrected", 0),
         "vlm_retries": c.get("retries", 0),
     }
+
+
+def counts_line(c: dict[str, Any]) -> str:
+    """The summary line's part from the VLM selector's counts (``vlm/counts.py``): ``7 decisions
+    (4 corrected), 1 fallback; 12 requests, 4 invalid replies, 1 retry`` (what is zero is left out
+    after the first two)."""
+
+    def n(value: int | float, one: str, many: str | None = None) -> str:
+        return f"{int(value)} {one if int(value) == 1 else (many or one + 's')}"
+
+    decisions = n(c.get("answered", 0), "decision")
+    if c.get("corrected"):
+        decisions += f" ({int(c['corrected'])} corrected)"
+    text = f"{decisions}, {n(c.get('fallbacks', 0), 'fallback')}"
+    if c.get("blacklisted_all"):
+        text += f", {int(c['blacklisted_all'])} unreadable (all candidates blacklisted)"
+    extra = [n(c.get("requests", 0), "request")]
+    for key, one, many in (("invalid_replies", "invalid reply", "invalid replies"), ("retries", "retry", "retries"),
+                           ("context_resets", "context reset", None)):
+        if c.get(key):
+            extra.append(n(c[key], one, many))
+    return text + "; " + ", ".join(extra)
 
 
 def vlm_summary(vlm: dict[str, Any] | None) -> str:

@@ -2,8 +2,9 @@
 
 The chat session counts requests and what happened to them; the selector counts decisions and
 how each was made. ``result.json`` (under ``vlm``, and its ``vlm_*`` fields), the summary line of
-``explore``, ``vlm/summary.json`` and ``decisions score`` all read these numbers, so they agree
-with each other and with ``vlm/exchanges.jsonl`` (one line per request).
+``explore`` (``runner/episode.py``'s ``vlm_summary``, from ``result.json``'s ``vlm``),
+``vlm/summary.json`` and ``decisions score`` all read these numbers, so they agree with each other
+and with ``vlm/exchanges.jsonl`` (one line per request).
 """
 
 from __future__ import annotations
@@ -53,23 +54,3 @@ class VlmCounts:
     def copy(self) -> VlmCounts:
         return VlmCounts(**asdict(self))
 
-
-def counts_line(c: dict[str, int | float]) -> str:
-    """The summary line's part: ``7 decisions (4 corrected), 1 fallback; 12 requests, 4 invalid
-    replies, 1 retry`` (what is zero is left out after the first two)."""
-
-    def n(value: int | float, one: str, many: str | None = None) -> str:
-        return f"{int(value)} {one if int(value) == 1 else (many or one + 's')}"
-
-    decisions = n(c.get("answered", 0), "decision")
-    if c.get("corrected"):
-        decisions += f" ({int(c['corrected'])} corrected)"
-    text = f"{decisions}, {n(c.get('fallbacks', 0), 'fallback')}"
-    if c.get("blacklisted_all"):
-        text += f", {int(c['blacklisted_all'])} unreadable (all candidates blacklisted)"
-    extra = [n(c.get("requests", 0), "request")]
-    for key, one, many in (("invalid_replies", "invalid reply", "invalid replies"), ("retries", "retry", "retries"),
-                           ("context_resets", "context reset", None)):
-        if c.get(key):
-            extra.append(n(c[key], one, many))
-    return text + "; " + ", ".join(extra)

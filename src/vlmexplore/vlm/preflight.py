@@ -41,6 +41,7 @@ from vlmexplore.vlm.chat import (
 )
 from vlmexplore.vlm.providers import Provider, make_provider
 from vlmexplore.vlm.providers.base import ProviderSetupError, shown_url
+from vlmexplore.vlm.vision import vision_check
 
 log = logging.getLogger(__name__)
 
@@ -109,8 +110,6 @@ def check(vcfg: VlmConfig, provider: Provider | None = None) -> list[str]:
         if own:
             prov.close()
     if mode == "vision" and not prov.simulated:
-        from vlmexplore.vlm.vision import vision_check
-
         seen = vision_check(replace(vcfg, model=prov.model or vcfg.model))
         if not seen.ok:
             raise ProviderSetupError(seen.line + "; --vlm-check models skips this check")
