@@ -174,6 +174,20 @@ def test_a_streamed_request_cut_at_its_deadline_closes_the_stream(tmp_path: Path
     assert 0 < sent < total
 
 
+def test_a_stream_cut_after_its_first_line_keeps_the_answer(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    # The number came at once, the reasoning one word every 0.1 s: the deadline cuts the reasoning only.
+    with FakeVlmServer([drip(0.1, "2\n" + "because " * 40)]) as srv:
+        sel = _selector("openai", srv, tmp_path, monkeypatch, max_attempts=1, timeout_s=1.0)
+        ch = sel.choose(make_ctx())
+        sel.close()
+        srv.settled(lambda: srv.trickled)
+    assert (ch.index, ch.reason, ch.calls) == (2, "vlm", 1) and ch.reasoning.startswith("because")
+    (e,) = _exchanges(tmp_path)
+    assert e["finish"] == "deadline" and e["error"] is None and e["reply"].startswith("2\nbecause")
+    sent, total = srv.trickled[0]
+    assert 0 < sent < total  # and the stream was closed there
+
+
 @pytest.mark.parametrize("proto", PROTOCOLS)
 def test_server_text_reaches_no_terminal_with_control_characters(proto: str, tmp_path: Path,
                                                                   monkeypatch: pytest.MonkeyPatch,

@@ -10,7 +10,9 @@ build in keep only string content); content parts are used where images go. With
 ``vlm.stream`` the reply is streamed (``stream_options.include_usage`` asks for the token counts),
 so a request cut at its deadline closes the connection, which stops the server's generation. A
 stream without usage (llama-cpp-python sends none) counts one output token a streamed piece (what
-llama.cpp and vLLM send) and no input tokens.
+llama.cpp and vLLM send) and no input tokens. A stream cut at its deadline after the first line
+of the answer came whole (the number, with the reasoning still coming) is that answer, its finish
+``deadline``: a slow CPU server then costs the reasoning, not the decision.
 """
 
 from __future__ import annotations
@@ -49,6 +51,12 @@ PLACEHOLDER_KEY = "not-needed"
 
 def _image(p: ImagePart) -> dict[str, Any]:
     return {"type": "image_url", "image_url": {"url": f"data:image/png;base64,{base64.b64encode(p.png).decode('ascii')}"}}
+
+
+def _first_line_done(text: str) -> bool:
+    """The first non-blank line of ``text`` is complete (a line break follows it)."""
+    head, sep, _ = text.lstrip().partition("\n")
+    return bool(sep and head.strip())
 
 
 class _Usage(NamedTuple):
@@ -180,6 +188,10 @@ class OpenAIProvider(SdkProvider):
             raise
         except SHAPE_ERRORS as exc:
             raise BadReply(f"the stream is not an openai answer ({type(exc).__name__})", time.monotonic() - t0) from None
+        except Exception as exc:
+            if not ("Timeout" in type(exc).__name__ and _first_line_done("".join(texts))):
+                raise
+            finish = "deadline"  # the answer's first line came whole before the deadline: it is the answer
         finally:
             stream.close()
         latency = time.monotonic() - t0
