@@ -1,7 +1,7 @@
 """What a run costs against a real llama.cpp server on this machine, with the default settings.
 
 Starts ``python -m llama_cpp.server`` (llama-cpp-python) with a model (see ``tests/llamacpp.py``:
-``VLMEXPLORE_LLAMA_PYTHON``, ``VLMEXPLORE_LLAMA_MODEL``, or the registry's Gemma 3 270M installed
+``VLMEXPLORE_LLAMA_PYTHON``, ``VLMEXPLORE_LLAMA_MODEL``, or the Gemma 3 270M from PyPI installed
 beside the server), then times ``vlmexplore vlm check``, the check before a run with the defaults,
 one ``explore --selector vlm`` and one ``decisions score`` on a small decision set, and prints per
 request: latency (mean, max, against ``vlm.timeout_s``), output tokens, and every count.
@@ -83,7 +83,7 @@ def main() -> int:
         rc, wall, text = _cli("explore", "--world", args.world, *vlm, "--out", str(work / "refused"), "--quiet")
         print(f"explore with the defaults: exit {rc} in {wall:.1f} s: {text.splitlines()[-1]}")
         ep = work / "explore"
-        text_only = ["--set", "vlm.send_images=false"]  # the registry's model reads no image
+        text_only = ["--set", "vlm.send_images=false"]  # this model reads no image
         rc, wall, text = _cli("explore", "--world", args.world, *vlm, "--vlm-check", "models", *text_only,
                               "--out", str(ep), "--quiet", "--force")
         print(f"explore --vlm-check models --set vlm.send_images=false: exit {rc}: "

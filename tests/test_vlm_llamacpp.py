@@ -1,4 +1,4 @@
-"""Against a real llama.cpp server (llama-cpp-python) with the registry's small text-only model,
+"""Against a real llama.cpp server (llama-cpp-python) with the small text-only model from PyPI,
 default settings: ``vlm check`` reports that the model cannot read images, ``explore`` and
 ``decisions score`` run end to end with no request at its deadline and no unretried 400, and
 every count matches the record.
