@@ -6,15 +6,31 @@ OpenAI-compatible (``.../chat/completions``, ``GET .../models``) and Anthropic (
 it. Replies to POSTs are scripted per request: a list of :class:`Act` consumed in order (then
 ``default``), or a callable ``f(request) -> Act``; model lookups (GETs) answer from ``served``
 (None: any model name is served; the list holds ``model_id``), or ``models_act`` when set (e.g.
-``status(401)``). Every request is recorded (method, path, headers, JSON body).
+``status(401)``). Every request is recorded (method, path, headers, JSON body). The vision check
+a run makes first is answered as a vision model would (or, with ``reads_images=False``, as a
+text-only one), recorded in ``vision_checks`` and not in ``requests``, so that scripts and counts
+are those of the episode.
 
 Hostile acts: ``trickle`` sends its whole response (status line, headers, body) one byte every
-``delay_s``; ``echo_headers`` answers ``0`` and then the request's headers, keys included.
+``delay_s``; ``echo_headers`` answers ``0`` and then the request's headers, keys included;
+``html`` a 200 with an HTML page; ``wrong_types`` a 200 whose JSON has the protocol's fields with
+the wrong types; ``huge`` a 200 whose reply text is ``size`` bytes; ``endless`` a chunked 200 that
+never ends (until the client leaves, or ``size`` bytes); ``redirect`` a ``status`` (301/307...) to
+``location``; ``gzip`` a good reply, compressed although it was asked uncompressed; ``tokens`` a good reply whose usage counts are ``usage``.
+
+An OpenAI request with ``"stream": true`` is answered as the OpenAI API streams: server-sent
+events, one ``chat.completion.chunk`` per word, then the usage chunk when
+``stream_options.include_usage`` asks for it, then ``data: [DONE]``.
+
+The wire protocols answered are those of the provider registry
+(:data:`vlmexplore.vlm.providers.PROVIDERS`): :data:`WIRE_PROTOCOLS` lists them, and a protocol
+there that this server cannot speak fails at import.
 """
 
 from __future__ import annotations
 
 import base64
+import gzip
 import json
 import threading
 import time
@@ -23,17 +39,27 @@ from dataclasses import dataclass, field
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from typing import Any
 
+from vlmexplore.vlm.providers import PROVIDERS
+
+WIRE_PROTOCOLS = tuple(e.protocol for e in PROVIDERS.values() if e.protocol)
+_SPOKEN = ("gemini", "openai", "anthropic")
+assert set(WIRE_PROTOCOLS) <= set(_SPOKEN), f"the fake server cannot speak {set(WIRE_PROTOCOLS) - set(_SPOKEN)}"
+
 
 @dataclass
 class Act:
     """What the server does with one request."""
 
-    kind: str = "text"  # text | empty | refuse | status | slow | trickle | echo_headers
+    kind: str = "text"  # text | empty | refuse | status | slow | trickle | echo_headers | html | wrong_types
+    #                      | huge | endless | tokens
     text: str = "0\nIt is the nearest."
     status: int = 200
     retry_after: str | None = None
     delay_s: float = 0.0
     message: str = ""  # error message in the error body (e.g. one that echoes the key)
+    location: str = ""  # where a redirect points
+    size: int = 0  # bytes of a huge or endless reply
+    usage: tuple[Any, Any] = (0, 0)  # the token counts a "tokens" reply reports
 
 
 def text(t: str) -> Act:
@@ -53,9 +79,35 @@ def trickle(every_s: float = 0.2, t: str = "0") -> Act:
     return Act("trickle", text=t, delay_s=every_s)
 
 
+def redirect(location: str, code: int = 307) -> Act:
+    return Act("status", status=code, location=location)
+
+
+def drip(every_s: float, t: str) -> Act:
+    """A streamed answer (OpenAI ``stream: true``) whose headers come at once and then one event
+    every ``every_s`` seconds, as a slow model generates."""
+    return Act("drip", text=t, delay_s=every_s)
+
+
+def huge(size: int) -> Act:
+    return Act("huge", size=size)
+
+
+def endless(limit: int = 50_000_000) -> Act:
+    """A chunked reply that goes on until the client leaves (or ``limit`` bytes, so a test cannot hang)."""
+    return Act("endless", size=limit)
+
+
+def tokens(t_in: Any, t_out: Any, t: str = "0") -> Act:
+    return Act("tokens", text=t, usage=(t_in, t_out))
+
+
 EMPTY = Act("empty")
 REFUSE = Act("refuse")
 ECHO_HEADERS = Act("echo_headers")
+HTML = Act("html")
+GZIP = Act("gzip")
+WRONG_TYPES = Act("wrong_types")
 
 
 @dataclass
@@ -77,8 +129,13 @@ class Request:
             return "anthropic"
         return "other"
 
+    @property
+    def stream(self) -> bool:
+        return self.protocol == "openai" and bool(self.body.get("stream"))
+
     def messages(self) -> list[dict[str, Any]]:
-        """The chat turns, normalised: [{role: user|model, parts: [("text", str) | ("image", bytes)]}]."""
+        """The chat turns, normalised: [{role: user|model, parts: [("text", str) | ("image", bytes)]}]
+        (OpenAI and Anthropic add ``raw``: the content as sent, a string or a list of parts)."""
         out: list[dict[str, Any]] = []
         if self.protocol == "gemini":
             for c in self.body.get("contents", []):
@@ -103,7 +160,8 @@ class Request:
                         elif p.get("type") == "image_url":
                             url = p["image_url"]["url"]
                             parts.append(("image", base64.b64decode(url.split(",", 1)[1])))
-                out.append({"role": "model" if m.get("role") == "assistant" else "user", "parts": parts})
+                out.append({"role": "model" if m.get("role") == "assistant" else "user", "parts": parts,
+                            "raw": content})
         elif self.protocol == "anthropic":
             for m in self.body.get("messages", []):
                 parts = []
@@ -116,7 +174,8 @@ class Request:
                             parts.append(("text", p["text"]))
                         elif p.get("type") == "image":
                             parts.append(("image", base64.b64decode(p["source"]["data"])))
-                out.append({"role": "model" if m.get("role") == "assistant" else "user", "parts": parts})
+                out.append({"role": "model" if m.get("role") == "assistant" else "user", "parts": parts,
+                            "raw": content})
         return out
 
     def n_images_last_turn(self) -> int:
@@ -140,6 +199,11 @@ class FakeVlmServer:
     model_id: str = "fake-vl-model"
     served: tuple[str, ...] | None = None  # model names served (None: any; the list shows model_id)
     models_act: Act | None = None  # how model lookups (GET) are answered instead, e.g. status(401)
+    host: str = "127.0.0.1"  # another loopback address (127.0.0.2) makes a second host
+    endless_sent: list[int] = field(default_factory=list)  # bytes each endless reply sent before the client left
+    trickled: list[tuple[int, int]] = field(default_factory=list)  # (bytes sent, bytes in all) of each trickle
+    reads_images: bool = True  # the vision check's question is answered right (False: as a text-only model)
+    vision_checks: list[Request] = field(default_factory=list)  # those questions (kept out of requests)
 
     def __post_init__(self) -> None:
         self._lock = threading.Lock()
@@ -175,7 +239,8 @@ class FakeVlmServer:
                 path = self.path.split("?", 1)[0].rstrip("/")
                 act = server.models_act
                 if act is not None and act.kind == "status":
-                    self._reply(act.status, _error_body(proto, act.status, act.message))
+                    headers = {"Location": act.location} if act.location else {}
+                    self._reply(act.status, _error_body(proto, act.status, act.message), headers)
                 elif path.endswith("/models"):
                     names = list(server.served) if server.served is not None else [server.model_id]
                     self._reply(200, {"object": "list", "data": [
@@ -193,18 +258,21 @@ class FakeVlmServer:
                 else:
                     self._reply(404, _error_body(proto, 404, "not found"))
 
-            def _trickle(self, payload: Any, every_s: float) -> None:
-                data = json.dumps(payload).encode()
-                raw = (f"HTTP/1.1 200 OK\r\nContent-Type: application/json\r\nContent-Length: {len(data)}\r\n\r\n"
+            def _trickle(self, data: bytes, every_s: float, content_type: str) -> None:
+                raw = (f"HTTP/1.1 200 OK\r\nContent-Type: {content_type}\r\nContent-Length: {len(data)}\r\n\r\n"
                        .encode() + data)
                 self.close_connection = True
+                i = 0
                 try:
                     for i in range(len(raw)):
                         self.wfile.write(raw[i:i + 1])
                         self.wfile.flush()
                         time.sleep(every_s)
+                    i = len(raw)
                 except (BrokenPipeError, ConnectionResetError):  # the client gave up, as it must
                     pass
+                with server._lock:
+                    server.trickled.append((i, len(raw)))
 
             def do_POST(self) -> None:  # noqa: N802
                 n = int(self.headers.get("Content-Length") or 0)
@@ -214,26 +282,114 @@ class FakeVlmServer:
                 except json.JSONDecodeError:
                     body = {}
                 req = Request("POST", self.path, {k.lower(): v for k, v in self.headers.items()}, body, raw)
+                seen = _vision_answer(req, server.reads_images)
                 with server._lock:
-                    server.requests.append(req)
-                    act = server._next(req)
+                    if seen is not None:  # the check before a run, answered as a model would
+                        server.vision_checks.append(req)
+                        act = seen
+                    else:
+                        server.requests.append(req)
+                        act = server._next(req)
                 if req.protocol == "other":
                     self._reply(404, {"error": {"code": 404, "message": "not found"}})
                     return
                 if act.kind == "slow":
                     time.sleep(act.delay_s)
                 if act.kind == "trickle":
-                    self._trickle(_ok_body(req, act, server.model_id), act.delay_s)
+                    self._trickle(_sse(req, act, server.model_id) if req.stream else
+                                  json.dumps(_ok_body(req, act, server.model_id)).encode(), act.delay_s,
+                                  "text/event-stream" if req.stream else "application/json")
                     return
                 if act.kind == "echo_headers":
                     act = Act("text", text="0\n" + json.dumps(req.headers))
                 if act.kind == "status":
                     headers = {"Retry-After": act.retry_after} if act.retry_after is not None else {}
+                    if act.location:
+                        headers["Location"] = act.location
                     self._reply(act.status, _error_body(req.protocol, act.status, act.message), headers)
+                    return
+                if act.kind == "gzip":  # a compressed reply (a bomb would be small here, huge unpacked)
+                    data = gzip.compress(json.dumps(_ok_body(req, Act("text", text=act.text), server.model_id)).encode())
+                    try:
+                        self.send_response(200)
+                        self.send_header("Content-Type", "application/json")
+                        self.send_header("Content-Encoding", "gzip")
+                        self.send_header("Content-Length", str(len(data)))
+                        self.end_headers()
+                        self.wfile.write(data)
+                    except (BrokenPipeError, ConnectionResetError):
+                        pass
+                    return
+                if act.kind == "html":
+                    self._raw(200, b"<html><body><h1>Welcome to nginx!</h1></body></html>", "text/html")
+                    return
+                if act.kind == "endless":
+                    self._endless(act.size)
+                    return
+                if act.kind == "drip":
+                    self._drip(_sse(req, act, server.model_id).split(b"\n\n"), act.delay_s)
+                    return
+                if act.kind == "wrong_types":
+                    self._reply(200, _wrong_types(req.protocol))
+                    return
+                if act.kind == "huge":
+                    act = Act("text", text="1" + " x" * (act.size // 2))
+                if req.stream:
+                    self._raw(200, _sse(req, act, server.model_id), "text/event-stream")
                     return
                 self._reply(200, _ok_body(req, act, server.model_id))
 
-        self._httpd = ThreadingHTTPServer(("127.0.0.1", 0), Handler)
+            def _raw(self, code: int, data: bytes, content_type: str) -> None:
+                try:
+                    self.send_response(code)
+                    self.send_header("Content-Type", content_type)
+                    self.send_header("Content-Length", str(len(data)))
+                    self.end_headers()
+                    self.wfile.write(data)
+                except (BrokenPipeError, ConnectionResetError):
+                    pass
+
+            def _chunked_head(self, content_type: str) -> None:
+                self.close_connection = True
+                self.send_response(200)
+                self.send_header("Content-Type", content_type)
+                self.send_header("Transfer-Encoding", "chunked")
+                self.end_headers()
+
+            def _chunk(self, data: bytes) -> None:
+                self.wfile.write(f"{len(data):x}\r\n".encode() + data + b"\r\n")
+                self.wfile.flush()
+
+            def _drip(self, events: list[bytes], every_s: float) -> None:
+                events = [e + b"\n\n" for e in events if e]
+                k = 0
+                try:
+                    self._chunked_head("text/event-stream")
+                    for e in events:
+                        self._chunk(e)
+                        k += 1
+                        time.sleep(every_s)
+                    self.wfile.write(b"0\r\n\r\n")
+                    k = len(events)
+                except (BrokenPipeError, ConnectionResetError):  # the client left: a real server stops generating
+                    pass
+                with server._lock:
+                    server.trickled.append((k, len(events)))
+
+            def _endless(self, limit: int) -> None:
+                piece = b"data: " + b"x" * 65536 + b"\n"
+                sent = 0
+                try:
+                    self._chunked_head("application/json")
+                    while sent < limit:
+                        self._chunk(piece)
+                        sent += len(piece)
+                except (BrokenPipeError, ConnectionResetError):  # the client left, as it must
+                    pass
+                with server._lock:
+                    server.endless_sent.append(sent)
+
+        self._httpd = ThreadingHTTPServer((self.host, 0), Handler)
         self._httpd.daemon_threads = True
         self._thread = threading.Thread(target=self._httpd.serve_forever, kwargs={"poll_interval": 0.02},
                                         daemon=True)
@@ -253,8 +409,15 @@ class FakeVlmServer:
 
     def url(self, protocol: str) -> str:
         """The base_url each SDK wants: OpenAI's includes /v1, the others do not."""
-        root = f"http://127.0.0.1:{self.port}"
+        root = f"http://{self.host}:{self.port}"
         return root + "/v1" if protocol == "openai" else root
+
+    def settled(self, what: Callable[[], object], within_s: float = 10.0) -> None:
+        """Wait (at most ``within_s``) until ``what()`` is true: a handler thread finishing after
+        its client left."""
+        end = time.monotonic() + within_s
+        while not what() and time.monotonic() < end:
+            time.sleep(0.02)
 
     def posts(self) -> list[Request]:
         return [r for r in self.requests if r.method == "POST"]
@@ -281,10 +444,57 @@ def _error_body(protocol: str, code: int, message: str = "") -> dict[str, Any]:
     return {"error": {"message": message, "type": "server_error", "code": code}}
 
 
+def _vision_answer(req: Request, reads_images: bool) -> Act | None:
+    """For the vision check's question (:data:`vlmexplore.vlm.vision.QUESTION`): the number drawn in
+    its image (found by drawing each candidate number the same way), or, for a text-only model, prose."""
+    from vlmexplore.vlm.vision import QUESTION, number_image
+
+    msgs = req.messages() if req.protocol != "other" else []
+    if len(msgs) != 1 or not any(k == "text" and v == QUESTION for k, v in msgs[0]["parts"]):
+        return None
+    images = [v for k, v in msgs[0]["parts"] if k == "image"]
+    if reads_images and images:
+        for n in range(0, 1000):
+            if images[0] == number_image(n):
+                return text(str(n))
+    return text("I cannot see any image, but here is a poem about numbers.")
+
+
+def _wrong_types(protocol: str) -> dict[str, Any]:
+    """The protocol's fields, each of the wrong type."""
+    if protocol == "gemini":
+        return {"candidates": [{"content": {"role": "model", "parts": 7}}], "usageMetadata": "many"}
+    if protocol == "openai":
+        return {"id": 5, "object": "chat.completion", "choices": "abc", "usage": [1, 2]}
+    return {"id": "msg", "type": "message", "role": "assistant", "content": 7, "stop_reason": 3, "usage": "x"}
+
+
+def _sse(req: Request, act: Act, model: str) -> bytes:
+    """The OpenAI streaming answer: one chunk per word, the finish, the usage if asked, [DONE]."""
+    body = _ok_body(req, act, model)
+    msg = body["choices"][0]["message"]
+    base = {"id": "chatcmpl-fake", "object": "chat.completion.chunk", "created": 0, "model": model}
+    chunks: list[dict[str, Any]] = [{**base, "choices": [{"index": 0, "delta": {"role": "assistant", "content": ""},
+                                                          "finish_reason": None}]}]
+    if msg.get("refusal"):
+        chunks.append({**base, "choices": [{"index": 0, "delta": {"refusal": msg["refusal"]}, "finish_reason": None}]})
+    content = msg.get("content") or ""
+    words = content.split(" ") if len(content) < 5000 else [content]  # a huge reply goes in one piece
+    for i, w in enumerate(words if msg.get("content") else []):
+        piece = w if i == 0 else " " + w
+        chunks.append({**base, "choices": [{"index": 0, "delta": {"content": piece}, "finish_reason": None}]})
+    chunks.append({**base, "choices": [{"index": 0, "delta": {}, "finish_reason": "stop"}]})
+    if (req.body.get("stream_options") or {}).get("include_usage"):
+        chunks.append({**base, "choices": [], "usage": body["usage"]})
+    return b"".join(b"data: " + json.dumps(c).encode() + b"\n\n" for c in chunks) + b"data: [DONE]\n\n"
+
+
 def _ok_body(req: Request, act: Act, model: str) -> dict[str, Any]:
     t_in = _tokens(req)
     reply = "" if act.kind == "empty" else act.text
     t_out = max(1, len(reply) // 4) if reply else 0
+    if act.kind == "tokens":
+        t_in, t_out = act.usage
     if req.protocol == "gemini":
         usage = {"promptTokenCount": t_in, "candidatesTokenCount": t_out, "totalTokenCount": t_in + t_out}
         if act.kind == "refuse":

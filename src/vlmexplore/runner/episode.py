@@ -181,11 +181,7 @@ def write_outputs(writer: EpisodeWriter, spec: EpisodeSpec, cfg: Config, world: 
         "sim_time_s": sim_time,
         "wall_time_s": wall,
         "realtime_factor": sim_time / wall if wall > 0 else None,
-        "vlm_calls": rec.vlm.calls,
-        "vlm_wait_s": rec.vlm.wait_s,
-        "vlm_tokens_in": rec.vlm.tokens_in,
-        "vlm_tokens_out": rec.vlm.tokens_out,
-        "vlm_fallbacks": rec.vlm.fallbacks,
+        **vlm_fields(rec),
         "sensing_steps": getattr(robot, "sensing_steps", None),
         "collisions": getattr(robot, "collisions", None),  # motions the ground truth stopped
         "scan_points": [list(p) for p in rec.scan_points],
@@ -229,15 +225,51 @@ def goals_summary(goals: dict[str, int] | None) -> str:
     return f" (the selector chose {chosen} of {total} goals)" if total else ""
 
 
+def vlm_fields(rec: EpisodeRecorder) -> dict[str, Any]:
+    """result.json's ``vlm_*`` numbers: the VLM selector's own counts when it ran (they include the
+    requests of a decision that failed inside the selector), else the decisions' sums."""
+    c = rec.extra.get("vlm") or {}
+    return {
+        "vlm_calls": c.get("requests", rec.vlm.calls),
+        "vlm_wait_s": c.get("wait_s", rec.vlm.wait_s),
+        "vlm_tokens_in": c.get("tokens_in", rec.vlm.tokens_in),
+        "vlm_tokens_out": c.get("tokens_out", rec.vlm.tokens_out),
+        "vlm_fallbacks": c.get("fallbacks", rec.vlm.fallbacks),
+        "vlm_invalid_replies": c.get("invalid_replies", 0),
+        "vlm_corrections": c.get("corrected", 0),
+        "vlm_retries": c.get("retries", 0),
+    }
+
+
+def counts_line(c: dict[str, Any]) -> str:
+    """The summary line's part from the VLM selector's counts (``vlm/counts.py``): ``7 decisions
+    (4 corrected), 1 fallback; 12 requests, 4 invalid replies, 1 retry`` (what is zero is left out
+    after the first two)."""
+
+    def n(value: int | float, one: str, many: str | None = None) -> str:
+        return f"{int(value)} {one if int(value) == 1 else (many or one + 's')}"
+
+    decisions = n(c.get("answered", 0), "decision")
+    if c.get("corrected"):
+        decisions += f" ({int(c['corrected'])} corrected)"
+    text = f"{decisions}, {n(c.get('fallbacks', 0), 'fallback')}"
+    if c.get("blacklisted_all"):
+        text += f", {int(c['blacklisted_all'])} unreadable (all candidates blacklisted)"
+    extra = [n(c.get("requests", 0), "request")]
+    for key, one, many in (("invalid_replies", "invalid reply", "invalid replies"), ("retries", "retry", "retries"),
+                           ("context_resets", "context reset", None)):
+        if c.get(key):
+            extra.append(n(c[key], one, many))
+    return text + "; " + ", ".join(extra)
+
+
 def vlm_summary(vlm: dict[str, Any] | None) -> str:
-    """``; VLM: 12 decisions, 2 fallbacks`` (a replay says whose), or "" without a VLM."""
+    """``; VLM: 12 decisions (2 corrected), 1 fallback; 15 requests, 2 invalid replies, 1 retry``
+    (a replay says whose), or "" without a VLM."""
     if not vlm:
         return ""
     label = f"VLM (replay of {vlm['replay_of']})" if vlm.get("replay_of") else "VLM"
-    text = f"; {label}: {vlm.get('answered', 0)} decisions, {vlm.get('fallbacks', 0)} fallbacks"
-    if vlm.get("unreadable"):
-        text += f", {vlm['unreadable']} unreadable (all candidates blacklisted)"
-    return text
+    return f"; {label}: {counts_line(vlm)}"
 
 
 __all__ = ["EpisodeSpec", "build_method", "build_selector", "default_run_dir", "drive", "make_run_config",
