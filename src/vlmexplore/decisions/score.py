@@ -323,7 +323,9 @@ def _score_unit(ds: DecisionSet, c: Contender, unit: list[Decision], ucfg: Confi
                 if sel is None:
                     sel = _make_selector(c, ucfg, rng, x_dir)
                 ctx = make_context(ds, d, order, rng, ucfg.sim.robot_radius_m, view)
-                row.update(_row(d, offered, order, _choose(sel, ctx)))
+                choice = _choose(sel, ctx)
+                provider = getattr(sel, "provider", None)
+                row.update(_row(d, offered, order, choice, str(getattr(provider, "model", "") or "")))
             row = redact(jsonable(row), secrets)
             fh.write(json.dumps(row) + "\n")
             fh.flush()
@@ -337,8 +339,10 @@ def _score_unit(ds: DecisionSet, c: Contender, unit: list[Decision], ucfg: Confi
             sel.close()
 
 
-def _row(d: Decision, offered: list[int], order: list[int], choice: Choice) -> dict[str, Any]:
-    """What a contender's answer to ``d`` scores (its candidates shown in ``order``)."""
+def _row(d: Decision, offered: list[int], order: list[int], choice: Choice, model: str = "") -> dict[str, Any]:
+    """What a contender's answer to ``d`` scores (its candidates shown in ``order``); a VLM's
+    counts are its selector's own for this decision (``Choice.record["vlm_counts"]``)."""
+    vc = choice.record.get("vlm_counts") or {}
     least = min(d.cost_m[i] for i in offered)
     worst = max(d.cost_m[i] for i in offered) - least
     valid = 0 <= choice.index < len(order)
@@ -351,12 +355,12 @@ def _row(d: Decision, offered: list[int], order: list[int], choice: Choice) -> d
         "nearest_regret_m": round(d.cost_m[near] - least, 4),
         "random_regret_m": round(expected_random(d, offered), 4),
         "random_best": round(sum(d.cost_m[i] - least <= BEST_WITHIN_M for i in offered) / len(offered), 4),
-        "reason": choice.reason, "fallback": choice.fallback, "calls": choice.calls,
-        "invalid_replies": _count(choice.events, "invalid_reply"),
-        "corrections": _count(choice.events, "corrective_turn"),
-        "retries": _count(choice.events, "retry"),
+        "reason": choice.reason, "fallback": choice.fallback, "calls": int(vc.get("requests", choice.calls)),
+        "invalid_replies": int(vc.get("invalid_replies", _count(choice.events, "invalid_reply"))),
+        "corrections": int(vc.get("corrected", 0)), "retries": int(vc.get("retries", _count(choice.events, "retry"))),
+        "context_resets": int(vc.get("context_resets", 0)),
         "tokens_in": choice.tokens_in, "tokens_out": choice.tokens_out,
-        "wait_s": round(choice.latency_s, 3), "model": str(getattr(choice, "model", "") or ""),
+        "wait_s": round(choice.latency_s, 3), "model": model,
         "reasoning": choice.reasoning[:500],
     }
 
@@ -411,7 +415,7 @@ def summarise(label: str, rows: list[dict[str, Any]], seed: int = 0) -> dict[str
         out["vs_nearest"] = {"mean_difference_m": _interval(diff.diff), "p_value": _round(diff.p_value, 4),
                              "differing": diff.n_differing,
                              "decisions_needed": int(need) if math.isfinite(need) else None}
-    for k in ("calls", "invalid_replies", "corrections", "retries", "tokens_in", "tokens_out"):
+    for k in ("calls", "invalid_replies", "corrections", "retries", "context_resets", "tokens_in", "tokens_out"):
         out[k] = int(sum(int(r.get(k) or 0) for r in scored))
     out["fallbacks"] = int(sum(bool(r.get("fallback")) for r in scored))
     out["invalid"] = int(sum(not r.get("valid", True) for r in scored))
