@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fakes.servers import WIRE_PROTOCOLS, FakeVlmServer, status, text
+from fakes.servers import EMPTY_STREAM, WIRE_PROTOCOLS, FakeVlmServer, status, text
 from fakes.vlmctx import FAKE_KEY, KEY_VARS, make_ctx, vlm_config
 from vlmexplore.commands.main import build_parser, main
 from vlmexplore.core.ports import DecisionRecord, Pose
@@ -94,6 +94,23 @@ def test_a_chat_over_the_context_is_cut_and_sent_once_more(proto: str, tmp_path:
     assert (summary["context_resets"], summary["requests"], summary["fallbacks"]) == (1, 4, 0)
     ex = [json.loads(x) for x in (tmp_path / "vlm" / "exchanges.jsonl").read_text().splitlines()]
     assert [e["error"]["kind"] if e["error"] else None for e in ex] == [None, "context_overflow", None, None]
+
+
+def test_an_empty_stream_is_asked_again_unstreamed_to_learn_why(tmp_path: Path,
+                                                                monkeypatch: pytest.MonkeyPatch) -> None:
+    # llama-cpp-python answers a streamed request over its context with an empty 200 stream; the
+    # same request unstreamed gets the 400 that says so, and the chat is then cut as for any overflow.
+    script = [text("1\nfirst"), EMPTY_STREAM, status(400, message=OVERFLOW), text("2\nsecond")]
+    with FakeVlmServer(script) as srv:
+        sel = _selector("openai", srv, tmp_path, monkeypatch, max_attempts=1)
+        c1 = sel.choose(make_ctx(step=1))
+        _outcome(sel, 1, c1.index)
+        c2 = sel.choose(make_ctx(step=2))
+        summary = sel.summary()
+        sel.close()
+    assert (c1.index, c2.index) == (1, 2) and not c2.fallback
+    assert [r.body.get("stream", False) for r in srv.posts()] == [True, True, False, True]
+    assert (summary["context_resets"], summary["requests"], summary["bad_replies"]) == (1, 3, 0)
 
 
 def test_a_question_over_the_context_on_its_own_falls_back_once(tmp_path: Path,

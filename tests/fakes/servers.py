@@ -16,7 +16,8 @@ Hostile acts: ``trickle`` sends its whole response (status line, headers, body) 
 ``html`` a 200 with an HTML page; ``wrong_types`` a 200 whose JSON has the protocol's fields with
 the wrong types; ``huge`` a 200 whose reply text is ``size`` bytes; ``endless`` a chunked 200 that
 never ends (until the client leaves, or ``size`` bytes); ``redirect`` a ``status`` (301/307...) to
-``location``; ``gzip`` a good reply, compressed although it was asked uncompressed; ``tokens`` a good reply whose usage counts are ``usage``.
+``location``; ``gzip`` a good reply, compressed although it was asked uncompressed; ``empty_stream`` a 200
+event stream with nothing in it (how llama-cpp-python rejects a streamed request over the context); ``tokens`` a good reply whose usage counts are ``usage``.
 
 An OpenAI request with ``"stream": true`` is answered as the OpenAI API streams: server-sent
 events, one ``chat.completion.chunk`` per word, then the usage chunk when
@@ -107,6 +108,7 @@ REFUSE = Act("refuse")
 ECHO_HEADERS = Act("echo_headers")
 HTML = Act("html")
 GZIP = Act("gzip")
+EMPTY_STREAM = Act("empty_stream")
 WRONG_TYPES = Act("wrong_types")
 
 
@@ -319,6 +321,9 @@ class FakeVlmServer:
                         self.wfile.write(data)
                     except (BrokenPipeError, ConnectionResetError):
                         pass
+                    return
+                if act.kind == "empty_stream" and req.stream:  # llama-cpp-python's answer to a request it rejects
+                    self._raw(200, b"", "text/event-stream")
                     return
                 if act.kind == "html":
                     self._raw(200, b"<html><body><h1>Welcome to nginx!</h1></body></html>", "text/html")

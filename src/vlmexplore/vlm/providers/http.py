@@ -172,6 +172,11 @@ class DeadlineTransport(httpx2.HTTPTransport):
         self._named = _shown(httpx2.URL(base_url)) if base_url else ""
         self._cap = max_reply_bytes
 
+    def drop_connections(self) -> None:
+        """Close every pooled connection (the next request opens a new one): for a server that
+        closes a connection it said it would keep alive."""
+        self._pool.close()
+
     def handle_request(self, request: httpx2.Request) -> httpx2.Response:
         origin = _origin(request.url)
         if self._origin is None:
@@ -199,6 +204,13 @@ def _env_proxy(base_url: str) -> str | None:
     if not proxies or (host and urllib.request.proxy_bypass(host)):
         return None
     return proxies.get(url.scheme or "https") or proxies.get("all")
+
+
+def drop_connections(client: httpx2.Client) -> None:
+    """:meth:`DeadlineTransport.drop_connections` of ``client``'s transport."""
+    transport = getattr(client, "_transport", None)
+    if isinstance(transport, DeadlineTransport):
+        transport.drop_connections()
 
 
 def deadline_client(base_url: str, timeout_s: float,

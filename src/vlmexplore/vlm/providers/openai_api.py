@@ -59,6 +59,10 @@ def _first_line_done(text: str) -> bool:
     return bool(sep and head.strip())
 
 
+class _EmptyStream(BadReply):
+    """A 200 stream with no event in it."""
+
+
 class _Usage(NamedTuple):
     prompt_tokens: int
     completion_tokens: int
@@ -124,11 +128,23 @@ class OpenAIProvider(SdkProvider):
         if not self.model:
             self.check(timeout_s)
         kwargs = self._kwargs(history)
-        if not self.cfg.stream:
-            r, latency = self.request(lambda: self._client.with_options(timeout=timeout_s).chat.completions.create(
-                **kwargs), timeout_s)
-            return self.reading(lambda: self._whole(r, latency), latency)
-        return self.request(lambda: self._streamed(kwargs, timeout_s), timeout_s)[0]
+        if self.cfg.stream:
+            t0 = time.monotonic()
+            try:
+                return self.request(lambda: self._streamed(kwargs, timeout_s), timeout_s)[0]
+            except _EmptyStream:
+                # llama-cpp-python answers a request it rejects (one over the context) with an empty
+                # 200 stream, then drops the connection it said it would keep: asked again unstreamed
+                # on a new connection, it says why (a 400 the session can act on).
+                from vlmexplore.vlm.providers.http import drop_connections
+
+                drop_connections(self.http_client)
+                timeout_s -= time.monotonic() - t0
+                for key in ("stream", "stream_options"):
+                    kwargs.pop(key)
+        r, latency = self.request(lambda: self._client.with_options(timeout=timeout_s).chat.completions.create(
+            **kwargs), timeout_s)
+        return self.reading(lambda: self._whole(r, latency), latency)
 
     def _whole(self, r: Any, latency: float) -> Reply:
         if isinstance(r, (str, bytes)):
@@ -196,7 +212,10 @@ class OpenAIProvider(SdkProvider):
             stream.close()
         latency = time.monotonic() - t0
         if not events:
-            raise BadReply("the stream held no event (the server sent text or HTML?)", latency)
+            response = getattr(stream, "response", None)
+            kind = str(getattr(response, "headers", {}).get("content-type", "")) if response is not None else ""
+            cls = _EmptyStream if kind.startswith("text/event-stream") else BadReply
+            raise cls("the stream held no event (the server sent text or HTML?)", latency)
         if usage is None:  # a server that reports no usage in a stream (llama-cpp-python): one token a piece
             usage = _Usage(0, pieces)
         return self._reply("".join(texts), finish, usage, model, latency)
