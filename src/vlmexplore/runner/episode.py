@@ -40,7 +40,7 @@ from vlmexplore.runner.live import (
 )
 from vlmexplore.runner.outdir import clear_episode
 from vlmexplore.runner.progress import Display, Progress, auto_progress
-from vlmexplore.runner.record import SELECTOR_KINDS, EpisodeRecorder
+from vlmexplore.runner.record import SELECTOR_KINDS, EpisodeRecorder, vlm_fields
 from vlmexplore.runner.registry import METHODS, SELECTORS
 from vlmexplore.runner.terminations import ERROR, INTERRUPTED
 from vlmexplore.runner.writer import EpisodeWriter
@@ -223,22 +223,6 @@ def goals_summary(goals: dict[str, int] | None) -> str:
     total = sum(goals.values())
     chosen = sum(goals.get(k, 0) for k in SELECTOR_KINDS)
     return f" (the selector chose {chosen} of {total} goals)" if total else ""
-
-
-def vlm_fields(rec: EpisodeRecorder) -> dict[str, Any]:
-    """result.json's ``vlm_*`` numbers: the VLM selector's own counts when it ran (they include the
-    requests of a decision that failed inside the selector), else the decisions' sums."""
-    c = rec.extra.get("vlm") or {}
-    return {
-        "vlm_calls": c.get("requests", rec.vlm.calls),
-        "vlm_wait_s": c.get("wait_s", rec.vlm.wait_s),
-        "vlm_tokens_in": c.get("tokens_in", rec.vlm.tokens_in),
-        "vlm_tokens_out": c.get("tokens_out", rec.vlm.tokens_out),
-        "vlm_fallbacks": c.get("fallbacks", rec.vlm.fallbacks),
-        "vlm_invalid_replies": c.get("invalid_replies", 0),
-        "vlm_corrections": c.get("corrected", 0),
-        "vlm_retries": c.get("retries", 0),
-    }
 
 
 def counts_line(c: dict[str, Any]) -> str:

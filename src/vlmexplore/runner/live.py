@@ -36,7 +36,7 @@ from vlmexplore.core.config import Config, make_config
 from vlmexplore.core.errors import EpisodeStop, UserError
 from vlmexplore.core.grid import FREE, OccupancyGrid
 from vlmexplore.core.ports import NavResult, Pose, Robot, Selector
-from vlmexplore.runner.record import EpisodeRecorder, StopCheck
+from vlmexplore.runner.record import EpisodeRecorder, StopCheck, vlm_fields
 from vlmexplore.runner.registry import method_factory, selector_factory
 from vlmexplore.runner.stop import COVERAGE_MIN_GAIN, StopRule
 from vlmexplore.runner.terminations import ERROR, FINISHED, INTERRUPTED, REJECTED, STUCK, method_termination
@@ -326,9 +326,7 @@ def write_live_outputs(writer: EpisodeWriter, robot: LiveRobot, rec: EpisodeReco
         "goals_sent": robot.goals_sent, "goals_rejected": robot.goals_rejected,
         "goals_aborted": robot.goals_aborted,
         "markers_published": getattr(rec, "published", 0), "scan_points": [list(p) for p in rec.scan_points],
-        "known_free_m2": free_area(grid), "vlm_calls": rec.vlm.calls, "vlm_wait_s": rec.vlm.wait_s,
-        "vlm_tokens_in": rec.vlm.tokens_in, "vlm_tokens_out": rec.vlm.tokens_out,
-        "vlm_fallbacks": rec.vlm.fallbacks, **rec.extra, "status": "ok" if termination != ERROR else "failed",
+        "known_free_m2": free_area(grid), **vlm_fields(rec), **rec.extra, "status": "ok" if termination != ERROR else "failed",
         "error": error, "config": run.cfg.to_dict(), "version": __version__,
     }
     writer.result(result)

@@ -101,3 +101,19 @@ class EpisodeRecorder:
 def frontier_summary(f: Frontier) -> dict[str, Any]:
     """A candidate as decisions.jsonl lists it (:class:`~vlmexplore.runner.events.Candidate`)."""
     return Candidate.of(f).to_json()
+
+
+def vlm_fields(rec: EpisodeRecorder) -> dict[str, Any]:
+    """result.json's ``vlm_*`` numbers: the VLM selector's own counts when it ran (they include the
+    requests of a decision that failed inside the selector), else the decisions' sums."""
+    c = rec.extra.get("vlm") or {}
+    return {
+        "vlm_calls": c.get("requests", rec.vlm.calls),
+        "vlm_wait_s": c.get("wait_s", rec.vlm.wait_s),
+        "vlm_tokens_in": c.get("tokens_in", rec.vlm.tokens_in),
+        "vlm_tokens_out": c.get("tokens_out", rec.vlm.tokens_out),
+        "vlm_fallbacks": c.get("fallbacks", rec.vlm.fallbacks),
+        "vlm_invalid_replies": c.get("invalid_replies", 0),
+        "vlm_corrections": c.get("corrected", 0),
+        "vlm_retries": c.get("retries", 0),
+    }
