@@ -7,7 +7,7 @@ all goals driven to), the median distance to 95 % and 99 % coverage, the median 
 and the median distance ratio against the first option set's ``nearest`` on the same episode.
 
     python benchmarks/study_decisions.py --worlds office,apartment,tb3_sandbox,aws_small_house \
-        --selectors nearest,random --seeds 2 --workers 2 --out /tmp/study
+        --selectors nearest,random --seeds 2 --workers 2 --out study_out
     python benchmarks/study_decisions.py --worlds-dir PATH/TO/MAPS ...   # every *.yaml / *.json below it
 
 Option sets are named in OPTIONS below; pick some with ``--options base,sweep5``.

@@ -1,14 +1,14 @@
 """The offline decision benchmark: how good is one frontier choice, in metres.
 
-- ``fmt``: the decision-set format (a folder with ``manifest.jsonl``, ``README.md`` and
-  per-decision files), its version, reading and checking it;
-- ``make``: ``make_set`` runs ``rollout`` episodes and writes every decision point as a VLM would
-  have been asked it (prompt text, annotated map, one image per frontier), with each candidate's
-  continuation distance and regret;
-- ``score``: ``score_set`` puts each decision to any selector (a VLM included, in one chat per
-  episode as in a run) and summarises the regret.
+- ``fmt``: the decision-set format (a folder with ``manifest.jsonl``, ``README.md`` and one
+  blob per episode), its version, reading and checking it as untrusted data;
+- ``make``: ``make_set`` runs ``rollout`` episodes and keeps every decision as data (pose,
+  candidates, the robot's map, path and contours), with each candidate's continuation cost;
+- ``score``: ``score_set`` puts each decision to any selector (a VLM included, a fresh chat per
+  decision, candidates shuffled) and summarises the regret with intervals;
+- ``standard``: the episodes of the standard set and the command that remakes it.
 
-The built-in set (``builtin_set()``) is small enough to score a local model in about a minute.
+The standard set (``builtin_set()``, :mod:`vlmexplore.decisions.standard`) ships in the package.
 """
 
 from vlmexplore.decisions.fmt import FORMAT, VERSION, builtin_set
