@@ -20,7 +20,7 @@ SECTION_OF = {"vlm": "vlm", "rollout": "rollout", "gain": "gain", "explore_lite"
               "tour": "tour"}  # selector or method -> its own section
 BOOKKEEPING = frozenset({
     "vlm.record", "vlm.replay_file", "vlm.base_url", "vlm.timeout_s", "vlm.decision_timeout_s",
-    "vlm.retry_delay_max_s", "limits.max_wall_time_s",
+    "vlm.retry_delay_max_s", "limits.max_wall_time_s", "vlm.check", "vlm.max_reply_bytes", "vlm.stream",
 })  # what does not change a decision
 REPLAY_BLIND = frozenset({"vlm.provider", "vlm.model"})  # a replay answers as the recording did
 
