@@ -92,7 +92,7 @@ class Sim2Node(SimNodeBase):
         self.server = ActionServer(self.node, NavigateToPose, self.p["navigate_action"], self._execute,
                                    goal_callback=on_goal, cancel_callback=lambda gh: CancelResponse.ACCEPT,
                                    callback_group=ReentrantCallbackGroup())
-        self.own_client = ActionClient(self.node, NavigateToPose, self.p["navigate_action"])
+        self.own_client: Any = ActionClient(self.node, NavigateToPose, self.p["navigate_action"])
 
     def _on_goal_pose(self, msg: Any) -> None:
         """A goal on goal_pose becomes a goal of our own action (as bt_navigator does)."""
