@@ -245,3 +245,35 @@ def test_the_aim_is_kept_while_the_centroid_drifts() -> None:
     assert np.hypot(kept[0] - first[0], kept[1] - first[1]) > 2.5
     # a previous aim far from every cell of this frontier is ignored
     assert aim_point(g, f, previous=robot, keep_m=0.25) == first
+
+
+class FlickeringMap(ScriptedRobot):
+    """A robot that makes no headway on a map whose frontier moves by a cell every second, as a
+    SLAM map's edge does: the best frontier's centroid moves between one plan and the next."""
+
+    def occupancy(self) -> OccupancyGrid:
+        g = self.grid.copy()
+        g.data[0:20, 20] = 0 if int(self.clock_s) % 2 else -1
+        return g
+
+
+def test_a_goal_that_moves_a_little_at_every_plan_is_given_up(tmp_path: Path) -> None:
+    # explore.cpp's progress timeout restarts whenever the goal moves by a centimetre, so without
+    # the progress watch the robot pursues it until the runner's stall rule ends the episode
+    def run(timeout: float) -> tuple[str, list[dict[str, object]]]:
+        g = open_room_with_unknown_right()
+        robot = FlickeringMap(g, start=Pose(*g.cell_to_world(20, 5), 0.0), stalls=True)
+        cfg = make_config("default", overrides=["loop.scan_turns=0", f"explore_lite.no_progress_timeout_s={timeout}"])
+        out = tmp_path / f"t{timeout:g}"
+        rec = EpisodeRecorder(out_dir=out)
+        rec.open()
+        stop = lambda: "stuck" if robot.now() > 900.0 else None  # noqa: E731
+        reason = ExploreLite(cfg, np.random.default_rng(0)).run(robot, rec, stop)
+        rec.close()
+        return reason, [json.loads(x) for x in (out / "decisions.jsonl").read_text().splitlines()]
+
+    reason, lines = run(0)
+    assert reason == "stuck" and not any(x.get("reason") == "progress_timeout" for x in lines)
+    reason, lines = run(60)
+    assert reason == "complete"  # recorded as no_frontiers
+    assert any(x.get("event") == "blacklist" and x["reason"] == "no_progress" for x in lines)

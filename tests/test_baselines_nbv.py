@@ -229,3 +229,25 @@ def test_nbv_idles_before_it_stops(tmp_path: Path) -> None:
     assert 12.0 <= robot.now() < 14.0  # the detectors sampled for idle_timeout_s before the stop
     stop = [x for x in lines if x.get("event") == "stop"]
     assert stop and stop[0]["idle_s"] >= 12.0
+
+
+def test_a_robot_that_makes_no_headway_gives_its_targets_up_and_stops_by_its_own_rule(tmp_path: Path) -> None:
+    # the follower never gets anywhere and the reassign rounds keep the same winner: without the
+    # progress watch nbv drives to its first target until the runner's stall rule ends it `stuck`
+    def run(timeout: float) -> tuple[str, list[dict[str, Any]]]:
+        g = ring()
+        robot = ScriptedRobot(g, start=Pose(*g.cell_to_world(50, 50), 0.0), stalls=True)
+        cfg = make_config("default", overrides=["loop.scan_turns=0", f"nbv.no_progress_timeout_s={timeout}"])
+        out = tmp_path / f"t{timeout:g}"
+        rec = EpisodeRecorder(out_dir=out)
+        rec.open()
+        stop = lambda: "stuck" if robot.now() > 2000.0 else None  # noqa: E731
+        reason = Nbv(cfg, np.random.default_rng(0)).run(robot, rec, stop)
+        rec.close()
+        return reason, [json.loads(x) for x in (out / "decisions.jsonl").read_text().splitlines()]
+
+    assert run(0)[0] == "stuck"
+    reason, lines = run(60)
+    assert reason == "complete"  # recorded as no_frontiers
+    given_up = [x for x in lines if x.get("event") == "blacklist" and x["reason"] == "no_progress"]
+    assert given_up and any(x.get("event") == "stop" for x in lines)

@@ -8,6 +8,10 @@ advance with each motion (straight lines at ``speed_mps``, turns at ``yaw_rate_r
 
 :func:`pocket` puts a small unknown square in free space: the ring of free cells around it is one
 frontier whose goal lies next to the square, so a test places frontiers where it wants them.
+
+With ``stalls`` the robot makes no headway (a follower that cannot get past something the map
+does not show): ``navigate`` lets the clock run, asks the monitor every ``stall_step_s``, and
+ends only when the monitor ends the drive.
 """
 
 from __future__ import annotations
@@ -87,6 +91,8 @@ class ScriptedRobot:
     speed_mps: float = 0.5
     yaw_rate_rps: float = 1.0
     fail_all: NavReason | None = None  # every navigation fails with this reason
+    stalls: bool = False  # navigate never moves the robot; it returns when the monitor ends the drive
+    stall_step_s: float = 0.5
     reveals: list[Reveal] = field(default_factory=list)
     failures: list[Failure] = field(default_factory=list)
     calls: list[tuple[str, tuple[float, ...]]] = field(default_factory=list)
@@ -137,6 +143,12 @@ class ScriptedRobot:
                 reason = f.reason
         if reason is not None:
             return NavResult(False, reason)
+        if self.stalls:
+            while monitor is not None:
+                self.clock_s += self.stall_step_s
+                if monitor():
+                    return NavResult(False, "cancelled")
+            return NavResult(False, "no_progress")
         d = self._pose.dist(x, y)
         t = d / self.speed_mps
         self.clock_s += t

@@ -2,8 +2,9 @@
 
 Also what the baselines share: :func:`initial_spin` (the 360-degree scan), :class:`PeriodicReplan`
 (the navigate monitor that re-plans every so many seconds of robot time and cancels the drive
-when the plan changes), :func:`record_blacklist` and :class:`StallReport` (why the stall rule
-ended an episode). Grid operations live in :mod:`vlmexplore.nav.gridops`, the planner's cells in
+when the plan changes), :func:`record_blacklist`, :class:`ProgressWatch` (a baseline's own rule
+against pursuing goals that give nothing) and :class:`StallReport` (why the stall rule ended an
+episode). Grid operations live in :mod:`vlmexplore.nav.gridops`, the planner's cells in
 :func:`vlmexplore.nav.planner.plannable_field`, the tour solver in :mod:`vlmexplore.nav.tsp`.
 """
 
@@ -15,13 +16,16 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Generic, Protocol, TypeVar, runtime_checkable
 
+import numpy as np
+
 from vlmexplore.core.config import Config
-from vlmexplore.core.ports import Robot
+from vlmexplore.core.grid import OccupancyGrid
+from vlmexplore.core.ports import Pose, Robot
 from vlmexplore.runner.events import Blacklisted, Stuck
 from vlmexplore.runner.record import EpisodeRecorder, StopCheck
 from vlmexplore.runner.terminations import MEANINGS, TERMINATIONS
 
-__all__ = ["MEANINGS", "TERMINATIONS", "PeriodicReplan", "StallReport", "Strategy", "initial_spin",
+__all__ = ["MEANINGS", "TERMINATIONS", "PeriodicReplan", "ProgressWatch", "StallReport", "Strategy", "initial_spin",
            "record_blacklist", "spin"]
 
 T = TypeVar("T")
@@ -89,6 +93,73 @@ def record_blacklist(rec: EpisodeRecorder, method: str, point: tuple[float, floa
     """A baseline's blacklisted goal: drawn on ``map.png`` and one ``blacklist`` event."""
     rec.blacklist.append(point)
     rec.write(Blacklisted(method=method, point=list(point), reason=why))
+
+
+class ProgressWatch:
+    """A baseline's own rule against goals that give nothing, from what the method knows: its map
+    and its pose, never the simulator's coverage.
+
+    Progress is the map's known area (free or occupied cells) growing by ``min_gain_m2``, or the
+    robot coming ``closer_m`` nearer to a target than it was when it first pursued it, or than it
+    has been since (a target within ``same_m`` of an earlier one is the same target). When neither happened for ``timeout_s`` of
+    robot time, :meth:`update` returns every target pursued in that time: the method blacklists
+    them. A robot that switches between goals it never reaches, or idles at goals whose unknown
+    it cannot see, then runs out of goals and stops by its own rule (``no_frontiers``) instead of
+    running into the runner's stall rule (``stuck``). ``timeout_s`` 0 switches it off."""
+
+    def __init__(self, timeout_s: float, min_gain_m2: float = 0.25, closer_m: float = 0.25, same_m: float = 0.3) -> None:
+        self.timeout_s = timeout_s
+        self.min_gain_m2 = min_gain_m2
+        self.closer_m = closer_m
+        self.same_m = same_m
+        self.since = 0.0
+        self.known_m2 = -math.inf
+        self.best: list[tuple[float, float, float]] = []  # (x, y, nearest distance so far)
+        self.pursued: list[tuple[float, float]] = []  # targets since the last progress
+
+    def start(self, now: float, grid: OccupancyGrid) -> None:
+        self.since = now
+        self.known_m2 = _known_m2(grid)
+        self.pursued = []
+
+    def update(self, now: float, grid: OccupancyGrid, pose: Pose, target: tuple[float, float] | None) -> list[tuple[float, float]]:
+        """Note the robot's state; the targets to give up (empty while there is progress)."""
+        if self.timeout_s <= 0:
+            return []
+        progress = False
+        known = _known_m2(grid)
+        if known >= self.known_m2 + self.min_gain_m2:
+            self.known_m2 = known
+            progress = True
+        if target is not None:
+            progress |= self._closer(pose, target)
+            if not any(math.hypot(target[0] - x, target[1] - y) < self.same_m for x, y in self.pursued):
+                self.pursued.append(target)
+        if progress:
+            self.since = now
+            self.pursued = [target] if target is not None else []
+            return []
+        if now - self.since <= self.timeout_s or not self.pursued:
+            return []
+        out = self.pursued
+        self.since = now
+        self.pursued = []
+        return out
+
+    def _closer(self, pose: Pose, target: tuple[float, float]) -> bool:
+        d = pose.dist(*target)
+        for i, (x, y, best) in enumerate(self.best):
+            if math.hypot(target[0] - x, target[1] - y) < self.same_m:
+                if d <= best - self.closer_m:
+                    self.best[i] = (x, y, d)
+                    return True
+                return False
+        self.best.append((target[0], target[1], d))
+        return False
+
+
+def _known_m2(grid: OccupancyGrid) -> float:
+    return float(np.count_nonzero(~grid.unknown)) * grid.resolution * grid.resolution
 
 
 @dataclass

@@ -26,7 +26,11 @@ monitor (a new best goal cancels the current one and is sent), the goal is the b
 non-blacklisted centroid, the ±5-cell blacklist box, the progress timeout, ABORTED -> blacklist,
 and the stop when no frontier is left or all are blacklisted.
 
-Departures, named options: the robot is sent to the frontier cell nearest the centroid when the
+Departures, named options: a progress watch (``no_progress_timeout_s``,
+:class:`~vlmexplore.methods.base.ProgressWatch`) blacklists the goals pursued for that long while
+the map did not grow and the robot came no nearer to any of them: explore.cpp's progress timeout
+restarts whenever the goal changes, so a robot that swaps between two frontiers, each turning it
+round before it gets there, never blacklists either. The robot is sent to the frontier cell nearest the centroid when the
 centroid is off its frontier (:func:`aim_point`), and to the known free cell nearest that point
 which the planner can reach (:func:`~vlmexplore.nav.planner.plannable_field`). When the runner's
 stall rule ends an episode, a ``stuck`` event says what the method was doing
@@ -45,7 +49,7 @@ import numpy as np
 from vlmexplore.core.config import Config
 from vlmexplore.core.grid import OccupancyGrid
 from vlmexplore.core.ports import Frontier, NavResult, Pose, Robot
-from vlmexplore.methods.base import PeriodicReplan, StallReport, initial_spin, record_blacklist
+from vlmexplore.methods.base import PeriodicReplan, ProgressWatch, StallReport, initial_spin, record_blacklist
 from vlmexplore.nav.gridops import inflate, nearest_true, reachable_goal
 from vlmexplore.nav.planner import plannable_field
 from vlmexplore.runner.events import BaselineDecision, Stopped
@@ -217,6 +221,7 @@ class ExploreLite:
         self.switches = 0
         self.plans = 0
         self.stall = StallReport(self.name, cfg.limits.stall_s)
+        self.watch = ProgressWatch(self.p.no_progress_timeout_s)
         self.state = "starting"
         self.aim: tuple[float, float] | None = None
 
@@ -246,7 +251,7 @@ class ExploreLite:
     def make_plan(self, robot: Robot, rec: EpisodeRecorder) -> _Plan:
         self.plans += 1
         for _ in range(10000):  # makePlan() recursion after a progress-timeout blacklisting
-            grid, _pose, frontiers = self._search(robot)
+            grid, pose, frontiers = self._search(robot)
             if not frontiers:
                 return _Plan("done")
             tol = self.p.blacklist_tolerance_cells * grid.resolution
@@ -263,6 +268,11 @@ class ExploreLite:
                 self.prev_distance = f.min_distance
             if now - self.last_progress > self.p.progress_timeout:
                 self._add_blacklist(rec, target, "progress_timeout")
+                continue
+            dropped = self.watch.update(now, grid, pose, target)
+            if dropped:
+                for p in dropped:
+                    self._add_blacklist(rec, p, "no_progress")
                 continue
             if same:
                 return _Plan("same", target, f, frontiers, idx)
@@ -282,6 +292,7 @@ class ExploreLite:
             reason = initial_spin(robot, rec, self.cfg, stop)
             if reason is not None:
                 return reason
+        self.watch.start(robot.now(), robot.occupancy())
         period = 1.0 / self.p.planner_frequency
         plan = self.make_plan(robot, rec)
         reason_first = "initial"

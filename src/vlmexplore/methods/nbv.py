@@ -26,7 +26,10 @@ Four nodes of the original, as one strategy:
 Departures (docs/baselines.md): the assigner re-evaluates every ``reassign_period_s`` (the map's
 update period) instead of at 100 Hz, a winner within ``switch_tolerance_m`` of the current goal
 does not resend it, points within ``blacklist_radius_m`` of a reached or failed goal are
-dropped (the original has no stopping rule and would re-pick them forever), and goals come from
+dropped (the original has no stopping rule and would re-pick them forever), a progress watch
+(``no_progress_timeout_s``, :class:`~vlmexplore.methods.base.ProgressWatch`) blacklists the
+targets pursued for that long while the map did not grow and the robot came no nearer to any of
+them (the assigner's switches can keep it from ever reaching one), and goals come from
 the planner's own costmap. It stops when no frontier point has passed the filter for
 ``idle_timeout_s`` (the original's assigner idles for ever).
 """
@@ -47,7 +50,7 @@ from scipy.spatial import cKDTree
 from vlmexplore.core.config import Config
 from vlmexplore.core.grid import FREE, OCCUPIED, UNKNOWN, OccupancyGrid
 from vlmexplore.core.ports import Frontier, Pose, Robot
-from vlmexplore.methods.base import PeriodicReplan, StallReport, initial_spin, record_blacklist
+from vlmexplore.methods.base import PeriodicReplan, ProgressWatch, StallReport, initial_spin, record_blacklist
 from vlmexplore.nav.gridops import blocked_mask, reachable_goal, unknown_area_at
 from vlmexplore.nav.planner import plannable_field
 from vlmexplore.runner.events import BaselineDecision, Stopped
@@ -419,6 +422,7 @@ class _Round:
 
 
 _Switch = tuple[tuple[float, float], _Round, OccupancyGrid, Pose]  # a new target, its round, map and pose
+_GIVE_UP = "give_up"  # the reassign round blacklisted the current target: stop driving to it
 
 
 class Nbv:
@@ -438,6 +442,7 @@ class Nbv:
         self.sampled_at = 0.0
         self.detected = {"opencv": 0, "global_rrt": 0, "local_rrt": 0}
         self.stall = StallReport(self.name, cfg.limits.stall_s)
+        self.watch = ProgressWatch(self.p.no_progress_timeout_s)
         self.state = "starting"
 
     def _detect(self, grid: OccupancyGrid, pose: Pose, now: float) -> np.ndarray:
@@ -492,6 +497,14 @@ class Nbv:
         self.blacklist.append(point)
         record_blacklist(rec, self.name, point, why)
 
+    def _give_up(self, rec: EpisodeRecorder, robot: Robot, grid: OccupancyGrid, pose: Pose, target: tuple[float, float]) -> bool:
+        """The progress watch (:class:`~vlmexplore.methods.base.ProgressWatch`): blacklist the
+        targets pursued without progress for ``no_progress_timeout_s``; True when ``target`` is one."""
+        dropped = self.watch.update(robot.now(), grid, pose, target)
+        for p in dropped:
+            self._blacklist(rec, p, "no_progress")
+        return any(math.hypot(p[0] - target[0], p[1] - target[1]) < self.watch.same_m for p in dropped)
+
     def run(self, robot: Robot, rec: EpisodeRecorder, stop: StopCheck) -> str:
         reason = self._run(robot, rec, stop)
         rec.extra["nbv_detected_points"] = dict(self.detected)
@@ -505,6 +518,7 @@ class Nbv:
             r = initial_spin(robot, rec, self.cfg, stop)
             if r is not None:
                 return r
+        self.watch.start(robot.now(), robot.occupancy())
         why = "idle"
         idle_since: float | None = None
         while True:
@@ -528,6 +542,9 @@ class Nbv:
                 continue
             idle_since = None
             target = (float(rnd.centres[rnd.best, 0]), float(rnd.centres[rnd.best, 1]))
+            if self._give_up(rec, robot, grid, pose, target):
+                why = "after_no_progress"
+                continue
             why, stopped = self._drive(robot, rec, stop, grid, pose, rnd, target, why)
             if stopped is not None:
                 return stopped
@@ -548,11 +565,14 @@ class Nbv:
                 self._blacklist(rec, target, "no_path")
                 self.assigned = None
                 return "after_failure", None
-            monitor = PeriodicReplan(robot, stop, period, partial(self._reassign, robot, target))
+            monitor = PeriodicReplan(robot, stop, period, partial(self._reassign, robot, rec, target))
             self.state = f"driving to ({goal[0]:.2f}, {goal[1]:.2f}) for the point at ({target[0]:.2f}, {target[1]:.2f})"
             result = robot.navigate(goal[0], goal[1], None, monitor)
             if monitor.stopped is not None:
                 return why, monitor.stopped
+            if isinstance(monitor.switch, str):  # _GIVE_UP
+                self.assigned = None
+                return "after_no_progress", None
             if monitor.switch is not None:
                 target, rnd, grid, pose = monitor.switch
                 self.switches += 1
@@ -567,11 +587,14 @@ class Nbv:
             self.assigned = None
             return "after_failure", None
 
-    def _reassign(self, robot: Robot, current: tuple[float, float]) -> _Switch | None:
+    def _reassign(self, robot: Robot, rec: EpisodeRecorder, current: tuple[float, float]) -> _Switch | str | None:
         """The assigner's round while the robot drives to ``current``: a winner at least
-        ``switch_tolerance_m`` away from it replaces it (None: keep driving)."""
+        ``switch_tolerance_m`` away from it replaces it (None: keep driving); ``_GIVE_UP`` when
+        the progress watch blacklisted ``current``."""
         grid = robot.occupancy()
         pose = robot.pose()
+        if self._give_up(rec, robot, grid, pose, current):
+            return _GIVE_UP
         rnd = self._round(grid, pose, busy=True, now=robot.now())
         if rnd.best < 0:
             return None

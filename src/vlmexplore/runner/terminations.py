@@ -24,7 +24,8 @@ MEANINGS: dict[str, str] = {
     FRONTIERS_LEFT: "the paper's loop stopped by its own rule with frontiers left on the map that it never "
     "drove toward: none within frontier.max_distance_m of the robot or of a live decision point, and no "
     "final sweep (the paper preset); result.json's frontiers_left counts them",
-    NO_FRONTIERS: "a baseline method stopped by its own rule: it found no goal left to explore",
+    NO_FRONTIERS: "a baseline method stopped by its own rule: it found no goal left to explore on its own map, "
+    "none at all or every one given up (blacklisted after a failed drive, or by its progress watch)",
     MAX_DISTANCE: "the robot drove limits.max_distance_m",
     MAX_TIME: "limits.max_sim_time_s of robot time, or limits.max_wall_time_s of wall time, ran out",
     MAX_DECISIONS: "the method made limits.max_decisions decisions",

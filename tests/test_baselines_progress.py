@@ -1,0 +1,56 @@
+"""The baselines' progress watch: goals pursued without the map growing or the robot nearing them."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from vlmexplore.core.grid import OccupancyGrid
+from vlmexplore.core.ports import Pose
+from vlmexplore.methods.base import ProgressWatch
+
+RES = 0.05
+
+
+def known(cols: int) -> OccupancyGrid:
+    """A 10 m square map, its first ``cols`` columns known."""
+    d = np.full((200, 200), -1, np.int8)
+    d[:, :cols] = 0
+    return OccupancyGrid(d, RES)
+
+
+A, B = (2.0, 5.0), (8.0, 5.0)
+
+
+def test_swapping_between_two_goals_without_reaching_either_gives_both_up() -> None:
+    w = ProgressWatch(60.0)
+    g = known(100)
+    w.start(0.0, g)
+    here = Pose(5.0, 5.0, 0.0)
+    dropped: list[tuple[float, float]] = []
+    t = 0.0
+    while not dropped and t < 200.0:
+        t += 3.0
+        dropped = w.update(t, g, here, A if int(t) % 2 else B)
+    assert 60.0 < t <= 66.0 and sorted(dropped) == [A, B]
+
+
+def test_a_growing_map_or_a_nearing_robot_is_progress() -> None:
+    w = ProgressWatch(60.0)
+    w.start(0.0, known(100))
+    for i in range(1, 60):  # the map grows by 0.5 m^2 every 3 s
+        assert w.update(3.0 * i, known(100 + i), Pose(5.0, 5.0, 0.0), A) == []
+    w = ProgressWatch(60.0)
+    g = known(100)
+    w.start(0.0, g)
+    for i in range(1, 60):  # a long drive through known space toward A: 0.12 m nearer every 3 s
+        assert w.update(3.0 * i, g, Pose(9.9 - 0.12 * i, 5.0, 0.0), A) == []
+    # the robot then stands still: after the timeout A is given up, once
+    assert w.update(300.0, g, Pose(9.9 - 0.12 * 59, 5.0, 0.0), A) == [A]
+    assert w.update(303.0, g, Pose(9.9 - 0.12 * 59, 5.0, 0.0), A) == []
+
+
+def test_switched_off_it_never_gives_up() -> None:
+    w = ProgressWatch(0.0)
+    g = known(100)
+    w.start(0.0, g)
+    assert all(w.update(float(t), g, Pose(5.0, 5.0, 0.0), A) == [] for t in range(0, 5000, 10))
