@@ -54,3 +54,18 @@ def test_switched_off_it_never_gives_up() -> None:
     g = known(100)
     w.start(0.0, g)
     assert all(w.update(float(t), g, Pose(5.0, 5.0, 0.0), A) == [] for t in range(0, 5000, 10))
+
+
+def test_nearness_counts_again_once_the_map_has_grown() -> None:
+    # the robot once stood next to A; after the map grew elsewhere it drives back toward A from
+    # far away: that approach is progress although it never gets as near as before
+    w = ProgressWatch(60.0)
+    w.start(0.0, known(100))
+    w.update(1.0, known(100), Pose(2.5, 5.0, 0.0), A)
+    w.update(2.0, known(100), Pose(2.1, 5.0, 0.0), A)
+    w.update(10.0, known(120), Pose(9.5, 5.0, 0.0), B)  # the map grew
+    t, dropped = 10.0, []
+    for i in range(1, 25):  # back toward A from 9.5 m: 0.3 m nearer every 3 s, never nearer than 2.1 m
+        t += 3.0
+        dropped += w.update(t, known(120), Pose(9.5 - 0.3 * i, 5.0, 0.0), A)
+    assert dropped == []

@@ -100,8 +100,8 @@ class ProgressWatch:
     and its pose, never the simulator's coverage.
 
     Progress is the map's known area (free or occupied cells) growing by ``min_gain_m2``, or the
-    robot coming ``closer_m`` nearer to a target than it was when it first pursued it, or than it
-    has been since (a target within ``same_m`` of an earlier one is the same target). When neither happened for ``timeout_s`` of
+    robot coming ``closer_m`` nearer to a target than it has been to it since the map last grew
+    (a target within ``same_m`` of an earlier one is the same target). When neither happened for ``timeout_s`` of
     robot time, :meth:`update` returns every target pursued in that time: the method blacklists
     them. A robot that switches between goals it never reaches, or idles at goals whose unknown
     it cannot see, then runs out of goals and stops by its own rule (``no_frontiers``) instead of
@@ -114,12 +114,13 @@ class ProgressWatch:
         self.same_m = same_m
         self.since = 0.0
         self.known_m2 = -math.inf
-        self.best: list[tuple[float, float, float]] = []  # (x, y, nearest distance so far)
+        self.best: list[tuple[float, float, float]] = []  # (x, y, nearest distance since the map last grew)
         self.pursued: list[tuple[float, float]] = []  # targets since the last progress
 
     def start(self, now: float, grid: OccupancyGrid) -> None:
         self.since = now
         self.known_m2 = _known_m2(grid)
+        self.best = []
         self.pursued = []
 
     def update(self, now: float, grid: OccupancyGrid, pose: Pose, target: tuple[float, float] | None) -> list[tuple[float, float]]:
@@ -130,6 +131,7 @@ class ProgressWatch:
         known = _known_m2(grid)
         if known >= self.known_m2 + self.min_gain_m2:
             self.known_m2 = known
+            self.best = []  # a new map: nearness counts from here
             progress = True
         if target is not None:
             progress |= self._closer(pose, target)
