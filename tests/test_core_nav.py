@@ -142,3 +142,57 @@ def test_navigator_no_progress_after_window():
     res = Navigator(base, NavConfig(progress_window_s=60.0), 0.18).go(2.5, 1.0)
     assert res.reason == "no_progress"
     assert 60.0 <= res.duration_s <= 61.0
+
+
+class LateSightBase(PerfectBase):
+    """The map lacks a box that the truth has until the robot is within ``sight_m`` of it (a
+    sensor that turns toward furniture late); the motion stops where the robot's disc would
+    touch the true box, counting each such bump."""
+
+    def __init__(self, data, res, pose, box, sight_m=0.5):
+        super().__init__(data, res, pose)
+        self.truth = data.copy()
+        r0, r1, c0, c1 = box
+        self.truth[r0:r1, c0:c1] = 100
+        self.box_xy = ((c0 + c1) / 2 * res, (r0 + r1) / 2 * res)
+        self.sight_m = sight_m
+        self.version = 0
+        self.bumps = 0
+
+    def map_version(self):
+        return self.version
+
+    def drive(self, v, w, duration):
+        v = max(-0.28, min(0.28, v))
+        w = max(-0.6, min(0.6, w))
+        yaw = self.p.yaw + w * duration
+        nx = self.p.x + v * duration * math.cos(yaw)
+        ny = self.p.y + v * duration * math.sin(yaw)
+        self.t += duration
+        res = self.grid.resolution
+        rows, cols = np.nonzero(self.truth == 100)
+        dx = np.maximum(np.abs(nx - (cols + 0.5) * res) - res / 2, 0.0)
+        dy = np.maximum(np.abs(ny - (rows + 0.5) * res) - res / 2, 0.0)
+        if np.hypot(dx, dy).min() < self.radius:
+            self.bumps += 1
+            self.p = Pose(self.p.x, self.p.y, yaw)
+            return False
+        self.odo += math.hypot(nx - self.p.x, ny - self.p.y)
+        self.p = Pose(nx, ny, yaw)
+        if self.version == 0 and math.hypot(nx - self.box_xy[0], ny - self.box_xy[1]) < self.sight_m + 0.1:
+            self.grid = OccupancyGrid(self.truth.astype(np.int8), res)
+            self.version = 1
+        return True
+
+
+def test_a_box_seen_late_on_the_path_is_driven_round_not_into():
+    # a 4 m wide hall; the box on the straight line to the goal appears on the map half a metre
+    # ahead of the robot. The path is checked against each new map at once, not at the next
+    # periodic check up to two seconds (0.56 m) later
+    d = np.zeros((80, 160), np.int8)
+    d[0, :] = d[-1, :] = 100
+    d[:, 0] = d[:, -1] = 100
+    for col in range(50, 66, 3):
+        base = LateSightBase(d, 0.05, Pose(1.0, 2.0, 0.0), (36, 44, col, col + 8))
+        res = Navigator(base, NavConfig(), 0.18).go(7.0, 2.0)
+        assert base.version == 1 and res.success and base.bumps == 0, (col, base.bumps)
