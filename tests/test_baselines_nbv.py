@@ -250,4 +250,5 @@ def test_a_robot_that_makes_no_headway_gives_its_targets_up_and_stops_by_its_own
     reason, lines = run(60)
     assert reason == "complete"  # recorded as no_frontiers
     given_up = [x for x in lines if x.get("event") == "blacklist" and x["reason"] == "no_progress"]
-    assert given_up and any(x.get("event") == "stop" for x in lines)
+    stops = [x for x in lines if x.get("event") == "stop"]
+    assert given_up and stops and stops[0]["given_up"] == len(given_up)

@@ -116,6 +116,7 @@ class ProgressWatch:
         self.known_m2 = -math.inf
         self.best: list[tuple[float, float, float]] = []  # (x, y, nearest distance since the map last grew)
         self.pursued: list[tuple[float, float]] = []  # targets since the last progress
+        self.given_up = 0  # targets returned by update(), in all
 
     def start(self, now: float, grid: OccupancyGrid) -> None:
         self.since = now
@@ -144,6 +145,7 @@ class ProgressWatch:
         if now - self.since <= self.timeout_s or not self.pursued:
             return []
         out = self.pursued
+        self.given_up += len(out)
         self.since = now
         self.pursued = []
         return out

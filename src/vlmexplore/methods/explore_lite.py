@@ -302,7 +302,7 @@ class ExploreLite:
                 return reason
             if plan.kind == "done":
                 rec.write(Stopped(method=self.name, reason="no frontier left" if not plan.frontiers else "all frontiers blacklisted",
-                                  detail={"blacklist": len(self.blacklist)}))
+                                  detail={"blacklist": len(self.blacklist), "given_up": self.watch.given_up}))
                 return COMPLETE
             if plan.kind == "same":
                 # nothing new to pursue: the robot idles until the next timer tick

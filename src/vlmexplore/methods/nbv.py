@@ -534,6 +534,7 @@ class Nbv:
                 if not self.p.rrt_detectors or now - idle_since >= self.p.idle_timeout_s:
                     rec.write(Stopped(method=self.name, reason="no frontier point left",
                                       detail={"idle_s": now - idle_since, "blacklist": len(self.blacklist),
+                                              "given_up": self.watch.given_up,
                                               "detected": dict(self.detected)}))
                     return COMPLETE
                 # the assigner idles; the RRT detectors keep sampling
