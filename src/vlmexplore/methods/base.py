@@ -100,8 +100,9 @@ class ProgressWatch:
     and its pose, never the simulator's coverage.
 
     Progress is the map's known area (free or occupied cells) growing by ``min_gain_m2``, or the
-    robot coming ``closer_m`` nearer to a target than it has been to it since the map last grew
-    (a target within ``same_m`` of an earlier one is the same target). When neither happened for ``timeout_s`` of
+    robot coming ``closer_m`` nearer to the target it kept since the previous look than it has
+    been to that target since the map last grew (a target within ``same_m`` of an earlier one is
+    the same target; coming nearer to a target just switched to is not progress). When neither happened for ``timeout_s`` of
     robot time, :meth:`update` returns every target pursued in that time: the method blacklists
     them. A robot that switches between goals it never reaches, or idles at goals whose unknown
     it cannot see, then runs out of goals and stops by its own rule (``no_frontiers``) instead of
@@ -117,6 +118,7 @@ class ProgressWatch:
         self.best: list[tuple[float, float, float]] = []  # (x, y, nearest distance since the map last grew)
         self.pursued: list[tuple[float, float]] = []  # targets since the last progress
         self.given_up = 0  # targets returned by update(), in all
+        self.last: tuple[float, float] | None = None  # the target of the previous update
 
     def start(self, now: float, grid: OccupancyGrid) -> None:
         self.since = now
@@ -152,12 +154,16 @@ class ProgressWatch:
 
     def _closer(self, pose: Pose, target: tuple[float, float]) -> bool:
         d = pose.dist(*target)
+        kept = self.last is not None and math.hypot(target[0] - self.last[0], target[1] - self.last[1]) < self.same_m
+        self.last = target
         for i, (x, y, best) in enumerate(self.best):
             if math.hypot(target[0] - x, target[1] - y) < self.same_m:
-                if d <= best - self.closer_m:
+                # only a goal kept since the last look counts: a robot that swaps between far goals
+                # comes nearer to one or the other at every swap without reaching any
+                progress = kept and d <= best - self.closer_m
+                if progress or (not kept and d < best):
                     self.best[i] = (x, y, d)
-                    return True
-                return False
+                return progress
         self.best.append((target[0], target[1], d))
         return False
 
