@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fakes.robot import ScriptedRobot
+from fakes.robot import ScriptedRobot, run_recorded
 from vlmexplore.core.config import ExploreLiteConfig, make_config
 from vlmexplore.core.grid import OccupancyGrid
 from vlmexplore.core.ports import Pose
@@ -264,13 +264,7 @@ def test_a_goal_that_moves_a_little_at_every_plan_is_given_up(tmp_path: Path) ->
         g = open_room_with_unknown_right()
         robot = FlickeringMap(g, start=Pose(*g.cell_to_world(20, 5), 0.0), stalls=True)
         cfg = make_config("default", overrides=["loop.scan_turns=0", f"explore_lite.no_progress_timeout_s={timeout}"])
-        out = tmp_path / f"t{timeout:g}"
-        rec = EpisodeRecorder(out_dir=out)
-        rec.open()
-        stop = lambda: "stuck" if robot.now() > 900.0 else None  # noqa: E731
-        reason = ExploreLite(cfg, np.random.default_rng(0)).run(robot, rec, stop)
-        rec.close()
-        return reason, [json.loads(x) for x in (out / "decisions.jsonl").read_text().splitlines()]
+        return run_recorded(ExploreLite(cfg, np.random.default_rng(0)), robot, tmp_path / f"t{timeout:g}", 900.0)
 
     reason, lines = run(0)
     assert reason == "stuck" and not any(x.get("reason") == "progress_timeout" for x in lines)

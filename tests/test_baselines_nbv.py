@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from fakes.robot import ScriptedRobot
+from fakes.robot import ScriptedRobot, run_recorded
 from vlmexplore.core.config import make_config
 from vlmexplore.core.grid import OccupancyGrid
 from vlmexplore.core.ports import Pose
@@ -238,13 +238,7 @@ def test_a_robot_that_makes_no_headway_gives_its_targets_up_and_stops_by_its_own
         g = ring()
         robot = ScriptedRobot(g, start=Pose(*g.cell_to_world(50, 50), 0.0), stalls=True)
         cfg = make_config("default", overrides=["loop.scan_turns=0", f"nbv.no_progress_timeout_s={timeout}"])
-        out = tmp_path / f"t{timeout:g}"
-        rec = EpisodeRecorder(out_dir=out)
-        rec.open()
-        stop = lambda: "stuck" if robot.now() > 2000.0 else None  # noqa: E731
-        reason = Nbv(cfg, np.random.default_rng(0)).run(robot, rec, stop)
-        rec.close()
-        return reason, [json.loads(x) for x in (out / "decisions.jsonl").read_text().splitlines()]
+        return run_recorded(Nbv(cfg, np.random.default_rng(0)), robot, tmp_path / f"t{timeout:g}", 2000.0)
 
     assert run(0)[0] == "stuck"
     reason, lines = run(60)

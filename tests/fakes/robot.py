@@ -16,14 +16,17 @@ ends only when the monitor ends the drive.
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from vlmexplore.core.grid import FREE, OCCUPIED, UNKNOWN, OccupancyGrid
 from vlmexplore.core.ports import NavMonitor, NavResult, Pose
+from vlmexplore.runner.record import EpisodeRecorder
 
 if TYPE_CHECKING:
     from vlmexplore.core.ports import NavReason
@@ -173,3 +176,14 @@ class ScriptedRobot:
         turn = math.atan2(math.sin(yaw - self._pose.yaw), math.cos(yaw - self._pose.yaw))
         self.clock_s += abs(turn) / self.yaw_rate_rps
         self._pose = Pose(self._pose.x, self._pose.y, math.atan2(math.sin(yaw), math.cos(yaw)))
+
+
+def run_recorded(method: Any, robot: ScriptedRobot, out_dir: Path, until_s: float,
+                 reason: str = "stuck") -> tuple[str, list[dict[str, Any]]]:
+    """Run a strategy on ``robot``, recording to ``out_dir``; the stop rule answers ``reason``
+    after ``until_s`` of robot time. Returns the termination and the lines of decisions.jsonl."""
+    rec = EpisodeRecorder(out_dir=out_dir)
+    rec.open()
+    got = method.run(robot, rec, lambda: reason if robot.now() > until_s else None)
+    rec.close()
+    return got, [json.loads(x) for x in (out_dir / "decisions.jsonl").read_text().splitlines()]
