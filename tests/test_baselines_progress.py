@@ -21,17 +21,20 @@ def known(cols: int) -> OccupancyGrid:
 A, B = (2.0, 5.0), (8.0, 5.0)
 
 
-def test_swapping_between_two_goals_without_reaching_either_gives_both_up() -> None:
+def test_swapping_between_two_goals_without_reaching_either_gives_them_up_one_at_a_time() -> None:
     w = ProgressWatch(60.0)
     g = known(100)
     w.start(0.0, g)
     here = Pose(5.0, 5.0, 0.0)
-    dropped: list[tuple[float, float]] = []
+    dropped: list[tuple[float, tuple[float, float]]] = []
     t = 0.0
-    while not dropped and t < 200.0:
+    while len(dropped) < 2 and t < 300.0:
         t += 3.0
-        dropped = w.update(t, g, here, A if int(t) % 2 else B)
-    assert 60.0 < t <= 66.0 and sorted(dropped) == [A, B]
+        target = A if int(t) % 2 else B
+        dropped += [(t, p) for p in w.update(t, g, here, target)]
+    # the goal pursued when the timeout ran out, then the other one a timeout later
+    assert len(dropped) == 2 and {dropped[0][1], dropped[1][1]} == {A, B}
+    assert 60.0 < dropped[0][0] <= 66.0 and 120.0 < dropped[1][0] <= 132.0
 
 
 def test_a_growing_map_or_a_nearing_robot_is_progress() -> None:

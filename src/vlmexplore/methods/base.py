@@ -103,8 +103,8 @@ class ProgressWatch:
     robot coming ``closer_m`` nearer to the target it kept since the previous look than it has
     been to that target since the map last grew (a target within ``same_m`` of an earlier one is
     the same target; coming nearer to a target just switched to is not progress). When neither happened for ``timeout_s`` of
-    robot time, :meth:`update` returns every target pursued in that time: the method blacklists
-    them. A robot that switches between goals it never reaches, or idles at goals whose unknown
+    robot time, :meth:`update` returns the nearest target pursued in that time, and the clock
+    starts again: the method blacklists it. A robot that switches between goals it never reaches, or idles at goals whose unknown
     it cannot see, then runs out of goals and stops by its own rule (``no_frontiers``) instead of
     running into the runner's stall rule (``stuck``). ``timeout_s`` 0 switches it off."""
 
@@ -146,10 +146,13 @@ class ProgressWatch:
             return []
         if now - self.since <= self.timeout_s or not self.pursued:
             return []
-        out = self.pursued
+        # one goal at a time, the nearest pursued: a robot that swaps between a near goal it never
+        # gets to and a far one is turned round by the near one; the far one keeps its chance for
+        # another ``timeout_s`` (two frontiers that turn the robot round can both be real)
+        out = [min(self.pursued, key=lambda q: pose.dist(*q))]
         self.given_up += len(out)
         self.since = now
-        self.pursued = []
+        self.pursued = [p for p in self.pursued if math.hypot(p[0] - out[0][0], p[1] - out[0][1]) >= self.same_m]
         return out
 
     def _closer(self, pose: Pose, target: tuple[float, float]) -> bool:
