@@ -8,18 +8,25 @@ advance with each motion (straight lines at ``speed_mps``, turns at ``yaw_rate_r
 
 :func:`pocket` puts a small unknown square in free space: the ring of free cells around it is one
 frontier whose goal lies next to the square, so a test places frontiers where it wants them.
+
+With ``stalls`` the robot makes no headway (a follower that cannot get past something the map
+does not show): ``navigate`` lets the clock run, asks the monitor every ``stall_step_s``, and
+ends only when the monitor ends the drive.
 """
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from vlmexplore.core.grid import FREE, OCCUPIED, UNKNOWN, OccupancyGrid
 from vlmexplore.core.ports import NavMonitor, NavResult, Pose
+from vlmexplore.runner.record import EpisodeRecorder
 
 if TYPE_CHECKING:
     from vlmexplore.core.ports import NavReason
@@ -87,6 +94,8 @@ class ScriptedRobot:
     speed_mps: float = 0.5
     yaw_rate_rps: float = 1.0
     fail_all: NavReason | None = None  # every navigation fails with this reason
+    stalls: bool = False  # navigate never moves the robot; it returns when the monitor ends the drive
+    stall_step_s: float = 0.5
     reveals: list[Reveal] = field(default_factory=list)
     failures: list[Failure] = field(default_factory=list)
     calls: list[tuple[str, tuple[float, ...]]] = field(default_factory=list)
@@ -137,6 +146,12 @@ class ScriptedRobot:
                 reason = f.reason
         if reason is not None:
             return NavResult(False, reason)
+        if self.stalls:
+            while monitor is not None:
+                self.clock_s += self.stall_step_s
+                if monitor():
+                    return NavResult(False, "cancelled")
+            return NavResult(False, "no_progress")
         d = self._pose.dist(x, y)
         t = d / self.speed_mps
         self.clock_s += t
@@ -161,3 +176,14 @@ class ScriptedRobot:
         turn = math.atan2(math.sin(yaw - self._pose.yaw), math.cos(yaw - self._pose.yaw))
         self.clock_s += abs(turn) / self.yaw_rate_rps
         self._pose = Pose(self._pose.x, self._pose.y, math.atan2(math.sin(yaw), math.cos(yaw)))
+
+
+def run_recorded(method: Any, robot: ScriptedRobot, out_dir: Path, until_s: float,
+                 reason: str = "stuck") -> tuple[str, list[dict[str, Any]]]:
+    """Run a strategy on ``robot``, recording to ``out_dir``; the stop rule answers ``reason``
+    after ``until_s`` of robot time. Returns the termination and the lines of decisions.jsonl."""
+    rec = EpisodeRecorder(out_dir=out_dir)
+    rec.open()
+    got = method.run(robot, rec, lambda: reason if robot.now() > until_s else None)
+    rec.close()
+    return got, [json.loads(x) for x in (out_dir / "decisions.jsonl").read_text().splitlines()]
