@@ -126,16 +126,6 @@ def _segment_on(traversable: Any, ox: float, oy: float, res: float, x0: float, y
     return True
 
 
-def _waypoints_within(path: list[tuple[float, float]], idx: int, x: float, y: float, within_m: float) -> list[tuple[float, float]]:
-    """The path's waypoints from ``idx`` on, up to the first one farther than ``within_m`` from (x, y)."""
-    out = []
-    for q in path[idx:]:
-        if math.hypot(q[0] - x, q[1] - y) > within_m:
-            break
-        out.append(q)
-    return out
-
-
 def _occupied_near(grid: Any, x: float, y: float, within_m: float) -> bool:
     r, c = grid.world_to_cell(x, y)
     k = max(1, int(math.ceil(within_m / grid.resolution)))
@@ -144,7 +134,6 @@ def _occupied_near(grid: Any, x: float, y: float, within_m: float) -> bool:
 
 
 MAX_BUMPS_PER_GOAL = 30
-NEAR_CHECK_M = 0.65  # beyond the lookahead, the stretch of path checked at every map change
 
 
 class Navigator:
@@ -178,7 +167,7 @@ class Navigator:
         # Aim at the requested point when it is traversable, else at the centre of the snapped cell.
         gx, gy = (x, y) if planner.cm.is_traversable_xy(x, y) else planner.cm.grid.cell_to_world(*goal_cell)
         idx = 0
-        version = near_version = base.map_version()
+        version = base.map_version()
         next_check = base.now() + cfg.replan_period_s
         win_t, win_x, win_y = base.now(), p.x, p.y
         collisions = 0
@@ -201,14 +190,6 @@ class Navigator:
             if dgoal <= tol:
                 break
             need_replan = collisions > 0
-            v = base.map_version()
-            if v != near_version:
-                # a new map: the next metre of the path is checked at once (a sensor that turns
-                # toward an obstacle sees it about half a metre ahead, under two seconds away)
-                near_version = v
-                ahead = _waypoints_within(path, idx, p.x, p.y, look + NEAR_CHECK_M)
-                if ahead and path_blocked(base.occupancy(), ahead, self.radius):
-                    next_check = now  # the full check, now
             if now >= next_check:
                 next_check = now + cfg.replan_period_s
                 v = base.map_version()
