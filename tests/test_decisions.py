@@ -383,3 +383,22 @@ def test_a_blind_model_through_a_server_scores_like_random_on_the_standard_set(p
     spread = np.array([r["regret_m"] for r in rows]).std() + 1e-9
     assert abs(diff.mean()) < 3 * spread / np.sqrt(len(rows))
     assert summary["contenders"][0]["calls"] == 40
+
+
+@pytest.mark.slow
+def test_the_current_code_remakes_the_standard_sets_decisions(tmp_path: Path) -> None:
+    """Freshness beyond the config hash: two of the standard set's episodes made again by today's
+    code give the same decisions and costs (a change of the loop's code, not only of its config,
+    fails here)."""
+    ds = read_set(builtin_set())
+    worlds = ["tb3_sandbox", "generated:apartment:7101:10x10"]
+    out = tmp_path / "again"
+    make_set(worlds, [0], out, random_start=True, progress=False)
+    again = read_set(out)
+    for ep in again.episodes():
+        shipped = [d for d in ds.decisions if d.episode == ep[0].episode]
+        assert [d.kind for d in ep] == [d.kind for d in shipped]
+        for a, b in zip(ep, shipped, strict=True):
+            assert a.pose == pytest.approx(b.pose, abs=1e-3)
+            assert [c["goal"] for c in a.candidates] == [c["goal"] for c in b.candidates]
+            assert a.cost_m == pytest.approx(b.cost_m, abs=0.01)
