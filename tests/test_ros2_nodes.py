@@ -22,7 +22,7 @@ import pytest
 from fakes.procs import Procs, jsonl, wait_for
 from vlmexplore.runner.episode import EpisodeSpec, run_episode
 
-pytestmark = pytest.mark.ros2
+pytestmark = [pytest.mark.ros2, pytest.mark.slow]  # each starts DDS processes: 25-75 s
 
 WORLD = "generated:apartment:1:10x10"
 SPEEDUP = "20"
