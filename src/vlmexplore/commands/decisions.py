@@ -6,6 +6,7 @@ import argparse
 import shlex
 import sys
 from pathlib import Path
+from typing import Any
 
 from vlmexplore.commands.args import given_vlm_flags, unused_vlm_flags
 from vlmexplore.core.errors import UserError
@@ -158,19 +159,15 @@ def contenders_from(args: argparse.Namespace) -> list:  # type: ignore[type-arg]
     return out
 
 
-def check_providers(path: Path, contenders: list) -> None:  # type: ignore[type-arg]
+def check_providers(ds: Any, contenders: list) -> None:  # type: ignore[type-arg]
     """Every VLM contender's provider, checked before the first decision is scored
     (:func:`vlmexplore.vlm.preflight.check`: an unreachable server, an unknown model or a refused
     key is one line naming the flag); a replay's record is read when its episodes are. The config
     is the user's (the set's preset by name, then the flags): nothing of the set's config is used."""
-    from vlmexplore.decisions.fmt import read_set
     from vlmexplore.decisions.score import scoring_config
     from vlmexplore.vlm.preflight import check
 
     vlm = [c for c in contenders if c.selector == "vlm" and not c.replay_dir]
-    if not vlm:
-        return
-    ds = read_set(path)
     for c in vlm:
         check(scoring_config(ds, c).vlm)
 
@@ -182,12 +179,13 @@ def cmd_score(args: argparse.Namespace) -> int:
 
     path = Path(args.set) if args.set else builtin_set()
     contenders = contenders_from(args)
-    stale = stale_note(read_set(path))  # a broken set is one line before anything is written
+    ds = read_set(path)  # a broken set is one line before anything is written
+    stale = stale_note(ds)
     out = Path(args.out) if args.out else Path("runs") / "decisions-score"
     check_out_dir(out, force=True)
-    check_providers(path, contenders)
+    check_providers(ds, contenders)
     try:
-        summary = score_set(path, contenders, out, chat=args.chat, seed=args.seed, shuffle_seed=args.shuffle_seed,
+        summary = score_set(ds, contenders, out, chat=args.chat, seed=args.seed, shuffle_seed=args.shuffle_seed,
                             progress=not args.quiet, sample=args.sample)
     except KeyboardInterrupt:
         how = f" ({signals.received_name()})" if signals.received_name() else ""

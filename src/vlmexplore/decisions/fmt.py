@@ -246,16 +246,20 @@ def _check_header(folder: UntrustedFolder, h: Any) -> dict[str, Any]:
     return h
 
 
-def _check_world_id(c: _Check, world: str, fld: str) -> None:
-    """A set that renders its images names worlds the package can build itself: a catalogue name
-    or a ``generated:`` spec, never a file."""
+GENERATED_RE = re.compile(r"generated:[a-z]+(:\d{1,9}(:\d{1,3}x\d{1,3})?)?")
+
+
+def renders_images(world: str) -> bool:
+    """Whether a set can name ``world`` and render its images on load: a catalogue name or a
+    ``generated:STYLE[:SEED[:WxH]]`` spec (worlds the package builds itself), never a file."""
     from vlmexplore.worlds.catalogue import CATALOGUE
 
-    if world in {e.name for e in CATALOGUE}:
-        return
-    if re.fullmatch(r"generated:[a-z]+:\d{1,9}:\d{1,3}x\d{1,3}", world):
-        return
-    raise c.fail(fld, f"{_shown(world)} is neither a catalogue world nor a generated:STYLE:SEED:WxH spec")
+    return bool(GENERATED_RE.fullmatch(world)) or world in {e.name for e in CATALOGUE}
+
+
+def _check_world_id(c: _Check, world: str, fld: str) -> None:
+    if not renders_images(world):
+        raise c.fail(fld, f"{_shown(world)} is neither a catalogue world nor a generated:STYLE:SEED:WxH spec")
 
 
 def _check_decision(c: _Check, d: Any, header: dict[str, Any], eps: dict[str, Episode]) -> Decision:
@@ -365,17 +369,14 @@ def read_set(path: str | Path) -> DecisionSet:
         decisions.append(d)
     if not decisions:
         raise folder.fail(f"{MANIFEST} holds no decisions")
-    for e in eps.values():  # every blob decompresses to exactly its stated length (about 0.5 s for 100 MB)
-        folder.read_lzma(e.blob, MAX_BLOB_BYTES, e.blob_bytes, "blob")
-    return DecisionSet(root, header, decisions, eps, folder, content_hash(folder, header, eps))
-
-
-def content_hash(folder: UntrustedFolder, header: dict[str, Any], eps: dict[str, Episode]) -> str:
-    """SHA-256 over the manifest and every episode blob (what a score folder is keyed on)."""
+    # The content hash (what a score folder is keyed on) covers the manifest and every blob; each
+    # blob is read once, and checked to decompress to exactly its stated length (about 0.5 s for 100 MB).
     h = hashlib.sha256(folder.read_bytes(MANIFEST, MAX_MANIFEST_BYTES))
     for name in sorted(eps):
-        h.update(folder.read_bytes(eps[name].blob, MAX_BLOB_BYTES))
-    return h.hexdigest()[:16]
+        data = folder.read_bytes(eps[name].blob, MAX_BLOB_BYTES, "blob")
+        folder.unxz(eps[name].blob, data, eps[name].blob_bytes)
+        h.update(data)
+    return DecisionSet(root, header, decisions, eps, folder, h.hexdigest()[:16])
 
 
 def scored_candidates(d: Decision) -> tuple[list[int], str]:

@@ -27,11 +27,17 @@ from vlmexplore import __version__
 from vlmexplore.core.config import Config, loop_config_hash
 from vlmexplore.core.errors import UserError
 from vlmexplore.core.ports import Choice, DecisionContext, DecisionRecord, Selector
-from vlmexplore.decisions.fmt import FORMAT, MANIFEST, OWN_FILES, README, VERSION, DecisionSetError
+from vlmexplore.decisions.fmt import (
+    FORMAT,
+    MANIFEST,
+    OWN_FILES,
+    README,
+    VERSION,
+    DecisionSetError,
+    renders_images,
+)
 from vlmexplore.util.atomic import atomic_write
 from vlmexplore.util.jsonsafe import jsonable
-
-RENDERABLE_PREFIX = "generated:"
 
 
 def _r(x: float) -> float:
@@ -153,14 +159,6 @@ class CapturingSelector:
 
     def close(self) -> None:
         self.inner.close()
-
-
-def renders_images(world: str) -> bool:
-    """Whether a set can name ``world`` and render its images on load (a catalogue world or a
-    generated spec: the package builds them itself)."""
-    from vlmexplore.worlds.catalogue import CATALOGUE
-
-    return world.startswith(RENDERABLE_PREFIX) or world in {e.name for e in CATALOGUE}
 
 
 def episode_name(world: str, seed: int) -> str:

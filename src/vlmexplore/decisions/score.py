@@ -498,13 +498,13 @@ def stale_note(ds: DecisionSet) -> str:
             "its costs describe that loop")
 
 
-def score_set(set_path: str | Path, contenders: list[Contender], out: str | Path, chat: str = "fresh",
+def score_set(set_path: str | Path | DecisionSet, contenders: list[Contender], out: str | Path, chat: str = "fresh",
               seed: int = 0, shuffle_seed: int = 0, progress: bool = True, sample: int = 0) -> dict[str, Any]:
     """Score every contender and write ``summary.json`` and ``table.md`` over every contender the
     folder holds for this set (earlier ones are kept)."""
     if chat not in CHATS:
         raise UserError(f"--chat must be one of {', '.join(CHATS)}, got {chat!r}")
-    ds = read_set(set_path)
+    ds = set_path if isinstance(set_path, DecisionSet) else read_set(set_path)
     out = Path(out)
     names = [c.folder_name for c in contenders]
     if len(set(names)) != len(names):

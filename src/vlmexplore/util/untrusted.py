@@ -146,7 +146,10 @@ class UntrustedFolder:
 
     def read_lzma(self, rel: Any, max_bytes: int, expect_bytes: int, field: str = "path") -> bytes:
         """The LZMA (xz) file ``rel`` decompressed to exactly ``expect_bytes`` bytes."""
-        data = self.read_bytes(rel, max_bytes, field)
+        return self.unxz(rel, self.read_bytes(rel, max_bytes, field), expect_bytes)
+
+    def unxz(self, rel: Any, data: bytes, expect_bytes: int) -> bytes:
+        """``data`` (the bytes of ``rel``) decompressed to exactly ``expect_bytes`` bytes, never more."""
         dec = lzma.LZMADecompressor()
         try:
             out = dec.decompress(data, max_length=expect_bytes + 1)
