@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 from skimage.graph import MCP_Geometric
 
 from vlmexplore.core.grid import OccupancyGrid
@@ -28,10 +29,11 @@ def _room(h: int = 80, w: int = 120) -> np.ndarray:
     return d
 
 
-def test_patched_costmap_equals_a_build_from_scratch() -> None:
+@pytest.mark.parametrize("zone_cost", [10.0, costmap_mod.LETHAL_ZONE_COST])
+def test_patched_costmap_equals_a_build_from_scratch(zone_cost: float) -> None:
     rng = np.random.default_rng(3)
     d = _room()
-    params = (0.18, 0.05, True, 2.0)
+    params = (0.18, 0.05, True, 2.0, zone_cost)
     Costmap.build(_frozen(d), *params)
     for _ in range(12):
         r, c = int(rng.integers(8, 70)), int(rng.integers(8, 110))
@@ -42,6 +44,7 @@ def test_patched_costmap_equals_a_build_from_scratch() -> None:
         assert np.array_equal(patched.clearance, fresh.clearance)
         assert np.array_equal(patched.traversable, fresh.traversable)
         assert np.array_equal(patched.cost, fresh.cost)
+        assert np.array_equal(patched.comfortable, fresh.comfortable)
 
 
 def test_same_read_only_grid_gives_the_same_costmap_and_an_editable_one_does_not() -> None:

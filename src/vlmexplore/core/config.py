@@ -173,7 +173,8 @@ class LoopConfig:
 class NavConfig:
     """Global planner and path follower (move_base stand-in)."""
 
-    inflation_m: float = num(0.05, 0.0, 2.0)  # extra clearance added to the robot radius when planning (one 5 cm cell)
+    inflation_m: float = num(0.05, 0.0, 2.0)  # extra clearance added to the robot radius when planning (one 5 cm cell) ...
+    inflation_cost: float = num(10.0, 0.0, 1e9, zero_ok=True)  # ... where a plan can: a cell nearer costs this much more; only the radius is lethal (1e9: the margin is lethal too)
     allow_unknown: bool = True  # plan through unknown cells (move_base default)
     goal_tolerance_m: float = num(0.25, 0.01, 10.0)
     goal_snap_m: float = num(0.5, 0.0, 10.0)  # a goal on a blocked cell moves to the nearest traversable cell within this

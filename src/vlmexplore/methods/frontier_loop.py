@@ -247,10 +247,7 @@ class FrontierLoop:
         return cands
 
     def _planner(self, robot: Robot) -> Planner:
-        sim = self.cfg.sim
-        nav = self.cfg.nav
-        cm = Costmap.build(robot.occupancy(), sim.robot_radius_m, nav.inflation_m, nav.allow_unknown, nav.cost_near_wall)
-        return Planner(cm)
+        return Planner(Costmap.for_nav(robot.occupancy(), self.cfg.sim.robot_radius_m, self.cfg.nav))
 
     def _note_pose(self, robot: Robot, min_step_m: float = 1e-3) -> Pose:
         p = robot.pose()

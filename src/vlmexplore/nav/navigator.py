@@ -40,7 +40,7 @@ def bumps_of(base: MobileBase) -> list[tuple[float, float]]:
 def planner_for(base: MobileBase, cfg: NavConfig, robot_radius_m: float) -> Planner:
     """A planner on the base's current map, rebuilt only when the map version changes."""
     bumps = bumps_of(base)
-    key = (robot_radius_m, cfg.inflation_m, cfg.allow_unknown, cfg.cost_near_wall, len(bumps))
+    key = (robot_radius_m, cfg.inflation_m, cfg.allow_unknown, cfg.cost_near_wall, cfg.inflation_cost, len(bumps))
     version = base.map_version()
     try:
         hit = _CACHE.get(base)
@@ -55,7 +55,7 @@ def planner_for(base: MobileBase, cfg: NavConfig, robot_radius_m: float) -> Plan
             r, c = grid.world_to_cell(bx, by)
             if grid.in_bounds(r, c):
                 grid.data[r, c] = 100
-    cm = Costmap.build(grid, robot_radius_m, cfg.inflation_m, cfg.allow_unknown, cfg.cost_near_wall)
+    cm = Costmap.for_nav(grid, robot_radius_m, cfg)
     planner = Planner(cm)
     try:
         _CACHE[base] = (version, key, planner)
@@ -92,18 +92,21 @@ def path_blocked(grid: Any, path: list[tuple[float, float]], radius_m: float) ->
 
 
 def _segment_traversable(cm: Costmap, x0: float, y0: float, x1: float, y1: float) -> bool:
-    """Whether the points every half cell along the segment (the end included) lie on traversable cells."""
+    """Whether the points every half cell along the segment (the end included) lie on comfortable
+    cells (traversable and outside the inflated zone: a shortcut never goes nearer a wall than a
+    plan would by choice)."""
     g = cm.grid
+    ok = cm.comfortable if cm.comfortable is not None else cm.traversable
     n = max(1, int(math.hypot(x1 - x0, y1 - y0) / (0.5 * g.resolution)))
     kern = _segment_on.compiled()
     if kern is not None:
-        return bool(kern(cm.traversable, float(g.origin[0]), float(g.origin[1]), float(g.resolution), x0, y0, x1, y1, n))
+        return bool(kern(ok, float(g.origin[0]), float(g.origin[1]), float(g.resolution), x0, y0, x1, y1, n))
     k = np.arange(1, n + 1, dtype=np.float64)
     cols = np.floor((x0 + (x1 - x0) * k / n - g.origin[0]) / g.resolution)
     rows = np.floor((y0 + (y1 - y0) * k / n - g.origin[1]) / g.resolution)
     if rows.min() < 0 or cols.min() < 0 or rows.max() >= g.height or cols.max() >= g.width:
         return False
-    return bool(cm.traversable[rows.astype(np.intp), cols.astype(np.intp)].all())
+    return bool(ok[rows.astype(np.intp), cols.astype(np.intp)].all())
 
 
 @kernel(warm=lambda: (np.ones((2, 2), bool), 0.0, 0.0, 0.05, 0.01, 0.01, 0.02, 0.02, 1))
@@ -126,6 +129,16 @@ def _segment_on(traversable: Any, ox: float, oy: float, res: float, x0: float, y
     return True
 
 
+def _waypoints_within(path: list[tuple[float, float]], idx: int, x: float, y: float, within_m: float) -> list[tuple[float, float]]:
+    """The path's waypoints from ``idx`` on, up to the first one farther than ``within_m`` from (x, y)."""
+    out = []
+    for q in path[idx:]:
+        if math.hypot(q[0] - x, q[1] - y) > within_m:
+            break
+        out.append(q)
+    return out
+
+
 def _occupied_near(grid: Any, x: float, y: float, within_m: float) -> bool:
     r, c = grid.world_to_cell(x, y)
     k = max(1, int(math.ceil(within_m / grid.resolution)))
@@ -134,6 +147,7 @@ def _occupied_near(grid: Any, x: float, y: float, within_m: float) -> bool:
 
 
 MAX_BUMPS_PER_GOAL = 30
+NEAR_CHECK_M = 0.65  # beyond the lookahead, the stretch of path checked at every map change
 
 
 class Navigator:
@@ -167,7 +181,7 @@ class Navigator:
         # Aim at the requested point when it is traversable, else at the centre of the snapped cell.
         gx, gy = (x, y) if planner.cm.is_traversable_xy(x, y) else planner.cm.grid.cell_to_world(*goal_cell)
         idx = 0
-        version = base.map_version()
+        version = near_version = base.map_version()
         next_check = base.now() + cfg.replan_period_s
         win_t, win_x, win_y = base.now(), p.x, p.y
         collisions = 0
@@ -190,6 +204,14 @@ class Navigator:
             if dgoal <= tol:
                 break
             need_replan = collisions > 0
+            v = base.map_version()
+            if v != near_version:
+                # a new map: the next metre of the path is checked at once (a sensor that turns
+                # toward an obstacle sees it about half a metre ahead, under two seconds away)
+                near_version = v
+                ahead = _waypoints_within(path, idx, p.x, p.y, look + NEAR_CHECK_M)
+                if ahead and path_blocked(base.occupancy(), ahead, self.radius):
+                    next_check = now  # the full check, now
             if now >= next_check:
                 next_check = now + cfg.replan_period_s
                 v = base.map_version()

@@ -377,14 +377,15 @@ def path_length(path: list[tuple[float, float]]) -> float:
 def plannable_field(grid: OccupancyGrid, pose: Pose, cfg: Config) -> np.ndarray:
     """0 where the navigation planner can take the robot from ``pose`` on ``grid``, inf elsewhere.
 
-    The cells are the planner's own: its costmap's traversable cells (the robot radius plus
-    ``nav.inflation_m``, unknown cells as ``nav.allow_unknown``), 8-connected to the robot inside
+    The cells are the planner's own: its costmap's traversable cells (clear by the robot radius,
+    the inflated zone included unless ``nav.inflation_cost`` makes it lethal, unknown cells as
+    ``nav.allow_unknown``), 8-connected to the robot inside
     the planner's search window (the known part of the map and a margin), with the robot's
     surroundings opened as the planner's escape from the inflated zone opens them. A goal taken
     from this field is one the planner can plan to, as move_base can plan to the goals an original
     sends on its own costmap; a field on a thinner robot gives goals the planner refuses.
     """
-    cm = Costmap.build(grid, cfg.sim.robot_radius_m, cfg.nav.inflation_m, cfg.nav.allow_unknown, cfg.nav.cost_near_wall)
+    cm = Costmap.for_nav(grid, cfg.sim.robot_radius_m, cfg.nav)
     rc = robot_cell(grid, pose)
     ok = cm.traversable
     if not ok[rc]:
