@@ -1,6 +1,6 @@
 """Distance against the oracle and speed, per world and method; optionally two code trees side by side.
 
-    python benchmarks/bench_ratios.py [--worlds-dir DIR] [--generated set5|set20|SPEC,...] [--methods nearest,tour]
+    python benchmarks/bench_ratios.py [--worlds-dir DIR] [--generated set5|set20|fresh:N:SEED|SPEC,...] [--methods nearest,tour]
                                       [--seeds 0] [--workers 2] [--out DIR] [--baseline-src OTHER/src]
                                       [--set KEY=VALUE ...]
 
@@ -18,7 +18,10 @@ styles) and every method it runs one episode per seed
   machine than the wall-clock figure);
 
 then medians per method (and code tree; for the maps, the generated buildings and all, when both
-are run) and the lowest final coverage. With ``--baseline-src`` each episode also runs with the
+are run), the lowest final coverage, the episodes below 99.5 %, the largest ``d99/or`` and the
+episodes with a bump (``bumps``: result.json's ``collisions``, the robot's body touching the true
+building). ``--generated fresh:N:SEED`` draws N furnished buildings of the three styles that no
+rule was tuned on. With ``--baseline-src`` each episode also runs with the
 package found in that folder (for example ``git worktree add ../old COMMIT`` and ``--baseline-src
 ../old/src``), interleaved with the current code so both see the same machine load, and the
 table shows the two rows next to each other (``base`` and ``new``). ``--baseline-env KEY=VALUE``
@@ -39,6 +42,7 @@ import argparse
 import json
 import math
 import os
+import random
 import statistics
 import subprocess
 import sys
@@ -82,14 +86,30 @@ SET20 = (
 GENERATED_SETS = {"set5": GENERATED, "set20": SET20}
 
 
+def fresh_worlds(n: int, seed: int) -> list[str]:
+    """``fresh:N:SEED``: N furnished generated buildings drawn from SEED (the three styles in turn,
+    sides of 10 to 35 m, building seeds from 100000 x SEED on): a set no rule was tuned on."""
+    rng = random.Random(seed)
+    styles = ("apartment", "office", "large")
+    return [f"generated:{styles[i % 3]}:{100000 * seed + i}:{rng.randint(10, 35)}x{rng.randint(10, 35)}"
+            for i in range(n)]
+
+
 def generated_worlds(spec: str) -> list[str]:
     """``--generated``: a comma list of generated specs (``office:3101:20x16`` or
-    ``generated:office:3101:20x16``) and set names (``set5``, ``set20``)."""
+    ``generated:office:3101:20x16``), set names (``set5``, ``set20``) and fresh draws
+    (``fresh:N:SEED``, see :func:`fresh_worlds`)."""
     out: list[str] = []
     for item in (s.strip() for s in spec.split(",")):
         if not item:
             continue
-        if item in GENERATED_SETS:
+        if item.startswith("fresh:"):
+            try:
+                _, n, seed = item.split(":")
+                out += fresh_worlds(int(n), int(seed))
+            except ValueError:
+                raise SystemExit(f"--generated {item}: give fresh:N:SEED, e.g. fresh:60:7") from None
+        elif item in GENERATED_SETS:
             out += GENERATED_SETS[item]
         else:
             out.append(item if item.startswith("generated:") else f"generated:{item}")
@@ -152,6 +172,7 @@ def summarise(folder: Path) -> dict[str, Any]:
         "sim_s": float(r["sim_time_s"]), "wall_s": float(r["wall_time_s"]), "cpu_s": float(r.get("cpu_time_s") or math.nan),
         "d95": distance_to_coverage(ep.coverage, 0.95), "d99": distance_to_coverage(ep.coverage, 0.99),
         "share": float(r["selector_share"]) if r.get("selector_share") is not None else math.nan,
+        "bumps": int(r.get("collisions") or 0),
     }
 
 
@@ -250,7 +271,7 @@ def main(argv: list[str] | None = None) -> int:
     cache_file.write_text(json.dumps(oracles, indent=1))
 
     hdr = (f"{'world':30s} {'method':12s} {'code':4s} {'cov':>6s} {'dist m':>7s} {'d95/or':>6s} {'d99/or':>6s} "
-           f"{'tot/d99':>7s} {'share':>5s} {'s/m':>6s} {'RTF':>6s} {'cpuRTF':>6s} {'wall s':>7s} termination")
+           f"{'tot/d99':>7s} {'share':>5s} {'s/m':>6s} {'RTF':>6s} {'cpuRTF':>6s} {'wall s':>7s} {'bumps':>5s} termination")
     print(hdr)
     print("-" * len(hdr))
     rows: list[dict[str, Any]] = []
@@ -267,10 +288,11 @@ def main(argv: list[str] | None = None) -> int:
         rows.append(row)
         print(f"{name[:30]:30s} {m:12s} {tag:4s} {100 * r['coverage']:6.2f} {r['distance_m']:7.1f} {fmt(row['r95'], '6.2f')} "
               f"{fmt(row['r99'], '6.2f')} {fmt(row['tail'], '7.2f')} {fmt(r['share'], '5.2f')} {fmt(row['spm'], '6.3f')} {fmt(row['rtf'], '6.0f')} "
-              f"{fmt(row['cpurtf'], '6.0f')} {r['wall_s']:7.1f} {r['termination']}")
+              f"{fmt(row['cpurtf'], '6.0f')} {r['wall_s']:7.1f} {r.get('bumps', 0):5d} {r['termination']}")
     print()
     print(f"medians {'':23s} {'code':4s} {'cov':>6s} {'dist m':>7s} {'d95/or':>6s} {'d99/or':>6s} {'tot/d99':>7s} "
-          f"{'share':>5s} {'s/m':>6s} {'RTF':>6s} {'cpuRTF':>6s} {'min RTF':>7s} {'sum wall s':>10s} {'min cov':>7s}")
+          f"{'share':>5s} {'s/m':>6s} {'RTF':>6s} {'cpuRTF':>6s} {'min RTF':>7s} {'sum wall s':>10s} {'min cov':>7s} "
+          f"{'<99.5%':>6s} {'max d99/or':>10s} {'bumped':>6s} {'eps':>4s}")
     groups = [("", lambda w: True)]
     if any(w.startswith("generated:") for w in worlds) and not all(w.startswith("generated:") for w in worlds):
         groups = [(" maps", lambda w: not w.startswith("generated:")), (" gen", lambda w: w.startswith("generated:")),
@@ -285,7 +307,9 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"{(m + gname):30s} {tag:4s} {100 * med['coverage']:6.2f} {med['distance_m']:7.1f} {fmt(med['r95'], '6.2f')} "
                       f"{fmt(med['r99'], '6.2f')} {fmt(med['tail'], '7.2f')} {fmt(med['share'], '5.2f')} {fmt(med['spm'], '6.3f')} {fmt(med['rtf'], '6.0f')} "
                       f"{fmt(med['cpurtf'], '6.0f')} {fmt(min(r['rtf'] for r in rs), '7.0f')} {sum(r['wall_s'] for r in rs):10.1f} "
-                      f"{100 * min(r['coverage'] for r in rs):7.2f}")
+                      f"{100 * min(r['coverage'] for r in rs):7.2f} {sum(r['coverage'] < 0.995 for r in rs):6d} "
+                      f"{fmt(max((r['r99'] for r in rs if math.isfinite(r['r99'])), default=math.nan), '10.2f')} "
+                      f"{sum(r.get('bumps', 0) > 0 for r in rs):6d} {len(rs):4d}")
     print(f"\n{len(jobs)} episodes in {time.perf_counter() - t0:.0f} s with {a.workers} workers; folders under {out}")
     return 0
 

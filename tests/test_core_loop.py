@@ -639,10 +639,26 @@ def test_sweep_worth_share_drives_to_a_far_frontier_holding_a_fair_share_of_the_
     box = pocket(robot.grid, *F, cells=3)  # 0.49 m2 of unknown, about 1.4 % of the 34 m2 mapped
     robot.reveal_on_reach(F, box)
     cfg = config(loop__final_sweep=True, frontier__min_new_area_m2=0.2, loop__sweep_min_area_per_m=10.0,
-                 loop__sweep_worth_share=share)
+                 loop__sweep_worth_share=share, loop__sweep_leftovers=False)
     r = run_loop(tmp_path, robot, cfg=cfg)
     assert bool(r.went_to()) is driven
     assert len(r.events("sweep_not_worth")) == (0 if driven else 1)
+
+
+@pytest.mark.parametrize("leftovers", [False, True])
+def test_sweep_leftovers_are_driven_to_last_instead_of_left_behind(tmp_path: Path, leftovers: bool) -> None:
+    # a far pocket that no rule finds worth the drive: without leftovers the episode ends with it
+    # unseen; with them the robot goes there once nothing else is left, and the episode then ends
+    robot = world()
+    box = pocket(robot.grid, *F, cells=3)
+    robot.reveal_on_reach(F, box)
+    cfg = config(loop__final_sweep=True, frontier__min_new_area_m2=0.2, loop__sweep_min_area_per_m=10.0,
+                 loop__sweep_worth_share=0.0, loop__sweep_leftovers=leftovers)
+    r = run_loop(tmp_path, robot, cfg=cfg)
+    (not_worth,) = r.events("sweep_not_worth")
+    assert not_worth["leftovers"] is leftovers
+    assert r.went_to() == ([F] if leftovers else [])
+    assert r.end == "complete"
 
 
 # ---------------------------------------------------------------------------------- the paper preset

@@ -166,6 +166,7 @@ class LoopConfig:
     stop_when_worthless: bool = True  # stop driving to a frontier goal once it can reveal less than frontier.min_new_area_m2 (its unknown was seen on the way; paper: drives on)
     sweep_min_area_per_m: float = num(0.25, 0.0, 100.0, zero_ok=True)  # a far frontier is worth the drive when it can reveal this many m^2 per metre of path (0 = always; needs frontier.min_new_area_m2 > 0)
     sweep_worth_share: float = num(0.01, 0.0, 1.0, zero_ok=True)  # ... but always when it can reveal at least this share of the free area mapped so far (0 = off)
+    sweep_leftovers: bool = True  # when no far frontier is worth the drive, still drive to the nearest ones (last, so nothing is left behind); false: the episode ends
     sweep_candidates: int = num(5, 1, 100)  # the final sweep offers its k nearest (by path) frontiers; 2+ = a decision for the selector
 
 
@@ -174,7 +175,7 @@ class NavConfig:
     """Global planner and path follower (move_base stand-in)."""
 
     inflation_m: float = num(0.05, 0.0, 2.0)  # extra clearance added to the robot radius when planning (one 5 cm cell) ...
-    inflation_cost: float = num(10.0, 0.0, 1e9, zero_ok=True)  # ... where a plan can: a cell nearer costs this much more; only the radius is lethal (1e9: the margin is lethal too)
+    inflation_cost: float = num(1e9, 0.0, 1e9, zero_ok=True)  # ... lethal (1e9), or a cell nearer costs this much more and only the radius is lethal (e.g. 10: openings the robot barely fits are passed)
     allow_unknown: bool = True  # plan through unknown cells (move_base default)
     goal_tolerance_m: float = num(0.25, 0.01, 10.0)
     goal_snap_m: float = num(0.5, 0.0, 10.0)  # a goal on a blocked cell moves to the nearest traversable cell within this

@@ -181,8 +181,9 @@ class Departures:
               blacklist: Callable[[tuple[float, float]], None]) -> Sweep | None:
         """With ``loop.final_sweep``: the frontiers anywhere on the map (within
         ``loop.final_sweep_radius_m``), nearest by path first, at most ``loop.sweep_candidates``
-        of those worth the drive; None when there is none (the loop then stops). When none is
-        reachable on the current map, each is blacklisted (``blacklist``)."""
+        of those worth the drive; when none is worth it, the nearest of them all
+        (``loop.sweep_leftovers``, else None); None when there is none (the loop then stops).
+        When none is reachable on the current map, each is blacklisted (``blacklist``)."""
         lcfg = self.cfg.loop
         if not lcfg.final_sweep:
             return None
@@ -205,8 +206,12 @@ class Departures:
             kept = [i for i in order if worth(i, dists[i])]
             if not kept:
                 rec.write(SweepNotWorth(goals=[list(far[i].goal) for i in order], path_m=[dists[i] for i in order],
-                                        t=robot.now()))
-                return None
+                                        t=robot.now(), leftovers=lcfg.sweep_leftovers))
+                if not lcfg.sweep_leftovers:
+                    return None
+                # Nothing else is left to explore: the leftovers, nearest by path, are what the
+                # robot has still to see; no frontier worth more competes for these metres now.
+                kept = order
             order = kept
         picked = [replace(far[i], index=j) for j, i in enumerate(order[:k])]
         rec.write(FinalSweep(candidates=len(far), offered=len(picked), t=robot.now()))

@@ -1,10 +1,11 @@
 """A move_base-like global costmap: obstacles inflated by the robot radius, unknown allowed.
 
-As in costmap_2d's inflation layer, only the robot's own radius is lethal: the cells whose centre
-lies within the robot radius plus ``inflation_m`` of an obstacle (the inflated zone) stay
-passable at an extra cost per cell (``inflation_cost``), so a plan keeps that margin wherever it
-can and still passes an opening the robot's body fits through. ``comfortable`` marks the cells
-outside the inflated zone (the follower cuts corners only across them).
+The cells whose centre lies within the robot radius plus ``inflation_m`` of an obstacle (the
+inflated zone) are lethal by default. With a finite ``inflation_cost`` only the robot's own radius
+is lethal, as in costmap_2d's inflation layer: the zone stays passable at that extra cost per
+cell, so a plan keeps the margin wherever it can and still passes an opening the robot's body fits
+through. ``comfortable`` marks the cells outside the inflated zone (the follower cuts corners only
+across them).
 
 Building one is cheap when a costmap of a nearly identical map was built just before (the usual
 case: each scan changes the map near the robot only): the cells that differ are found, and the
@@ -46,7 +47,6 @@ class Costmap:
     clearance_cap_m: float = math.inf
     # bool: traversable and outside the inflated zone (None: the same as ``traversable``)
     comfortable: np.ndarray | None = None
-    inflation_m: float = 0.0  # the inflated zone's width beyond the robot radius
     # searches already run on this costmap (the planner's cache; it lives as long as the costmap)
     searches: dict[Any, Any] = field(default_factory=dict, repr=False, compare=False)
 
@@ -85,18 +85,21 @@ class Costmap:
 
     def nearest_traversable(self, x: float, y: float, max_m: float) -> tuple[int, int] | None:
         """The traversable cell nearest (x, y) within ``max_m``, as (row, col), or None. A
-        comfortable cell (outside the inflated zone) is taken instead when it lies at most the
-        zone's width plus two cells farther: a goal beside a wall keeps the planner's margin, a
-        goal in a passage that is all zone stays there (rather than jump through a wall)."""
+        comfortable cell (outside the inflated zone) within ``max_m`` is taken instead when the
+        straight line to it from the nearest traversable cell stays on traversable cells: a goal
+        is a place to stand with the planner's margin, and the margin is only passed through; a
+        goal that no such line leads out of (a passage that is all margin) stays where it is."""
         near = _nearest_in(self.grid, self.traversable, x, y, max_m)
         if near is None or self.comfortable is None or self.comfortable[near]:
             return near
         g = self.grid
-        r0, c0 = g.world_to_cell(x, y)
-        d_near = math.hypot(near[0] - r0, near[1] - c0) * g.resolution
-        slack = self.inflation_m + 2.0 * g.resolution
-        calm = _nearest_in(g, self.comfortable, x, y, min(max_m, d_near + slack))
-        return calm if calm is not None else near
+        calm = _nearest_in(g, self.comfortable, x, y, max_m)
+        if calm is None:
+            return near
+        n = max(abs(calm[0] - near[0]), abs(calm[1] - near[1])) * 2
+        rows = np.rint(np.linspace(near[0], calm[0], n + 1)).astype(np.intp)
+        cols = np.rint(np.linspace(near[1], calm[1], n + 1)).astype(np.intp)
+        return calm if bool(self.traversable[rows, cols].all()) else near
 
 
 def _nearest_in(g: OccupancyGrid, mask: np.ndarray, x: float, y: float, max_m: float) -> tuple[int, int] | None:
@@ -178,7 +181,7 @@ def _from_scratch(grid: OccupancyGrid, params: Params) -> Costmap:
     cost = np.empty(grid.data.shape, dtype=np.float64)
     _fill(grid.data, clearance, grid.resolution, params, traversable, cost, comfortable)
     return Costmap(grid=grid, clearance=clearance, traversable=traversable, cost=cost, clearance_cap_m=cap,
-                   comfortable=comfortable, inflation_m=params[1])
+                   comfortable=comfortable)
 
 
 # -- reuse -----------------------------------------------------------------------------------
@@ -245,4 +248,4 @@ def _patched(grid: OccupancyGrid, params: Params) -> Costmap | None:
         clearance[win] = sub[r0 - R0 : r1 - R0, c0 - C0 : c1 - C0]
         _fill(grid.data[win], clearance[win], res, params, traversable[win], cost[win], comfortable[win])
     return Costmap(grid=grid, clearance=clearance, traversable=traversable, cost=cost, clearance_cap_m=old.clearance_cap_m,
-                   comfortable=comfortable, inflation_m=params[1])
+                   comfortable=comfortable)

@@ -147,6 +147,7 @@ def _occupied_near(grid: Any, x: float, y: float, within_m: float) -> bool:
 
 
 MAX_BUMPS_PER_GOAL = 30
+TIGHT_SPEED = 0.5  # share of the speed in the inflated margin
 NEAR_CHECK_M = 0.65  # beyond the lookahead, the stretch of path checked at every map change
 
 
@@ -247,16 +248,19 @@ class Navigator:
             while j > idx and not _segment_traversable(planner.cm, p.x, p.y, path[j][0], path[j][1]):
                 j -= 1
             tx, ty = path[j]
+            # In the margin (a passage only the robot's own radius fits): no arcs, half speed, so
+            # the body stays on the planned cells.
+            tight = not _segment_traversable(planner.cm, p.x, p.y, tx, ty)
             err = wrap_angle(math.atan2(ty - p.y, tx - p.x) - p.yaw)
             if collisions >= 3:
                 # Recovery: back off a little along the way we came, then try again.
                 base.drive(-0.5 * self.vmax, 0.0, self.dt * 2)
                 collisions = 1
                 continue
-            if abs(err) > (0.5 if collisions == 0 else 0.08):  # after a bump: face the target first
+            if abs(err) > (0.5 if collisions == 0 and not tight else 0.08):  # after a bump: face the target first
                 v_cmd, w_cmd = 0.0, max(-self.wmax, min(self.wmax, err / self.dt))
             else:
-                v_cmd = min(self.vmax * max(0.3, math.cos(err)), dgoal / self.dt)
+                v_cmd = min(self.vmax * max(0.3, math.cos(err)) * (TIGHT_SPEED if tight else 1.0), dgoal / self.dt)
                 w_cmd = max(-self.wmax, min(self.wmax, 1.5 * err / max(self.dt * 5, 1e-3)))
             moved_ok = base.drive(v_cmd, w_cmd, self.dt)
             if moved_ok:

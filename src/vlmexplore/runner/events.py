@@ -173,12 +173,14 @@ class SweepUnreachable(Event):
 
 @dataclass(kw_only=True)
 class SweepNotWorth(Event):
-    """None of the sweep's reachable frontiers is worth the drive (``path_m`` each)."""
+    """None of the sweep's reachable frontiers is worth the drive (``path_m`` each); with
+    ``leftovers`` the sweep offers them all the same (``loop.sweep_leftovers``), else the loop stops."""
 
     NAME: ClassVar[str] = "sweep_not_worth"
     goals: list[Point]
     path_m: list[float]
     t: float
+    leftovers: bool = False
 
 
 # -- the baselines --------------------------------------------------------------------------
