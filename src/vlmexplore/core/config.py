@@ -361,6 +361,7 @@ PAPER_OVERRIDES: dict[str, Any] = {
     "frontier.min_new_area_m2": 0.0,  # every frontier counts, however little it can reveal
     "loop.sweep_min_area_per_m": 0.0,
     "loop.sweep_worth_share": 0.0,
+    "loop.sweep_leftovers": False,  # the code has no sweep at all
     "frontier.max_path_m": 0.0,  # the code's filter is the Euclidean radius alone
     "loop.backtrack_to": "decision_point",  # the code backtracks to the nearest decision point
     "loop.stop_when_worthless": False,  # and drives every goal to its end
