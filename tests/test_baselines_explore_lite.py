@@ -259,15 +259,21 @@ class FlickeringMap(ScriptedRobot):
 
 def test_a_goal_that_moves_a_little_at_every_plan_is_given_up(tmp_path: Path) -> None:
     # explore.cpp's progress timeout restarts whenever the goal moves by a centimetre, so without
-    # the progress watch the robot pursues it until the runner's stall rule ends the episode
-    def run(timeout: float) -> tuple[str, list[dict[str, object]]]:
+    # the progress watch (and its map-growth deadline) the robot pursues it until the runner's
+    # stall rule ends the episode
+    def run(timeout: float, stale: float = 0.0) -> tuple[str, list[dict[str, object]]]:
         g = open_room_with_unknown_right()
         robot = FlickeringMap(g, start=Pose(*g.cell_to_world(20, 5), 0.0), stalls=True)
-        cfg = make_config("default", overrides=["loop.scan_turns=0", f"explore_lite.no_progress_timeout_s={timeout}"])
-        return run_recorded(ExploreLite(cfg, np.random.default_rng(0)), robot, tmp_path / f"t{timeout:g}", 900.0)
+        cfg = make_config("default", overrides=["loop.scan_turns=0", f"explore_lite.no_progress_timeout_s={timeout}",
+                                                f"explore_lite.no_growth_stop_s={stale}"])
+        return run_recorded(ExploreLite(cfg, np.random.default_rng(0)), robot, tmp_path / f"t{timeout:g}_{stale:g}", 900.0)
 
     reason, lines = run(0)
     assert reason == "stuck" and not any(x.get("reason") == "progress_timeout" for x in lines)
     reason, lines = run(60)
     assert reason == "complete"  # recorded as no_frontiers
     assert any(x.get("event") == "blacklist" and x["reason"] == "no_progress" for x in lines)
+    # the map-growth deadline alone also ends it by the method's own rule, after 600 s
+    reason, lines = run(0, 600)
+    stops = [x for x in lines if x.get("event") == "stop"]
+    assert reason == "complete" and stops and stops[0]["reason"] == "the map did not grow for 600 s"

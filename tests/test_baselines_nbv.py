@@ -12,7 +12,7 @@ import pytest
 from fakes.robot import ScriptedRobot, run_recorded
 from vlmexplore.core.config import make_config
 from vlmexplore.core.grid import OccupancyGrid
-from vlmexplore.core.ports import Pose
+from vlmexplore.core.ports import NavResult, Pose
 from vlmexplore.methods.nbv import (
     Nbv,
     RrtDetector,
@@ -237,7 +237,8 @@ def test_a_robot_that_makes_no_headway_gives_its_targets_up_and_stops_by_its_own
     def run(timeout: float) -> tuple[str, list[dict[str, Any]]]:
         g = ring()
         robot = ScriptedRobot(g, start=Pose(*g.cell_to_world(50, 50), 0.0), stalls=True)
-        cfg = make_config("default", overrides=["loop.scan_turns=0", f"nbv.no_progress_timeout_s={timeout}"])
+        cfg = make_config("default", overrides=["loop.scan_turns=0", f"nbv.no_progress_timeout_s={timeout}",
+                                                "nbv.no_growth_stop_s=0"])
         return run_recorded(Nbv(cfg, np.random.default_rng(0)), robot, tmp_path / f"t{timeout:g}", 2000.0)
 
     assert run(0)[0] == "stuck"
@@ -246,3 +247,41 @@ def test_a_robot_that_makes_no_headway_gives_its_targets_up_and_stops_by_its_own
     given_up = [x for x in lines if x.get("event") == "blacklist" and x["reason"] == "no_progress"]
     stops = [x for x in lines if x.get("event") == "stop"]
     assert given_up and stops and stops[0]["given_up"] == len(given_up)
+
+
+class TurnedRound(ScriptedRobot):
+    """A follower that heads for each goal at ``speed_mps`` but is turned back to its start
+    whenever it comes within 0.7 m of it: it nears goal after goal and reaches none."""
+
+    def navigate(self, x: float, y: float, yaw: float | None = None, monitor: Any = None) -> Any:
+        self.calls.append(("navigate", (x, y)))
+        while monitor is None or not monitor():
+            self.clock_s += self.stall_step_s
+            d = self._pose.dist(x, y)
+            if d < 0.7:
+                self._pose = self.start
+                continue
+            step = min(d, self.speed_mps * self.stall_step_s)
+            self._pose = Pose(self._pose.x + (x - self._pose.x) * step / d, self._pose.y + (y - self._pose.y) * step / d, 0.0)
+            self.driven_m += step
+        return NavResult(False, "cancelled")
+
+
+def test_a_robot_that_nears_goal_after_goal_without_the_map_growing_stops_by_its_own_rule(tmp_path: Path) -> None:
+    # nearing a goal is progress for the progress watch, and the detectors keep offering new
+    # points along the ring: without the map-growth deadline the robot drives on until the
+    # runner's stall rule ends it `stuck`, although its own map says it learns nothing
+    def run(stale: float) -> tuple[str, TurnedRound, list[dict[str, Any]]]:
+        g = ring()
+        robot = TurnedRound(g, start=Pose(*g.cell_to_world(50, 50), 0.0))
+        cfg = make_config("default", overrides=["loop.scan_turns=0", f"nbv.no_growth_stop_s={stale}"])
+        # the stop rule answers `stuck` after limits.stall_s (900 s) without the map growing
+        reason, lines = run_recorded(Nbv(cfg, np.random.default_rng(0)), robot, tmp_path / f"s{stale:g}", 900.0)
+        return reason, robot, lines
+
+    assert run(0)[0] == "stuck"
+    reason, robot, lines = run(600)
+    assert reason == "complete"  # recorded as no_frontiers
+    stops = [x for x in lines if x.get("event") == "stop"]
+    assert stops and stops[0]["reason"] == "the map did not grow for 600 s" and stops[0]["stale_s"] >= 600.0
+    assert 600.0 <= robot.now() < 620.0 and robot.driven_m > 100.0

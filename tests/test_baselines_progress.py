@@ -72,3 +72,17 @@ def test_nearness_counts_again_once_the_map_has_grown() -> None:
         t += 3.0
         dropped += w.update(t, known(120), Pose(9.5 - 0.3 * i, 5.0, 0.0), A)
     assert dropped == []
+
+
+def test_the_map_not_growing_for_stale_s_is_stale_however_the_robot_nears_its_goals() -> None:
+    w = ProgressWatch(60.0, stale_s=300.0)
+    w.start(0.0, known(100))
+    for i in range(1, 50):  # the map grows by 0.5 m^2 every 3 s: never stale
+        assert not w.stale(3.0 * i, known(100 + i))
+    g = known(149)
+    for i in range(1, 100):  # then it stops growing; the robot nears one goal after another, 0.3 m a look
+        t = 147.0 + 3.0 * i
+        w.update(t, g, Pose(5.0, 9.9 - 0.3 * (i % 10), 0.0), (5.0, 0.5) if (i // 10) % 2 else (4.0, 0.5))
+        assert not w.stale(t, g)
+    assert w.stale(147.0 + 300.0, g)
+    assert not ProgressWatch(60.0, stale_s=0.0).stale(1e6, g)  # 0 switches it off

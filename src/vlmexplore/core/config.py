@@ -266,6 +266,7 @@ class ExploreLiteConfig:
     planner_frequency: float = num(0.33, 0.01, 20.0)  # Hz (explore.launch; code default 1.0)
     progress_timeout: float = num(30.0, 0.1, 100000.0)  # s
     no_progress_timeout_s: float = num(60.0, 0.0, 1000000.0)  # departure: blacklist the goals pursued this long with no map growth and no approach; 0 = off
+    no_growth_stop_s: float = num(600.0, 0.0, 1000000.0)  # departure: stop (no_frontiers, goals given up) when the map has not grown for this long, however the robot moved; 0 = off
     potential_scale: float = num(3.0, 0.0, 1000000.0)  # explore.launch (code default 1e-3)
     gain_scale: float = num(1.0, 0.0, 1000000.0)
     min_frontier_size: float = num(0.75, 0.0, 1000.0)  # m (explore.launch)
@@ -303,6 +304,7 @@ class NbvConfig:
     keep_points: bool = True  # filter.py keeps its clustered points between rounds; False: each round sees only new detections
     idle_timeout_s: float = num(30.0, 0.0, 1000000.0)  # with no point left, wait this long (detectors sampling) before stopping
     no_progress_timeout_s: float = num(60.0, 0.0, 1000000.0)  # departure: blacklist the targets pursued this long with no map growth and no approach; 0 = off
+    no_growth_stop_s: float = num(600.0, 0.0, 1000000.0)  # departure: stop (no_frontiers, points given up) when the map has not grown for this long, however the robot moved; 0 = off
     initial_scan: bool = True
 
 

@@ -106,10 +106,22 @@ class ProgressWatch:
     robot time, :meth:`update` returns the nearest target pursued in that time, and the clock
     starts again: the method blacklists it. A robot that switches between goals it never reaches, or idles at goals whose unknown
     it cannot see, then runs out of goals and stops by its own rule (``no_frontiers``) instead of
-    running into the runner's stall rule (``stuck``). ``timeout_s`` 0 switches it off."""
+    running into the runner's stall rule (``stuck``). ``timeout_s`` 0 switches it off.
 
-    def __init__(self, timeout_s: float, min_gain_m2: float = 0.25, closer_m: float = 0.25, same_m: float = 0.3) -> None:
+    Nearing a goal is progress only for so long: a robot whose goals keep moving (detections that
+    come and go beside unknown cells no pose sees) comes nearer to one or another at every look
+    and never reaches any. When the map's free area has not grown by ``stale_fraction`` for
+    ``stale_s`` (:meth:`stale`), whatever the robot did, the method has seen no new space in that
+    time and stops by its own rule, its goals given up (the runner's stall rule on the method's own
+    map). ``stale_s`` 0 switches that off."""
+
+    def __init__(self, timeout_s: float, min_gain_m2: float = 0.25, closer_m: float = 0.25, same_m: float = 0.3,
+                 stale_s: float = 0.0, stale_fraction: float = 0.001) -> None:
         self.timeout_s = timeout_s
+        self.stale_s = stale_s
+        self.stale_fraction = stale_fraction
+        self.grown_at = 0.0  # robot time of the free area's last growth by stale_fraction
+        self.free_m2 = -math.inf
         self.min_gain_m2 = min_gain_m2
         self.closer_m = closer_m
         self.same_m = same_m
@@ -122,6 +134,8 @@ class ProgressWatch:
 
     def start(self, now: float, grid: OccupancyGrid) -> None:
         self.since = now
+        self.grown_at = now
+        self.free_m2 = _free_m2(grid)
         self.known_m2 = _known_m2(grid)
         self.best = []
         self.pursued = []
@@ -155,6 +169,17 @@ class ProgressWatch:
         self.pursued = [p for p in self.pursued if math.hypot(p[0] - out[0][0], p[1] - out[0][1]) >= self.same_m]
         return out
 
+    def stale(self, now: float, grid: OccupancyGrid) -> bool:
+        """True when the map's free area has not grown by ``stale_fraction`` of itself for
+        ``stale_s`` of robot time."""
+        if self.stale_s <= 0:
+            return False
+        free = _free_m2(grid)
+        if free > self.free_m2 * (1.0 + self.stale_fraction):
+            self.free_m2 = free
+            self.grown_at = now
+        return now - self.grown_at >= self.stale_s
+
     def _closer(self, pose: Pose, target: tuple[float, float]) -> bool:
         d = pose.dist(*target)
         kept = self.last is not None and math.hypot(target[0] - self.last[0], target[1] - self.last[1]) < self.same_m
@@ -169,6 +194,10 @@ class ProgressWatch:
                 return progress
         self.best.append((target[0], target[1], d))
         return False
+
+
+def _free_m2(grid: OccupancyGrid) -> float:
+    return float(np.count_nonzero(grid.free)) * grid.resolution * grid.resolution
 
 
 def _known_m2(grid: OccupancyGrid) -> float:

@@ -30,7 +30,8 @@ Departures, named options: a progress watch (``no_progress_timeout_s``,
 :class:`~vlmexplore.methods.base.ProgressWatch`) blacklists the goals pursued for that long while
 the map did not grow and the robot came no nearer to any of them: explore.cpp's progress timeout
 restarts whenever the goal changes, so a robot that swaps between two frontiers, each turning it
-round before it gets there, never blacklists either. The robot is sent to the frontier cell nearest the centroid when the
+round before it gets there, never blacklists either; and when the map has not grown for
+``no_growth_stop_s`` however the robot drove, it stops (its goals given up). The robot is sent to the frontier cell nearest the centroid when the
 centroid is off its frontier (:func:`aim_point`), and to the known free cell nearest that point
 which the planner can reach (:func:`~vlmexplore.nav.planner.plannable_field`). When the runner's
 stall rule ends an episode, a ``stuck`` event says what the method was doing
@@ -203,6 +204,7 @@ class _Plan:
     frontier: LiteFrontier | None = None
     frontiers: list[LiteFrontier] = field(default_factory=list)
     index: int = -1
+    stale: bool = False  # "done" because the map has not grown for no_growth_stop_s
 
 
 class ExploreLite:
@@ -221,7 +223,7 @@ class ExploreLite:
         self.switches = 0
         self.plans = 0
         self.stall = StallReport(self.name, cfg.limits.stall_s)
-        self.watch = ProgressWatch(self.p.no_progress_timeout_s)
+        self.watch = ProgressWatch(self.p.no_progress_timeout_s, stale_s=self.p.no_growth_stop_s)
         self.state = "starting"
         self.aim: tuple[float, float] | None = None
 
@@ -250,6 +252,8 @@ class ExploreLite:
 
     def make_plan(self, robot: Robot, rec: EpisodeRecorder) -> _Plan:
         self.plans += 1
+        if self.watch.stale(robot.now(), robot.occupancy()):
+            return _Plan("done", stale=True)
         for _ in range(10000):  # makePlan() recursion after a progress-timeout blacklisting
             grid, pose, frontiers = self._search(robot)
             if not frontiers:
@@ -301,7 +305,11 @@ class ExploreLite:
             if reason is not None:
                 return reason
             if plan.kind == "done":
-                rec.write(Stopped(method=self.name, reason="no frontier left" if not plan.frontiers else "all frontiers blacklisted",
+                if plan.stale:
+                    why_stop = f"the map did not grow for {self.p.no_growth_stop_s:g} s"
+                else:
+                    why_stop = "no frontier left" if not plan.frontiers else "all frontiers blacklisted"
+                rec.write(Stopped(method=self.name, reason=why_stop,
                                   detail={"blacklist": len(self.blacklist), "given_up": self.watch.given_up}))
                 return COMPLETE
             if plan.kind == "same":

@@ -31,7 +31,9 @@ dropped (the original has no stopping rule and would re-pick them forever), a pr
 targets pursued for that long while the map did not grow and the robot came no nearer to any of
 them (the assigner's switches can keep it from ever reaching one), and goals come from
 the planner's own costmap. It stops when no frontier point has passed the filter for
-``idle_timeout_s`` (the original's assigner idles for ever).
+``idle_timeout_s`` (the original's assigner idles for ever), or when its map has not grown for
+``no_growth_stop_s`` however it drove (points beside unknown cells no pose sees come and go, and
+the assigner switches between them for ever).
 """
 
 from __future__ import annotations
@@ -423,6 +425,7 @@ class _Round:
 
 _Switch = tuple[tuple[float, float], _Round, OccupancyGrid, Pose]  # a new target, its round, map and pose
 _GIVE_UP = "give_up"  # the reassign round blacklisted the current target: stop driving to it
+_STALE = "stale"  # the map has not grown for no_growth_stop_s: stop exploring
 
 
 class Nbv:
@@ -442,7 +445,7 @@ class Nbv:
         self.sampled_at = 0.0
         self.detected = {"opencv": 0, "global_rrt": 0, "local_rrt": 0}
         self.stall = StallReport(self.name, cfg.limits.stall_s)
-        self.watch = ProgressWatch(self.p.no_progress_timeout_s)
+        self.watch = ProgressWatch(self.p.no_progress_timeout_s, stale_s=self.p.no_growth_stop_s)
         self.state = "starting"
 
     def _detect(self, grid: OccupancyGrid, pose: Pose, now: float) -> np.ndarray:
@@ -528,6 +531,8 @@ class Nbv:
             grid = robot.occupancy()
             pose = robot.pose()
             now = robot.now()
+            if self.watch.stale(now, grid):
+                return self._stop_stale(rec, now)
             rnd = self._round(grid, pose, busy=False, now=now)
             if rnd.best < 0:
                 idle_since = now if idle_since is None else idle_since
@@ -550,6 +555,14 @@ class Nbv:
             if stopped is not None:
                 return stopped
 
+    def _stop_stale(self, rec: EpisodeRecorder, now: float) -> str:
+        """The map has not grown for ``no_growth_stop_s``: the points left are given up."""
+        rec.write(Stopped(method=self.name, reason=f"the map did not grow for {self.p.no_growth_stop_s:g} s",
+                          detail={"stale_s": now - self.watch.grown_at, "points_given_up": int(len(self.points)),
+                                  "blacklist": len(self.blacklist), "given_up": self.watch.given_up,
+                                  "detected": dict(self.detected)}))
+        return COMPLETE
+
     def _drive(
         self, robot: Robot, rec: EpisodeRecorder, stop: StopCheck, grid: OccupancyGrid, pose: Pose, rnd: _Round,
         target: tuple[float, float], why: str,
@@ -571,6 +584,9 @@ class Nbv:
             result = robot.navigate(goal[0], goal[1], None, monitor)
             if monitor.stopped is not None:
                 return why, monitor.stopped
+            if monitor.switch == _STALE:
+                self.assigned = None
+                return why, self._stop_stale(rec, robot.now())
             if isinstance(monitor.switch, str):  # _GIVE_UP
                 self.assigned = None
                 return "after_no_progress", None
@@ -591,9 +607,12 @@ class Nbv:
     def _reassign(self, robot: Robot, rec: EpisodeRecorder, current: tuple[float, float]) -> _Switch | str | None:
         """The assigner's round while the robot drives to ``current``: a winner at least
         ``switch_tolerance_m`` away from it replaces it (None: keep driving); ``_GIVE_UP`` when
-        the progress watch blacklisted ``current``."""
+        the progress watch blacklisted ``current``, ``_STALE`` when the map has not grown for
+        ``no_growth_stop_s``."""
         grid = robot.occupancy()
         pose = robot.pose()
+        if self.watch.stale(robot.now(), grid):
+            return _STALE
         if self._give_up(rec, robot, grid, pose, current):
             return _GIVE_UP
         rnd = self._round(grid, pose, busy=True, now=robot.now())
