@@ -176,3 +176,42 @@ def test_rrt_segment_walk_matches_numpy() -> None:
         ref = segment_check(grid, near, new)
     assert _same(fast, ref)
     assert set(fast[0].tolist()) == {-1, 0, 1}
+
+
+def test_rrt_information_gain_matches_numpy() -> None:
+    from vlmexplore.methods.nbv import information_gain
+
+    grid, _ = _explored(5)
+    rng = np.random.default_rng(4)
+    x0, y0 = grid.origin[0], grid.origin[1]
+    w, h = grid.width * grid.resolution, grid.height * grid.resolution
+    pts = np.column_stack([x0 + rng.uniform(-1.0, w + 1.0, 2000), y0 + rng.uniform(-1.0, h + 1.0, 2000)])
+    for radius in (0.5, 1.0):
+        fast = information_gain(grid, pts, radius)
+        with jit.numpy_only():
+            ref = information_gain(grid, pts, radius)
+        assert fast.tobytes() == ref.tobytes()
+        assert (fast > 0).any() and (fast == 0).any()
+
+
+def test_rrt_detectors_match_numpy() -> None:
+    from vlmexplore.methods.nbv import RrtDetector
+
+    data = np.zeros((200, 200), np.int8)  # 10 m square, free, its right quarter unknown, pillars
+    data[:, 150:] = -1
+    data[40:60, 40:60] = data[120:140, 90:110] = OCCUPIED
+    grid = OccupancyGrid(data, 0.05)
+    root = (2.0, 5.0)
+    bounds = (grid.origin[0], grid.origin[0] + grid.width * grid.resolution,
+              grid.origin[1], grid.origin[1] + grid.height * grid.resolution)
+
+    def detect() -> tuple[bytes, bytes]:
+        rng = np.random.default_rng(5)
+        glob, loc = RrtDetector(root, 15.0, local=False), RrtDetector(root, 1.0, local=True)
+        found = [d.run(grid, rng, 3000, bounds, root) for d in (glob, loc)]
+        return np.vstack(found).tobytes(), glob.nodes.tobytes()
+
+    fast = detect()
+    with jit.numpy_only():
+        ref = detect()
+    assert fast == ref and len(fast[1]) > 300 * 16  # enough nodes for k-d trees and a fresh tail

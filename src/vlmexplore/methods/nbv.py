@@ -65,10 +65,18 @@ RRT_CATCH_UP_S = 10.0  # the detectors sample at most this much robot time's wor
 
 def grid_to_image(grid: OccupancyGrid) -> np.ndarray:
     """getfrontier.py's image: occupied 0, free 255, unknown 205 (row 0 = grid row 0)."""
+    if grid.data.dtype == np.int8:
+        out: np.ndarray = _IMAGE_LUT[grid.data.view(np.uint8)]
+        return out
     img = np.full(grid.data.shape, 205, np.uint8)
     img[grid.data == OCCUPIED] = 0
     img[grid.data == FREE] = 255
     return img
+
+
+_IMAGE_LUT = np.full(256, 205, np.uint8)  # cell value (as uint8) -> getfrontier.py's pixel
+_IMAGE_LUT[np.uint8(OCCUPIED)] = 0
+_IMAGE_LUT[np.uint8(FREE)] = 255
 
 
 def opencv_frontier_points(
@@ -189,6 +197,30 @@ def _walk_segments(data: Any, ox: float, oy: float, res: float, near: Any, u: An
                 status[i] = 0
 
 
+def _warm_scan() -> tuple[Any, ...]:
+    return np.zeros((1, 2)), np.zeros((1, 2)), np.zeros((1, 2)), np.full(1, np.inf)
+
+
+@kernel(warm=_warm_scan)
+def _nearest_scan(q: Any, fresh: Any, best: Any, d_best: Any) -> None:
+    """:meth:`RrtDetector._nearest`'s search of the nodes not yet in a k-d tree (same
+    arithmetic): ``best[k]`` becomes the first nearest fresh node where it is nearer than
+    ``d_best[k]`` (squared)."""
+    for k in range(q.shape[0]):
+        jbest = 0
+        dmin = np.inf
+        for j in range(fresh.shape[0]):
+            dx = q[k, 0] - fresh[j, 0]
+            dy = q[k, 1] - fresh[j, 1]
+            d2 = dx * dx + dy * dy
+            if d2 < dmin:
+                dmin = d2
+                jbest = j
+        if dmin < d_best[k]:
+            best[k, 0] = fresh[jbest, 0]
+            best[k, 1] = fresh[jbest, 1]
+
+
 def steer(near: np.ndarray, target: np.ndarray, eta: float) -> np.ndarray:
     """rrt_exploration's ``Steer``: ``target`` when within ``eta`` of ``near``, else the point
     ``eta`` from ``near`` toward it."""
@@ -250,7 +282,10 @@ class RrtDetector:
             best[closer] = self._nodes[a + i[closer]]
             d_best[closer] = d[closer] ** 2
         fresh = self._nodes[self._indexed : self._n]
-        if len(fresh):
+        scan = _nearest_scan.compiled()
+        if len(fresh) and scan is not None:
+            scan(q, fresh, best, d_best)
+        elif len(fresh):
             d2 = ((q[:, None, :] - fresh[None, :, :]) ** 2).sum(axis=2)
             j = np.argmin(d2, axis=1)
             dj = d2[np.arange(len(q)), j]
@@ -291,6 +326,50 @@ class RrtDetector:
             self._add(end[status == 1])
             found.append(end[status == -1])
         return np.vstack(found) if found else np.zeros((0, 2))
+
+
+def information_gain(grid: OccupancyGrid, points_xy: np.ndarray, radius_m: float) -> np.ndarray:
+    """rrt_exploration's ``informationGain`` for each point: what
+    :func:`~vlmexplore.nav.gridops.unknown_area_at` gives (unknown m^2 whose cell centres lie within
+    ``radius_m`` of the point), one compiled pass over each point's window where numba runs."""
+    pts = np.ascontiguousarray(np.asarray(points_xy, dtype=float).reshape(-1, 2))
+    fn = _unknown_area.compiled()
+    if fn is None:
+        return unknown_area_at(grid, pts, radius_m)
+    out = np.zeros(len(pts))
+    fn(grid.data, float(grid.origin[0]), float(grid.origin[1]), float(grid.resolution), pts, float(radius_m), out)
+    return out
+
+
+def _warm_area() -> tuple[Any, ...]:
+    data = np.zeros((2, 2), np.int8)
+    data.setflags(write=False)
+    return data, 0.0, 0.0, 0.05, np.zeros((1, 2)), 0.1, np.zeros(1)
+
+
+@kernel(warm=_warm_area)
+def _unknown_area(data: Any, ox: float, oy: float, res: float, pts: Any, radius: float, out: Any) -> None:
+    """:func:`~vlmexplore.nav.gridops.unknown_area_at`'s count, cell by cell (same arithmetic)."""
+    h, w = data.shape
+    rr = int(math.ceil(radius / res)) + 1
+    r2 = radius * radius
+    for i in range(pts.shape[0]):
+        x = pts[i, 0]
+        y = pts[i, 1]
+        r0 = math.floor((y - oy) / res)
+        c0 = math.floor((x - ox) / res)
+        rs, re = max(0, r0 - rr), min(h, r0 + rr + 1)
+        cs, ce = max(0, c0 - rr), min(w, c0 + rr + 1)
+        n = 0
+        for r in range(rs, re):
+            dy = oy + (r + 0.5) * res - y
+            dy2 = dy * dy
+            for c in range(cs, ce):
+                if data[r, c] == UNKNOWN:
+                    dx = ox + (c + 0.5) * res - x
+                    if dy2 + dx * dx <= r2:
+                        n += 1
+        out[i] = float(n) * res * res
 
 
 def mean_shift(points: np.ndarray, bandwidth: float, max_iter: int = 300) -> np.ndarray:
@@ -336,7 +415,9 @@ def mean_shift(points: np.ndarray, bandwidth: float, max_iter: int = 300) -> np.
     for i in range(len(centres)):
         if not keep[i]:
             continue
-        d = np.linalg.norm(centres[i + 1 :] - centres[i], axis=1)
+        diff = centres[i + 1 :] - centres[i]
+        sq = diff * diff
+        d = np.sqrt(sq[:, 0] + sq[:, 1])  # np.linalg.norm(diff, axis=1), without its checks
         keep[i + 1 :][d < bandwidth] = False
     return centres[keep]
 
@@ -361,7 +442,7 @@ def filter_points(
             r, c = grid.world_to_cell(x, y)
             if not grid.in_bounds(r, c) or blocked[r, c]:
                 keep[i] = False
-    gains = unknown_area_at(grid, centres, info_radius * 0.5)
+    gains = information_gain(grid, centres, info_radius * 0.5)
     keep &= gains >= min_gain_m2
     return centres[keep]
 
@@ -383,9 +464,12 @@ def discount(grid: OccupancyGrid, assigned: tuple[float, float], centres: np.nda
     if not near_a.any():
         return out
     ux, uy = cx[near_a], cy[near_a]
-    for i, (x, y) in enumerate(centres):
-        shared = np.count_nonzero((ux - x) ** 2 + (uy - y) ** 2 <= radius * radius)
-        out[i] = max(0.0, out[i] - shared * res * res)
+    c = np.asarray(centres, dtype=float).reshape(-1, 2)
+    for s in range(0, len(c), 64):  # 64 centres at a time against every shared cell
+        x, y = c[s : s + 64, 0, None], c[s : s + 64, 1, None]
+        shared = np.count_nonzero((ux[None, :] - x) ** 2 + (uy[None, :] - y) ** 2 <= radius * radius, axis=1)
+        left = out[s : s + 64] - shared * res * res
+        out[s : s + 64] = np.where(left > 0.0, left, 0.0)  # max(0.0, left), as the original
     return out
 
 
@@ -479,7 +563,7 @@ class Nbv:
             d = np.min(np.hypot(centres[:, None, 0] - bl[None, :, 0], centres[:, None, 1] - bl[None, :, 1]), axis=1)
             centres = centres[d >= p.blacklist_radius_m]
         self.points = centres
-        raw = unknown_area_at(grid, centres, p.info_radius)
+        raw = information_gain(grid, centres, p.info_radius)
         gains = raw
         if p.discount and self.assigned is not None and len(centres):
             gains = discount(grid, self.assigned, centres, raw, p.info_radius)
