@@ -285,3 +285,12 @@ def test_a_robot_that_nears_goal_after_goal_without_the_map_growing_stops_by_its
     stops = [x for x in lines if x.get("event") == "stop"]
     assert stops and stops[0]["reason"] == "the map did not grow for 600 s" and stops[0]["stale_s"] >= 600.0
     assert 600.0 <= robot.now() < 620.0 and robot.driven_m > 100.0
+
+
+def test_the_detector_image_is_getfrontiers() -> None:
+    from vlmexplore.methods.nbv import grid_to_image
+
+    d = np.random.default_rng(1).choice(np.array([-1, 0, 100, 50], np.int8), size=(40, 30))
+    img = grid_to_image(OccupancyGrid(d, RES))
+    assert img.dtype == np.uint8 and img.shape == d.shape
+    assert (img == np.where(d == 100, 0, np.where(d == 0, 255, 205))).all()

@@ -66,7 +66,7 @@ RRT_CATCH_UP_S = 10.0  # the detectors sample at most this much robot time's wor
 def grid_to_image(grid: OccupancyGrid) -> np.ndarray:
     """getfrontier.py's image: occupied 0, free 255, unknown 205 (row 0 = grid row 0)."""
     if grid.data.dtype == np.int8:
-        out: np.ndarray = _IMAGE_LUT[grid.data.view(np.uint8)]
+        out: np.ndarray = cv2.LUT(grid.data.view(np.uint8), _IMAGE_LUT)
         return out
     img = np.full(grid.data.shape, 205, np.uint8)
     img[grid.data == OCCUPIED] = 0
