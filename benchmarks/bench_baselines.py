@@ -1,6 +1,6 @@
 """explore_lite and nbv on a fixed set of 40 generated buildings: do the baselines hold up?
 
-    python benchmarks/bench_baselines.py [--methods explore_lite,nbv] [--jobs 2] [--only N]
+    python benchmarks/bench_baselines.py [--methods explore_lite,nbv] [--jobs 2] [--only N] [--fresh N:SEED]
                                          [--set KEY=VALUE ...] [--out runs/bench_baselines]
 
 The 40 buildings mix the three generator styles (apartment, office, large) and sides of 10-35 m;
@@ -9,6 +9,8 @@ baselines used to stop early; the other 29 are drawn once from a fixed seed, so 
 changes between runs. Each episode runs through ``vlmexplore.runner.episode.run_episode`` (the
 code of ``vlmexplore explore``) with the ``default`` preset. Printed per method: the median final
 coverage, how many episodes end below 95 %, and the terminations; then the episodes below 95 %.
+``--fresh N:SEED`` runs N fresh buildings (``benchmarks/fresh.py``) instead, which no rule was
+tuned on; the table counts the episodes with a bump (the robot touching the true building).
 Writes ``table.csv`` in the output folder.
 """
 
@@ -25,6 +27,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from fresh import parse_fresh
 
 # (world, episode seed): the baselines' earlier failures first
 KNOWN = [
@@ -70,6 +74,7 @@ def run_one(args: tuple[str, int, str, str, list[str]]) -> dict[str, Any]:
         "world": world, "seed": seed, "method": method, "coverage": float(res["coverage"]),
         "distance_m": float(res["distance_m"]), "termination": res["termination"],
         "decisions": res.get("decisions", ""), "wall_s": time.perf_counter() - t0, "folder": str(out),
+        "bumps": int(res.get("collisions") or 0),
     }
 
 
@@ -80,16 +85,21 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--only", type=int, default=40, help="run the first N worlds of the list")
     ap.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
     ap.add_argument("--out", default="runs/bench_baselines")
+    ap.add_argument("--fresh", default="", metavar="N:SEED",
+                    help="N fresh generated buildings drawn from SEED (benchmarks/fresh.py), episode seed 0, "
+                         "instead of the fixed 40")
     a = ap.parse_args(argv)
     methods = [m for m in a.methods.split(",") if m]
-    tasks = [(w, s, m, a.out, a.overrides) for m in methods for w, s in worlds()[: a.only]]
+    chosen = [(w, 0) for w in parse_fresh("fresh:" + a.fresh)] if a.fresh else worlds()[: a.only]
+    tasks = [(w, s, m, a.out, a.overrides) for m in methods for w, s in chosen]
     t0 = time.perf_counter()
     rows: list[dict[str, Any]] = []
     with ProcessPoolExecutor(max_workers=max(1, a.jobs)) as pool:
         for row in pool.map(run_one, tasks):
             rows.append(row)
             print(f"{row['method']:13s} {row['world']:34s} s{row['seed']} {100 * row['coverage']:5.1f}% "
-                  f"{row['distance_m']:6.1f} m {row['termination']:13s} {row['wall_s']:5.1f} s", flush=True)
+                  f"{row['distance_m']:6.1f} m {row['termination']:13s} {row['wall_s']:5.1f} s "
+                  f"{row['bumps']:4d} bumps", flush=True)
     wall = time.perf_counter() - t0
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -98,15 +108,15 @@ def main(argv: list[str] | None = None) -> int:
         wr.writeheader()
         wr.writerows(rows)
     print(f"\n{len(rows)} episodes in {wall / 60:.1f} min ({a.jobs} workers)\n")
-    print("| method | median coverage | below 95 % | min coverage | terminations |")
-    print("|---|---|---|---|---|")
+    print("| method | median coverage | below 95 % | min coverage | terminations | episodes with a bump |")
+    print("|---|---|---|---|---|---|")
     for m in methods:
         mine = [r for r in rows if r["method"] == m]
         cov = [r["coverage"] for r in mine]
         term = collections.Counter(r["termination"] for r in mine)
         terms = ", ".join(f"{k} {v}" for k, v in sorted(term.items()))
         print(f"| {m} | {100 * statistics.median(cov):.1f} % | {sum(c < 0.95 for c in cov)}/{len(cov)} "
-              f"| {100 * min(cov):.1f} % | {terms} |")
+              f"| {100 * min(cov):.1f} % | {terms} | {sum(r['bumps'] > 0 for r in mine)}/{len(mine)} |")
     low = [r for r in rows if r["coverage"] < 0.95]
     if low:
         print("\nbelow 95 %:")

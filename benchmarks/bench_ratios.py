@@ -42,7 +42,6 @@ import argparse
 import json
 import math
 import os
-import random
 import statistics
 import subprocess
 import sys
@@ -51,6 +50,8 @@ import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
+
+from fresh import parse_fresh
 
 SELECTORS = ("nearest", "gain", "random")
 GENERATED = (
@@ -86,29 +87,16 @@ SET20 = (
 GENERATED_SETS = {"set5": GENERATED, "set20": SET20}
 
 
-def fresh_worlds(n: int, seed: int) -> list[str]:
-    """``fresh:N:SEED``: N furnished generated buildings drawn from SEED (the three styles in turn,
-    sides of 10 to 35 m, building seeds from 100000 x SEED on): a set no rule was tuned on."""
-    rng = random.Random(seed)
-    styles = ("apartment", "office", "large")
-    return [f"generated:{styles[i % 3]}:{100000 * seed + i}:{rng.randint(10, 35)}x{rng.randint(10, 35)}"
-            for i in range(n)]
-
-
 def generated_worlds(spec: str) -> list[str]:
     """``--generated``: a comma list of generated specs (``office:3101:20x16`` or
     ``generated:office:3101:20x16``), set names (``set5``, ``set20``) and fresh draws
-    (``fresh:N:SEED``, see :func:`fresh_worlds`)."""
+    (``fresh:N:SEED``, see ``benchmarks/fresh.py``)."""
     out: list[str] = []
     for item in (s.strip() for s in spec.split(",")):
         if not item:
             continue
         if item.startswith("fresh:"):
-            try:
-                _, n, seed = item.split(":")
-                out += fresh_worlds(int(n), int(seed))
-            except ValueError:
-                raise SystemExit(f"--generated {item}: give fresh:N:SEED, e.g. fresh:60:7") from None
+            out += parse_fresh(item)
         elif item in GENERATED_SETS:
             out += GENERATED_SETS[item]
         else:
