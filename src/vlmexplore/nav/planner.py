@@ -35,6 +35,7 @@ from vlmexplore.core.config import Config
 from vlmexplore.core.grid import OCCUPIED, OccupancyGrid
 from vlmexplore.core.ports import Pose
 from vlmexplore.nav.costmap import Costmap
+from vlmexplore.nav.dijkstra import UnitSearch
 from vlmexplore.nav.gridops import clear_around, known_window, robot_cell
 
 MARGIN_M = 1.5  # plans search the known part of the map and this margin when the window fails
@@ -341,7 +342,8 @@ def _unit_lengths(passable: np.ndarray, start: tuple[int, int], ends: list[tuple
     """8-connected shortest path lengths (cells; diagonal sqrt(2)) from ``start`` over ``passable``
     to each of ``ends`` (all reachable), by libtcod's Dijkstra, as an array with the ends' lengths
     (inf elsewhere) and the ends searched; None when the window is too large for whole-number
-    costs. Ends are searched in order of their octile distance from the start (a lower bound of
+    costs. With numba the search is :class:`vlmexplore.nav.dijkstra.UnitSearch` (the same
+    lengths, faster). Ends are searched in order of their octile distance from the start (a lower bound of
     their length); before each, ``until(lengths so far, its octile distance)`` (cells) may end
     the search."""
     n = int(np.count_nonzero(passable))
@@ -350,8 +352,16 @@ def _unit_lengths(passable: np.ndarray, start: tuple[int, int], ends: list[tuple
     if not fits:
         return None
     diag, card = fits[0]
-    pf = unit_pathfinder(passable, diag, card, len(set(ends)))
-    pf.add_root(start)
+    compiled = UnitSearch.open(passable, start, diag, card)
+    if compiled is not None:
+        length: Callable[[tuple[int, int]], int] = compiled.length
+    else:
+        pf = unit_pathfinder(passable, diag, card, len(set(ends)))
+        pf.add_root(start)
+
+        def length(e: tuple[int, int]) -> int:
+            pf.resolve(e)
+            return int(pf.distance[e])
 
     def octile(e: tuple[int, int]) -> int:  # whole-number units, as the search counts
         dr, dc = abs(e[0] - start[0]), abs(e[1] - start[1])
@@ -363,8 +373,7 @@ def _unit_lengths(passable: np.ndarray, start: tuple[int, int], ends: list[tuple
     for e in sorted(dict.fromkeys(ends), key=octile):
         if until is not None and reached and until(reached, octile(e) / card):
             break
-        pf.resolve(e)
-        reached[e] = float(pf.distance[e]) / card
+        reached[e] = float(length(e)) / card
     for (r, c), v in reached.items():
         out[r, c] = v
     return out, list(reached)
