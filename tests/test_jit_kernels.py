@@ -16,6 +16,7 @@ from vlmexplore.core.grid import OCCUPIED, OccupancyGrid
 from vlmexplore.core.ports import Pose
 from vlmexplore.nav.costmap import Costmap
 from vlmexplore.nav.navigator import _segment_traversable
+from vlmexplore.sim import kernels
 from vlmexplore.sim.robot import SimRobot
 from vlmexplore.util import jit
 from vlmexplore.worlds.catalogue import load_world
@@ -72,6 +73,8 @@ def test_sensing_kernels_match_numpy(world_name: str, noise: float, fov: float) 
     # The scans did reach walls and map something (the comparison is not between empty results).
     assert any(len(step[1]) for step in fast[:-1])  # type: ignore[index,arg-type]
     assert fast[-1][2].sum() > 0  # type: ignore[index]
+    # without noise the scan ran as one kernel that calls the others (compiled, not the NumPy code)
+    assert not jit.enabled() or kernels.cast_beams.compiled() is not None
 
 
 def test_renders_match_numpy() -> None:

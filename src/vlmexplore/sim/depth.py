@@ -80,6 +80,11 @@ class DepthScanner:
         self.sin_t = np.sin(self.table.angles)
         self._cols = np.arange(self.table.length, dtype=np.int32)
         self.dist_cells = geom.distance_m / np.float32(self.res)
+        self._neg_x = self.cos_t < 0
+        self._neg_y = self.sin_t < 0
+        # walk entries that can lie within the mapper's reach: entry j is entered at a distance
+        # of at least j / sqrt(2) (a 4-connected walk), so none past sqrt(2) x the reach
+        self._map_k = min(self.table.length, int(math.ceil(float(self.map_reach_cells.max()) * math.sqrt(2.0))) + 3)
 
     def cast(self, x: float, y: float, yaw: float, rng: np.random.Generator | None = None) -> Scan:
         res = self.res
@@ -94,6 +99,17 @@ class DepthScanner:
         # value (to the nearest blocked cell) are open and need no test.
         h, w = self.dist_cells.shape
         j0 = int(self.dist_cells[r0, c0]) - 1 if 0 <= r0 < h and 0 <= c0 < w else 0
+        noisy = self.noise_std > 0 and rng is not None
+        fused = None if noisy else kernels.cast_beams.compiled()
+        if fused is not None:
+            ca, sa = np.cos(angles), np.sin(angles)
+            pd = self.padded
+            ranges, end_xy, hit_idx, miss_idx = fused(
+                pd.blocked, pd.hp, pd.wp, pd.pad, self.flat_off, self.table.t_enter, self.table.side, self._neg_x,
+                self._neg_y, dirs, int(base), max(0, min(j0, self.table.length - 1)), px, py, px - (c0 + 0.5),
+                py - (r0 + 0.5), ca, sa, float(x), float(y), res, self.reach_m, self.range_min,
+                self.map_range_m + 1e-9, self.map_reach_cells, self._map_k)
+            return Scan(angles, ranges, (x, y), end_xy, hit_idx, miss_idx)
         first = first_blocked(self.padded.blocked, self.flat_off, dirs, base, start=j0)
         first = np.where(first < 0, self.table.length - 1, first)  # cannot happen: the padding is blocked
         rows = np.arange(dirs.size)
@@ -109,7 +125,6 @@ class DepthScanner:
         t_cells = face_distance(self.padded, px, py, ca, sa, hr, hc, side, self.cos_t[dirs] < 0, self.sin_t[dirs] < 0, t_table)
         ranges = t_cells * res
         has_return = ranges <= self.reach_m + 1e-9
-        noisy = self.noise_std > 0 and rng is not None
         if noisy:
             assert rng is not None
             ranges = ranges + rng.normal(0.0, self.noise_std, size=ranges.shape)
@@ -119,9 +134,7 @@ class DepthScanner:
         # The cells each beam crossed (misses) and its end cell (hit), within the mapper's range:
         # walks are read only as far as the farthest end (the mapper's range, not the camera's).
         map_ret = has_return & (ranges <= self.map_range_m + 1e-9)
-        # Walk entries that can lie within the mapper's reach: entry j is entered at a distance of
-        # at least j / sqrt(2) (a 4-connected walk), so none past sqrt(2) x the reach.
-        k = min(self.table.length, int(math.ceil(float(self.map_reach_cells.max()) * math.sqrt(2.0))) + 3)
+        k = self._map_k
         if noisy:
             r_centre = ranges / res + ((px - (c0 + 0.5)) * ca + (py - (r0 + 0.5)) * sa)
             lim = np.where(map_ret, r_centre, self.map_reach_cells)[:, None]

@@ -168,3 +168,65 @@ def entries_within(t_enter: Any, dirs: Any, beams: Any, reach: Any, k: int, cap:
                 n += 1
         out[i] = min(n, cap[beams[i]])
     return out
+
+
+@kernel
+def cast_beams(blocked: Any, hp: int, wp: int, pad: int, flat_off: Any, t_enter: Any, side_of: Any, neg_x: Any,
+               neg_y: Any, dirs: Any, base: int, start: int, px: float, py: float, ox: float, oy: float, ca: Any,
+               sa: Any, x: float, y: float, res: float, reach_m: Any, range_min: float, map_lim: float,
+               map_reach: Any, k: int) -> Any:
+    """A noiseless depth scan from its beams' directions on: ``DepthScanner.cast`` after the
+    angles (the same kernels and the same float operations, in one call). ``ox``, ``oy``: the
+    sensor's offset from its cell's centre (cells); ``map_lim``: the mapper's range plus 1e-9.
+    Returns the ranges (inf: no return), the end points, the hit and the crossed cells."""
+    n = dirs.shape[0]
+    length = flat_off.shape[1]
+    first = first_blocked(blocked, flat_off, dirs, base, start)
+    t_table = np.empty(n, dtype=np.float64)
+    side = np.empty(n, dtype=np.int8)
+    hr = np.empty(n, dtype=np.int64)
+    hc = np.empty(n, dtype=np.int64)
+    nx = np.empty(n, dtype=np.bool_)
+    ny = np.empty(n, dtype=np.bool_)
+    for i in range(n):
+        if first[i] < 0:
+            first[i] = length - 1  # cannot happen: the padding is blocked
+        row = dirs[i]
+        f = first[i]
+        side[i] = side_of[row, f]
+        hit = flat_off[row, f] + base
+        hr[i] = hit // wp - pad
+        hc[i] = hit % wp - pad
+        nx[i] = neg_x[row]
+        ny[i] = neg_y[row]
+        t_table[i] = np.float64(t_enter[row, f]) - (ox * ca[i] + oy * sa[i])
+    t_cells = face_distance(blocked, hp, wp, pad, px, py, ca, sa, hr, hc, side, nx, ny, t_table)
+    ranges = np.empty(n, dtype=np.float64)
+    map_ret = np.empty(n, dtype=np.bool_)
+    end_xy = np.empty((n, 2), dtype=np.float64)
+    n_open = 0
+    for i in range(n):
+        r = t_cells[i] * res
+        ret = r <= reach_m[i] + 1e-9 and r >= range_min
+        ranges[i] = r if ret else np.inf
+        map_ret[i] = ret and r <= map_lim
+        if not map_ret[i]:
+            n_open += 1
+        d = r if ret else reach_m[i]
+        end_xy[i, 0] = x + d * ca[i]
+        end_xy[i, 1] = y + d * sa[i]
+    end = first.copy()
+    if n_open:
+        beams = np.empty(n_open, dtype=np.int64)
+        reach = np.empty(n_open, dtype=map_reach.dtype)
+        j = 0
+        for i in range(n):
+            if not map_ret[i]:
+                beams[j] = i
+                reach[j] = map_reach[i]
+                j += 1
+        got = entries_within(t_enter, dirs, beams, reach, k, first)
+        for j in range(n_open):
+            end[beams[j]] = got[j]
+    miss, hits = scan_cells(flat_off, dirs, end, base, map_ret)
+    return ranges, end_xy, hits, miss

@@ -2,7 +2,8 @@
 
 A module writes its hot loop as a plain Python function in the subset numba compiles and marks
 it with :func:`kernel`; the call site asks ``k.compiled()`` and runs the NumPy code when that is
-None. numba compiles a kernel on first use and caches the machine code in ``__pycache__`` beside
+None. A kernel may call the other kernels of its module by name (compiled, they call each
+other's machine code). numba compiles a kernel on first use and caches the machine code in ``__pycache__`` beside
 the module (or in the user's cache folder when that is not writable), so later processes load it
 in milliseconds.
 
@@ -15,6 +16,7 @@ its NumPy twin, so results are bit for bit the same (``tests/test_jit_kernels.py
 from __future__ import annotations
 
 import os
+import types
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from typing import Any
@@ -77,13 +79,33 @@ class Kernel:
         if self._compiled is None and not self._failed:
             numba = _STATE["numba"]
             try:
+                fn = self._calling_compiled()
                 try:
-                    self._compiled = numba.njit(cache=True, nogil=True)(self.py_func)
+                    self._compiled = numba.njit(cache=True, nogil=True)(fn)
                 except RuntimeError:  # no cache locator (read-only install): compile in each process
-                    self._compiled = numba.njit(nogil=True)(self.py_func)
+                    self._compiled = numba.njit(nogil=True)(fn)
             except Exception:  # noqa: BLE001 - this kernel cannot compile here: keep the NumPy code
                 self._failed = True
         return self._compiled
+
+    def _calling_compiled(self) -> Callable[..., Any]:
+        """``py_func``, where a kernel that it calls (a global of its module) is the compiled one.
+
+        A kernel may call the kernels defined above it in its own module (numba's cache keys on
+        the module's file, so an edit of either recompiles both)."""
+        fn = self.py_func
+        called = {name: k for name in fn.__code__.co_names
+                  if isinstance(k := fn.__globals__.get(name), Kernel) and k is not self}
+        if not called:
+            return fn
+        scope = dict(fn.__globals__)
+        for name, k in called.items():
+            scope[name] = k.compiled()
+            if scope[name] is None:
+                raise RuntimeError(f"kernel {name} did not compile")
+        out = types.FunctionType(fn.__code__, scope, fn.__name__, fn.__defaults__, fn.__closure__)
+        out.__qualname__ = fn.__qualname__
+        return out
 
 
 def kernel(fn: Callable[..., Any] | None = None, *,
