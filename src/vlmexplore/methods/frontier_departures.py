@@ -31,9 +31,9 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from vlmexplore.core.config import Config
-from vlmexplore.core.frontiers import sight_box, visible_unknown_area
 from vlmexplore.core.grid import FREE, OCCUPIED, OccupancyGrid
 from vlmexplore.core.ports import Frontier, Pose, Robot
+from vlmexplore.methods.frontier_areas import SightMemo
 from vlmexplore.nav.gridops import TiledInflation
 from vlmexplore.nav.planner import Planner
 from vlmexplore.runner.events import FinalSweep, SweepNotWorth, SweepUnreachable
@@ -84,6 +84,8 @@ class Departures:
         # the unknown area each goal can reveal, per map snapshot: (grid, its inflated walls, areas)
         self._areas: tuple[OccupancyGrid | None, TiledInflation | None, dict[tuple[float, float], float]] = \
             (None, None, {})
+        # the same estimates across snapshots, while the map around a goal is unchanged
+        self._sight = SightMemo(cfg.frontier.new_area_range_m, cfg.nav.goal_snap_m, cfg.sim.robot_radius_m)
 
     def fork(self, find: FindFrontiers, planner: Callable[[Robot], Planner]) -> Departures:
         """The rules of a forked loop (the look-ahead): its own search, planner and count; the
@@ -104,9 +106,7 @@ class Departures:
         assert walls is not None
         key = area_key(goal)
         if key not in areas:
-            reach = self.cfg.nav.goal_snap_m
-            ready = walls.ready(*sight_box(grid, goal, fcfg.new_area_range_m, reach_m=reach))
-            areas[key] = visible_unknown_area(grid, ready, goal, fcfg.new_area_range_m, reach_m=reach)
+            areas[key] = self._sight.area(grid, walls, goal)
             if count and areas[key] < fcfg.min_new_area_m2:
                 self.skipped_small += 1
         return float(areas[key])
