@@ -140,3 +140,30 @@ def test_distance_to_nearest_point_admits_a_frontier_whose_goal_is_far():
     assert all(f.distance_m <= 3.0 for f in by_near)
     with pytest.raises(ValueError):
         filter_frontiers(raw, x, y, distance_to="middle")
+
+
+def _key(found):
+    return [(f.goal, f.centroid, f.size, f.points.tobytes()) for f in found]
+
+
+def test_a_read_only_snapshot_is_searched_once_an_editable_map_every_time(monkeypatch):
+    import vlmexplore.core.frontiers as frontiers
+
+    data = np.full((60, 80), -1, np.int8)
+    data[10:50, 10:40] = 0
+    frozen = data.copy()
+    frozen.setflags(write=False)
+    snap = OccupancyGrid(frozen, 0.05)
+    searched = []
+    real = frontiers._detect
+    monkeypatch.setattr(frontiers, "_detect", lambda *a: searched.append(1) or real(*a))
+    first = _key(detect_frontiers(snap, 20))
+    again = _key(detect_frontiers(snap, 20))
+    assert len(searched) == 1 and first == again and first
+    assert _key(detect_frontiers(snap, 5)) == _key(real(snap, 5, True, False)) and len(searched) == 2  # other parameters
+    editable = OccupancyGrid(data, 0.05)
+    assert _key(detect_frontiers(editable, 20)) == first
+    data[10:50, 40:60] = 0  # the map grows: its frontiers move
+    moved = _key(detect_frontiers(editable, 20))
+    assert len(searched) == 4 and moved != first
+    assert moved == _key(detect_frontiers(OccupancyGrid(data.copy(), 0.05), 20))

@@ -51,7 +51,27 @@ def detect_frontiers(grid: OccupancyGrid, min_contour_points: int = 20, snap: bo
 
     ``drop_zero_area``: drop contours whose moment area is zero, as the paper's code does (its
     midpoint function returns nothing for them); that is every one-cell-thick frontier line.
-    Otherwise their midpoint is the mean of the points."""
+    Otherwise their midpoint is the mean of the points.
+
+    A read-only map snapshot (the robot's map, asked about several times per snapshot: the
+    candidates, the final sweep, the decision points) gets the same answer again without a search."""
+    key = (grid.resolution, tuple(grid.origin), min_contour_points, snap, drop_zero_area)
+    if not grid.data.flags.writeable:
+        for g, k, kept in _DETECTED:
+            if g is grid and k == key:
+                return list(kept)
+    out = _detect(grid, min_contour_points, snap, drop_zero_area)
+    if not grid.data.flags.writeable:
+        _DETECTED.insert(0, (grid, key, out))
+        del _DETECTED[KEEP_DETECTED:]
+    return list(out)
+
+
+KEEP_DETECTED = 2  # read-only snapshots whose frontiers are kept (the grids are held: no id is reused)
+_DETECTED: list[tuple[OccupancyGrid, tuple[Any, ...], list[RawFrontier]]] = []
+
+
+def _detect(grid: OccupancyGrid, min_contour_points: int, snap: bool, drop_zero_area: bool) -> list[RawFrontier]:
     mask = frontier_mask(grid)
     if not mask.any():
         return []
@@ -71,6 +91,7 @@ def detect_frontiers(grid: OccupancyGrid, min_contour_points: int = 20, snap: bo
             ccol, crow = float(pts[:, 0].mean()), float(pts[:, 1].mean())
         rc = np.stack([pts[:, 1], pts[:, 0]], axis=1)
         world_pts = grid.cells_to_world(rc)
+        world_pts.setflags(write=False)  # shared by the answers kept for a snapshot
         cx, cy = grid.cell_to_world(crow, ccol)
         if snap:
             k = int(np.argmin((world_pts[:, 0] - cx) ** 2 + (world_pts[:, 1] - cy) ** 2))
