@@ -11,7 +11,7 @@ apart, no motion can jump over a wall, whatever its thickness, direction or the 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 
 from vlmexplore.core.ports import Pose
 from vlmexplore.sim.geometry import Geometry
@@ -50,32 +50,28 @@ class Kinematics:
             return 0.0, 0.0
         return max(-self.max_v, min(self.max_v, v)), max(-self.max_w, min(self.max_w, w))
 
-    def free(self, x: float, y: float) -> bool:
-        c = int(math.floor((x - self._ox) * self._inv_res))
-        r = int(math.floor((y - self._oy) * self._inv_res))
-        if 0 <= r < self._h and 0 <= c < self._w:
-            return bool(self._clr[r, c] >= self._rad)
-        return False
-
-    def samples(self, pose: Pose, v: float, w: float, duration: float) -> Iterator[tuple[float, float, float, float]]:
-        """(t, x, y, yaw) along the arc, spaced at most ``step_m`` / ``step_rad``; ends at ``duration``."""
-        n = max(1, math.ceil(max(abs(v) * duration / self.step_m, abs(w) * duration / self.step_rad) - 1e-9))
-        dt = duration / n
-        for i in range(1, n + 1):
-            t = dt * i
-            x, y, yaw = arc_pose(pose.x, pose.y, pose.yaw, v, w, t)
-            yield t, x, y, yaw
-
     def integrate(self, pose: Pose, v: float, w: float, duration: float,
                   on_sample: Callable[[float, float, float, float], None] | None = None) -> tuple[Pose, bool]:
-        """Move from ``pose``; returns (final pose, collided). ``on_sample`` sees each free sample."""
+        """Move from ``pose``; returns (final pose, collided). ``on_sample`` sees each free sample:
+        (t, x, y, yaw) along the arc, spaced at most ``step_m`` / ``step_rad``, the last at
+        ``duration``; a sample whose cell is nearer than the robot radius to a wall (or off the
+        map) stops the motion."""
         v, w = self.clip(v, w)
         if duration <= 0 or (v == 0.0 and w == 0.0):
             return pose, False
         last = pose
-        for t, x, y, yaw in self.samples(pose, v, w, duration):
-            if v != 0.0 and not self.free(x, y):
-                return last, True
+        n = max(1, math.ceil(max(abs(v) * duration / self.step_m, abs(w) * duration / self.step_rad) - 1e-9))
+        dt = duration / n
+        x0, y0, yaw0 = pose.x, pose.y, pose.yaw
+        clr, h, w_cells, ox, oy, inv, rad = self._clr, self._h, self._w, self._ox, self._oy, self._inv_res, self._rad
+        for i in range(1, n + 1):
+            t = dt * i
+            x, y, yaw = arc_pose(x0, y0, yaw0, v, w, t)
+            if v != 0.0:
+                c = int(math.floor((x - ox) * inv))
+                r = int(math.floor((y - oy) * inv))
+                if not (0 <= r < h and 0 <= c < w_cells and clr[r, c] >= rad):
+                    return last, True
             last = Pose(x, y, wrap_angle(yaw))
             if on_sample is not None:
                 on_sample(t, last.x, last.y, last.yaw)
