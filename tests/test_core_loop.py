@@ -686,3 +686,20 @@ def test_backtracking_over_the_graph_arrives_with_the_yaw_of_its_last_edge(tmp_p
     at_s = r.decisions[1]  # B from S, after the backtrack and a full scan
     assert pt(at_s["pose"][:2]) == S
     assert abs(math.cos(at_s["pose"][2]) - (-1.0 if via_graph else 1.0)) < 1e-6
+
+
+def test_the_contexts_trajectory_is_the_driven_path_converted_piece_by_piece() -> None:
+    loop = FrontierLoop(Config(), selector=None, rng=np.random.default_rng(0))  # type: ignore[arg-type]
+    assert loop._trajectory_array().shape == (0, 2)
+    rng = np.random.default_rng(1)
+    given = []
+    for n in (1, 5, 0, 40):
+        loop.trajectory.extend((float(x), float(y)) for x, y in rng.normal(size=(n, 2)))
+        got = loop._trajectory_array()
+        assert np.array_equal(got, np.asarray(loop.trajectory, dtype=float).reshape(-1, 2))
+        given.append(got)
+    given[-1][:] = 0.0  # a selector that writes to its copy changes nothing kept
+    fork = loop.fork(selector=None)  # type: ignore[arg-type]
+    fork.trajectory.append((9.0, 9.0))
+    assert np.array_equal(fork._trajectory_array(), np.asarray(fork.trajectory, dtype=float))
+    assert np.array_equal(loop._trajectory_array(), np.asarray(loop.trajectory, dtype=float))

@@ -130,6 +130,7 @@ class FrontierLoop:
         self.dps = DecisionPointList()
         self.history: list[DecisionRecord] = []
         self.trajectory: list[tuple[float, float]] = []  # the driven path, a point every few cm
+        self._trajectory_xy = np.empty((0, 2))  # its first points as an array (never written in place)
         self.vertices: list[tuple[float, float]] = []  # scan positions, in order (the code's graph)
         self.all_frontiers: list[RawFrontier] = []  # every frontier the last search detected on its map
         self._last_scan: tuple[float, float] | None = None
@@ -332,7 +333,7 @@ class FrontierLoop:
 
         return DecisionContext(
             step=step, pose=pose, grid=grid, frontiers=cands,
-            trajectory=np.asarray(self.trajectory, dtype=float).reshape(-1, 2),
+            trajectory=self._trajectory_array(),
             scan_points=list(rec.scan_points), decision_points=list(self.dps.points),
             blacklist=list(self.blacklist.points), history=list(self.history), rng=self.rng,
             robot_radius_m=self.cfg.sim.robot_radius_m, capture=capture, path_distances=lengths,
@@ -340,6 +341,16 @@ class FrontierLoop:
             all_frontiers=[Frontier(-1, r.goal, r.centroid, r.points, r.size, pose.dist(*r.goal))
                            for r in self.all_frontiers],
         )
+
+    def _trajectory_array(self) -> np.ndarray:
+        """The driven path as an (N, 2) array of its own; only the points added since the last
+        call are converted (the path only grows)."""
+        done = self._trajectory_xy
+        n = done.shape[0]
+        if len(self.trajectory) > n:
+            done = np.concatenate([done, np.asarray(self.trajectory[n:], dtype=float).reshape(-1, 2)])
+            self._trajectory_xy = done
+        return done.copy()
 
     def act(self, robot: Robot, rec: EpisodeRecorder, stop: StopCheck, p: Pose, grid: OccupancyGrid,
             cands: list[Frontier], index: int, n: int, kind: str) -> None:
