@@ -22,6 +22,13 @@ from vlmexplore.util.jit import kernel
 UNREACHED = np.iinfo(np.int32).max  # the length of a goal no path reaches (libtcod's own value)
 
 
+@kernel
+def octile(dr: int, dc: int, diag: int, card: int) -> int:
+    """The length of a free 8-connected walk of ``dr`` rows and ``dc`` columns (no path is shorter)."""
+    lo = min(dr, dc)
+    return card * (max(dr, dc) - lo) + diag * lo
+
+
 def _warm() -> tuple[Any, ...]:
     return (np.ones((3, 3), np.bool_), np.full(9, UNREACHED, np.int64), np.zeros(9, np.bool_),
             np.zeros(4, np.int64), 1, 8, 3, 2, True)
@@ -47,11 +54,7 @@ def settle(passable: Any, dist: Any, closed: Any, heap: Any, size: int, goal: in
             if closed[cell]:
                 continue
             r = cell // w
-            c = cell - r * w
-            a = abs(r - gr)
-            b = abs(c - gc)
-            lo = min(a, b)
-            heap[m] = (dist[cell] + card * (max(a, b) - lo) + diag * lo) * n + cell
+            heap[m] = (dist[cell] + octile(abs(r - gr), abs(cell - r * w - gc), diag, card)) * n + cell
             m += 1
         size = m
         heap[:size].sort()  # a sorted array is a heap
@@ -78,11 +81,8 @@ def settle(passable: Any, dist: Any, closed: Any, heap: Any, size: int, goal: in
             continue
         r = cell // w
         c = cell - r * w
-        a = abs(r - gr)
-        b = abs(c - gc)
-        lo = min(a, b)
         d = dist[cell]
-        if f > d + card * (max(a, b) - lo) + diag * lo:
+        if f > d + octile(abs(r - gr), abs(c - gc), diag, card):
             continue  # stale: the cell was reached more cheaply since
         closed[cell] = True
         for dr in range(-1, 2):
@@ -104,10 +104,7 @@ def settle(passable: Any, dist: Any, closed: Any, heap: Any, size: int, goal: in
                     grown = np.empty(2 * heap.shape[0], np.int64)
                     grown[:size] = heap[:size]
                     heap = grown
-                a = abs(rr - gr)
-                b = abs(cc - gc)
-                lo = min(a, b)
-                key = (nd + card * (max(a, b) - lo) + diag * lo) * n + nb
+                key = (nd + octile(abs(rr - gr), abs(cc - gc), diag, card)) * n + nb
                 j = size
                 size += 1
                 while j > 0:
