@@ -214,3 +214,16 @@ def test_a_kept_search_that_stopped_early_does_not_answer_for_goals_it_left() ->
     cm.searches.clear()
     fresh = Planner(cm).path_lengths(start, goals, 0.1)
     assert later == fresh and all(not math.isnan(v) for v in later)
+
+
+def test_path_lengths_without_whole_number_weights_fall_back_to_mcp(monkeypatch: pytest.MonkeyPatch) -> None:
+    from vlmexplore.nav import planner as planner_mod
+
+    g, cm, goals, start = _cluttered(7)
+    exact = Planner(cm).path_lengths(start, goals, 0.1)
+    cm.searches.clear()
+    monkeypatch.setattr(planner_mod, "SQRT2_CONVERGENTS", ())  # no weights fit: MCP on the uniform costs
+    fallback = Planner(cm).path_lengths(start, goals, 0.1)
+    assert sum(math.isfinite(v) for v in exact) >= 3
+    for a, b in zip(exact, fallback, strict=True):
+        assert (math.isinf(a) and math.isinf(b)) or abs(a - b) <= 1e-7 * max(1.0, a)

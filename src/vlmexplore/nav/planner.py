@@ -116,9 +116,13 @@ class Planner:
         return found
 
     def _cost_in(self, win: tuple[int, int, int, int], start: tuple[int, int], uniform: bool) -> np.ndarray:
-        """The per-cell cost over the window (uniform: 1 on passable cells), with the escape zone."""
+        """The per-cell cost over the window (uniform: 1 on passable cells), with the escape zone;
+        a uniform search from a traversable start gets the passable cells alone (bool: no float
+        array is made for a search that counts in whole numbers)."""
         r0, r1, c0, c1 = win
         cost = self.cm.cost[r0:r1, c0:c1]
+        if uniform and self.cm.traversable[start]:
+            return np.isfinite(cost)
         if uniform:
             cost = np.where(np.isfinite(cost), 1.0, np.inf)
         if not self.cm.traversable[start]:
@@ -144,7 +148,7 @@ class Planner:
         """The ends in the window that the start's 8-connected component of passable cells holds
         (exactly those a search of the window can reach)."""
         r0, r1, c0, c1 = win
-        passable = np.isfinite(cost)
+        passable = cost if cost.dtype == np.bool_ else np.isfinite(cost)
         sr, sc = start[0] - r0, start[1] - c0
         if not passable[sr, sc]:
             return []
@@ -173,11 +177,14 @@ class Planner:
             if until is not None:
                 def local_until(reached: dict[tuple[int, int], float], bound: float) -> bool:
                     return until({(r + r0, c + c0): v for (r, c), v in reached.items()}, bound)
-            got = _unit_lengths(np.isfinite(cost), (start[0] - r0, start[1] - c0), [(r - r0, c - c0) for r, c in ends],
+            passable = cost if cost.dtype == np.bool_ else np.isfinite(cost)
+            got = _unit_lengths(passable, (start[0] - r0, start[1] - c0), [(r - r0, c - c0) for r, c in ends],
                                 until=local_until)
             if got is not None:
                 costs, reached = got
                 return _Search(None, costs, (r0, c0), frozenset((r + r0, c + c0) for r, c in reached) | unreachable)
+        if cost.dtype == np.bool_:
+            cost = np.where(cost, 1.0, np.inf)
         mcp = MCP_Geometric(cost, fully_connected=True)
         local_ends = [(r - r0, c - c0) for r, c in ends]
         costs, _ = mcp.find_costs([(start[0] - r0, start[1] - c0)], local_ends, find_all_ends=True)
