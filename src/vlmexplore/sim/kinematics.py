@@ -51,9 +51,9 @@ class Kinematics:
         return max(-self.max_v, min(self.max_v, v)), max(-self.max_w, min(self.max_w, w))
 
     def integrate(self, pose: Pose, v: float, w: float, duration: float,
-                  on_sample: Callable[[float, float, float, float], None] | None = None) -> tuple[Pose, bool]:
+                  on_sample: Callable[[float, Pose], None] | None = None) -> tuple[Pose, bool]:
         """Move from ``pose``; returns (final pose, collided). ``on_sample`` sees each free sample:
-        (t, x, y, yaw) along the arc, spaced at most ``step_m`` / ``step_rad``, the last at
+        (t, pose) along the arc, spaced at most ``step_m`` / ``step_rad``, the last at
         ``duration``; a sample whose cell is nearer than the robot radius to a wall (or off the
         map) stops the motion."""
         v, w = self.clip(v, w)
@@ -74,5 +74,5 @@ class Kinematics:
                     return last, True
             last = Pose(x, y, wrap_angle(yaw))
             if on_sample is not None:
-                on_sample(t, last.x, last.y, last.yaw)
+                on_sample(t, last)
         return last, False

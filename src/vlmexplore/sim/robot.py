@@ -188,12 +188,13 @@ class SimRobot:
     def _row(self, force: bool = False, next_step_m: float = 0.0) -> None:
         """Log the pose when forced, or when the next sample would leave a gap over the spacing."""
         p = self._pose
-        row = (self._t, p.x, p.y, p.yaw)
-        if self._traj and self._traj[-1][1:] == row[1:]:
-            return
+        if self._traj:
+            last = self._traj[-1]
+            if last[1] == p.x and last[2] == p.y and last[3] == p.yaw:
+                return
         gap = self._odo - self._last_row_odo
         if force or gap + next_step_m > self.cfg.sim.trajectory_log_every_m + 1e-9:
-            self._traj.append(row)
+            self._traj.append((self._t, p.x, p.y, p.yaw))
             self._last_row_odo = self._odo
 
     def _move(self, v: float, w: float, duration: float) -> bool:
@@ -202,13 +203,14 @@ class SimRobot:
         sc = self.cfg.sim
         prev = [self._pose.x, self._pose.y, self._pose.yaw]
 
-        def on_sample(t: float, x: float, y: float, yaw: float) -> None:
+        def on_sample(t: float, pose: Pose) -> None:
+            x, y, yaw = pose.x, pose.y, pose.yaw
             d = math.hypot(x - prev[0], y - prev[1])
             dth = abs(wrap_angle(yaw - prev[2]))
             if self._odo + d - self._last_row_odo > sc.trajectory_log_every_m + 1e-9:
                 self._row(force=True)  # log the pose before this step so no gap exceeds the spacing
             prev[0], prev[1], prev[2] = x, y, yaw
-            self._pose = Pose(x, y, yaw)
+            self._pose = pose
             self._t = t0 + t
             self._odo += d
             self._since_sense_m += d

@@ -3,9 +3,9 @@
 A module writes its hot loop as a plain Python function in the subset numba compiles and marks
 it with :func:`kernel`; the call site asks ``k.compiled()`` and runs the NumPy code when that is
 None. A kernel may call the other kernels of its module by name (compiled, they call each
-other's machine code). numba compiles a kernel on first use and caches the machine code in ``__pycache__`` beside
-the module (or in the user's cache folder when that is not writable), so later processes load it
-in milliseconds.
+other's machine code). numba compiles a kernel on first use and caches the machine code in
+``__pycache__`` beside the module (or in the user's cache folder when that is not writable), so
+later processes load it in milliseconds.
 
 The NumPy code runs instead when numba is not installed or cannot compile here, when the
 environment variable ``VLMEXPLORE_JIT`` is ``0``, or inside :func:`numpy_only` (tests compare the
