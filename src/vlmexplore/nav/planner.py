@@ -35,6 +35,7 @@ from vlmexplore.core.config import Config
 from vlmexplore.core.grid import OCCUPIED, OccupancyGrid
 from vlmexplore.core.ports import Pose
 from vlmexplore.nav.costmap import Costmap
+from vlmexplore.nav.dijkstra import UnitSearch
 from vlmexplore.nav.gridops import clear_around, known_window, robot_cell
 
 MARGIN_M = 1.5  # plans search the known part of the map and this margin when the window fails
@@ -115,9 +116,13 @@ class Planner:
         return found
 
     def _cost_in(self, win: tuple[int, int, int, int], start: tuple[int, int], uniform: bool) -> np.ndarray:
-        """The per-cell cost over the window (uniform: 1 on passable cells), with the escape zone."""
+        """The per-cell cost over the window (uniform: 1 on passable cells), with the escape zone;
+        a uniform search from a traversable start gets the passable cells alone (bool: no float
+        array is made for a search that counts in whole numbers)."""
         r0, r1, c0, c1 = win
         cost = self.cm.cost[r0:r1, c0:c1]
+        if uniform and self.cm.traversable[start]:
+            return np.isfinite(cost)
         if uniform:
             cost = np.where(np.isfinite(cost), 1.0, np.inf)
         if not self.cm.traversable[start]:
@@ -143,7 +148,7 @@ class Planner:
         """The ends in the window that the start's 8-connected component of passable cells holds
         (exactly those a search of the window can reach)."""
         r0, r1, c0, c1 = win
-        passable = np.isfinite(cost)
+        passable = cost if cost.dtype == np.bool_ else np.isfinite(cost)
         sr, sc = start[0] - r0, start[1] - c0
         if not passable[sr, sc]:
             return []
@@ -172,11 +177,14 @@ class Planner:
             if until is not None:
                 def local_until(reached: dict[tuple[int, int], float], bound: float) -> bool:
                     return until({(r + r0, c + c0): v for (r, c), v in reached.items()}, bound)
-            got = _unit_lengths(np.isfinite(cost), (start[0] - r0, start[1] - c0), [(r - r0, c - c0) for r, c in ends],
+            passable = cost if cost.dtype == np.bool_ else np.isfinite(cost)
+            got = _unit_lengths(passable, (start[0] - r0, start[1] - c0), [(r - r0, c - c0) for r, c in ends],
                                 until=local_until)
             if got is not None:
                 costs, reached = got
                 return _Search(None, costs, (r0, c0), frozenset((r + r0, c + c0) for r, c in reached) | unreachable)
+        if cost.dtype == np.bool_:
+            cost = np.where(cost, 1.0, np.inf)
         mcp = MCP_Geometric(cost, fully_connected=True)
         local_ends = [(r - r0, c - c0) for r, c in ends]
         costs, _ = mcp.find_costs([(start[0] - r0, start[1] - c0)], local_ends, find_all_ends=True)
@@ -341,7 +349,8 @@ def _unit_lengths(passable: np.ndarray, start: tuple[int, int], ends: list[tuple
     """8-connected shortest path lengths (cells; diagonal sqrt(2)) from ``start`` over ``passable``
     to each of ``ends`` (all reachable), by libtcod's Dijkstra, as an array with the ends' lengths
     (inf elsewhere) and the ends searched; None when the window is too large for whole-number
-    costs. Ends are searched in order of their octile distance from the start (a lower bound of
+    costs. With numba the search is :class:`vlmexplore.nav.dijkstra.UnitSearch` (the same
+    lengths, faster). Ends are searched in order of their octile distance from the start (a lower bound of
     their length); before each, ``until(lengths so far, its octile distance)`` (cells) may end
     the search."""
     n = int(np.count_nonzero(passable))
@@ -350,8 +359,16 @@ def _unit_lengths(passable: np.ndarray, start: tuple[int, int], ends: list[tuple
     if not fits:
         return None
     diag, card = fits[0]
-    pf = unit_pathfinder(passable, diag, card, len(set(ends)))
-    pf.add_root(start)
+    compiled = UnitSearch.open(passable, start, diag, card)
+    if compiled is not None:
+        length: Callable[[tuple[int, int]], int] = compiled.length
+    else:
+        pf = unit_pathfinder(passable, diag, card, len(set(ends)))
+        pf.add_root(start)
+
+        def length(e: tuple[int, int]) -> int:
+            pf.resolve(e)
+            return int(pf.distance[e])
 
     def octile(e: tuple[int, int]) -> int:  # whole-number units, as the search counts
         dr, dc = abs(e[0] - start[0]), abs(e[1] - start[1])
@@ -363,8 +380,7 @@ def _unit_lengths(passable: np.ndarray, start: tuple[int, int], ends: list[tuple
     for e in sorted(dict.fromkeys(ends), key=octile):
         if until is not None and reached and until(reached, octile(e) / card):
             break
-        pf.resolve(e)
-        reached[e] = float(pf.distance[e]) / card
+        reached[e] = float(length(e)) / card
     for (r, c), v in reached.items():
         out[r, c] = v
     return out, list(reached)
