@@ -130,3 +130,26 @@ def test_explore_logs_progress_lines_to_a_non_terminal(tmp_path: Path, capsys: p
     capsys.readouterr()
     assert main(["explore", "--world", "tb3_sandbox", "--out", str(tmp_path / "q"), "--quiet"]) == 0
     assert "progress:" not in capsys.readouterr().err
+
+
+def test_stuck_with_nothing_left_to_see_is_explored_and_only_in_simulation() -> None:
+    from vlmexplore.runner.terminations import EXPLORED, FINISHED, judged_termination
+
+    assert judged_termination("stuck", 0.999, 0.995) == EXPLORED
+    assert judged_termination("stuck", 0.99, 0.995) == "stuck"  # space left: a failure
+    assert judged_termination("stuck", 1.0, 0.0) == "stuck"  # off
+    assert judged_termination("no_frontiers", 1.0, 0.995) == "no_frontiers"  # only stuck is judged
+    assert EXPLORED in FINISHED and "stuck" not in FINISHED
+
+
+def test_an_nbv_episode_that_idles_at_full_coverage_ends_explored(tmp_path: Path) -> None:
+    # with its own stop rules off, nbv idles on this office once it has seen it all, until the
+    # stall rule ends the episode: `explored`, and `stuck` with the judgement off
+    from vlmexplore.runner.episode import EpisodeSpec, run_episode
+
+    off = ["nbv.no_progress_timeout_s=0", "nbv.no_growth_stop_s=0", "limits.stall_s=200"]
+    res = run_episode(EpisodeSpec(world="generated:office:3:12x10", method="nbv", overrides=off), tmp_path / "a")
+    assert res["coverage"] >= 0.995 and res["termination"] == "explored"
+    strict = run_episode(EpisodeSpec(world="generated:office:3:12x10", method="nbv",
+                                     overrides=[*off, "limits.explored_coverage=0"]), tmp_path / "b")
+    assert strict["termination"] == "stuck" and strict["coverage"] == res["coverage"]

@@ -175,7 +175,7 @@ class NavConfig:
     """Global planner and path follower (move_base stand-in)."""
 
     inflation_m: float = num(0.05, 0.0, 2.0)  # extra clearance added to the robot radius when planning (one 5 cm cell) ...
-    inflation_cost: float = num(1e9, 0.0, 1e9, zero_ok=True)  # ... lethal (1e9), or a cell nearer costs this much more and only the radius is lethal (e.g. 10: openings the robot barely fits are passed)
+    inflation_cost: float = num(10.0, 0.0, 1e9, zero_ok=True)  # ... where a plan can: a cell nearer costs this much more; only the radius is lethal (1e9: the margin is lethal too)
     allow_unknown: bool = True  # plan through unknown cells (move_base default)
     goal_tolerance_m: float = num(0.25, 0.01, 10.0)
     goal_snap_m: float = num(0.5, 0.0, 10.0)  # a goal on a blocked cell moves to the nearest traversable cell within this
@@ -197,6 +197,7 @@ class LimitsConfig:
     max_wall_time_s: float = num(1800.0, 1.0, 1000000.0)
     max_decisions: int = num(2000, 1, 10000000)
     stall_s: float = num(900.0, 0.0, 100000000.0)  # "stuck" when coverage grew by less than 0.1% in this much robot time; 0 = off
+    explored_coverage: float = num(0.995, 0.0, 1.0, zero_ok=True)  # simulation: a "stuck" episode that saw this share of the navigable area ends "explored" (0 = off)
     max_iterations: int = num(5000, 1, 100000000)
 
 

@@ -139,6 +139,21 @@ def _waypoints_within(path: list[tuple[float, float]], idx: int, x: float, y: fl
     return out
 
 
+def _uphill(cm: Costmap, x: float, y: float) -> float | None:
+    """The heading of steepest growth of the map's clearance at (x, y) when the robot's centre
+    stands on a cell the costmap forbids (None when it stands on a traversable cell, or no way up)."""
+    g = cm.grid
+    r, c = g.world_to_cell(x, y)
+    if not (1 <= r < g.height - 1 and 1 <= c < g.width - 1) or cm.traversable[r, c]:
+        return None
+    clr = cm.clearance
+    dy = float(clr[r + 1, c]) - float(clr[r - 1, c])
+    dx = float(clr[r, c + 1]) - float(clr[r, c - 1])
+    if dx == 0.0 and dy == 0.0:
+        return None
+    return math.atan2(dy, dx)
+
+
 def _occupied_near(grid: Any, x: float, y: float, within_m: float) -> bool:
     r, c = grid.world_to_cell(x, y)
     k = max(1, int(math.ceil(within_m / grid.resolution)))
@@ -148,6 +163,7 @@ def _occupied_near(grid: Any, x: float, y: float, within_m: float) -> bool:
 
 MAX_BUMPS_PER_GOAL = 30
 TIGHT_SPEED = 0.5  # share of the speed in the inflated margin
+MAX_ESCAPE_STEPS = 60  # control steps per goal spent climbing out of forbidden cells (about 0.8 m)
 NEAR_CHECK_M = 0.65  # beyond the lookahead, the stretch of path checked at every map change
 
 
@@ -187,6 +203,8 @@ class Navigator:
         win_t, win_x, win_y = base.now(), p.x, p.y
         collisions = 0
         bumps_total = 0
+        escapes = 0
+        need_replan_after_escape = False
         replans = 0
         tol = cfg.goal_tolerance_m
         look = cfg.lookahead_m
@@ -204,7 +222,24 @@ class Navigator:
             dgoal = math.hypot(gx - p.x, gy - p.y)
             if dgoal <= tol:
                 break
-            need_replan = collisions > 0
+            if escapes < MAX_ESCAPE_STEPS:
+                away = _uphill(planner.cm, p.x, p.y)
+                if away is not None:
+                    # Where the map forbids the robot's centre (it drifted off a tight path, or
+                    # the map grew around it): step up the map's clearance, away from the
+                    # obstacles it knows, until it stands on a traversable cell again.
+                    escapes += 1
+                    need_replan_after_escape = True
+                    err = wrap_angle(away - p.yaw)
+                    if abs(err) > 0.1:
+                        base.drive(0.0, max(-self.wmax, min(self.wmax, err / self.dt)), self.dt)
+                    elif not base.drive(0.5 * self.vmax, 0.0, self.dt):
+                        bumps_total += 1
+                        if bumps_total > MAX_BUMPS_PER_GOAL:
+                            return result(False, "blocked")
+                    continue
+            need_replan = collisions > 0 or need_replan_after_escape
+            need_replan_after_escape = False
             v = base.map_version()
             if v != near_version:
                 # a new map: the next metre of the path is checked at once (a sensor that turns

@@ -42,7 +42,7 @@ from vlmexplore.runner.outdir import clear_episode
 from vlmexplore.runner.progress import Display, Progress, auto_progress
 from vlmexplore.runner.record import SELECTOR_KINDS, EpisodeRecorder, vlm_fields
 from vlmexplore.runner.registry import METHODS, SELECTORS
-from vlmexplore.runner.terminations import ERROR, INTERRUPTED
+from vlmexplore.runner.terminations import ERROR, INTERRUPTED, judged_termination
 from vlmexplore.runner.writer import EpisodeWriter
 from vlmexplore.util import jit, signals
 from vlmexplore.util.suggest import unknown_name
@@ -154,10 +154,11 @@ def run_episode(
     finally:
         display.close()
     rec.extra["cpu_time_s"] = res.cpu_s
+    termination = judged_termination(res.termination, robot.coverage(), cfg.limits.explored_coverage)
     if res.termination == INTERRUPTED and signals.received_name():
         rec.extra["interrupted_by"] = signals.received_name()  # SIGINT (Ctrl-C), SIGTERM or SIGHUP
     with signals.deferred():  # a signal now waits until the folder is whole
-        return write_outputs(writer, spec, cfg, world, robot, rec, start, res.termination, res.wall_s, res.error,
+        return write_outputs(writer, spec, cfg, world, robot, rec, start, termination, res.wall_s, res.error,
                              selector_name)
 
 

@@ -13,6 +13,7 @@ MAX_DISTANCE = "max_distance"
 MAX_TIME = "max_time"
 MAX_DECISIONS = "max_decisions"
 STUCK = "stuck"
+EXPLORED = "explored"
 VLM_ERROR = "vlm_error"
 REJECTED = "rejected"
 INTERRUPTED = "interrupted"
@@ -31,6 +32,9 @@ MEANINGS: dict[str, str] = {
     MAX_DECISIONS: "the method made limits.max_decisions decisions",
     STUCK: "no progress: coverage (on ROS: the known free area) did not grow within limits.stall_s of "
     "robot time, or the method gave up (repeated navigation failures with frontiers left)",
+    EXPLORED: "simulation only: an episode that would end stuck had seen at least limits.explored_coverage of "
+    "the navigable area: nothing was left to see, though the method had not stopped on its own (it kept "
+    "driving to goals that reveal nothing)",
     VLM_ERROR: "the VLM failed and the run was asked to stop on a VLM error (--vlm-on-error stop)",
     REJECTED: "ROS only: move_base rejected every goal sent, so the robot never moved",
     INTERRUPTED: "Ctrl-C (or ROS shutting down); everything done so far is kept",
@@ -40,7 +44,14 @@ MEANINGS: dict[str, str] = {
 TERMINATIONS: tuple[str, ...] = tuple(MEANINGS)
 
 # The episode ended on its own (or at a limit): the run succeeded even if coverage is low.
-FINISHED = frozenset({COMPLETE, FRONTIERS_LEFT, NO_FRONTIERS, MAX_DISTANCE, MAX_TIME, MAX_DECISIONS})
+FINISHED = frozenset({COMPLETE, FRONTIERS_LEFT, NO_FRONTIERS, EXPLORED, MAX_DISTANCE, MAX_TIME, MAX_DECISIONS})
+
+
+def judged_termination(termination: str, coverage: float, explored_coverage: float) -> str:
+    """In simulation, where coverage is known: ``stuck`` with nothing left to see is ``explored``."""
+    if termination == STUCK and explored_coverage > 0 and coverage >= explored_coverage:
+        return EXPLORED
+    return termination
 
 
 def method_termination(termination: str, method: str) -> str:
