@@ -1,10 +1,10 @@
 """A move_base-like global costmap: obstacles inflated by the robot radius, unknown allowed.
 
-The cells whose centre lies within the robot radius plus ``inflation_m`` of an obstacle (the
-inflated zone) are lethal by default. With a finite ``inflation_cost`` only the robot's own radius
-is lethal, as in costmap_2d's inflation layer: the zone stays passable at that extra cost per
-cell, so a plan keeps the margin wherever it can and still passes an opening the robot's body fits
-through. ``comfortable`` marks the cells outside the inflated zone (the follower cuts corners only
+The cells whose centre lies within the robot radius plus ``inflation_m`` of an obstacle form the
+inflated zone. With a finite ``inflation_cost`` (``nav.inflation_cost``) only the robot's own
+radius is lethal, as in costmap_2d's inflation layer: the zone stays passable at that extra cost
+per cell, so a plan keeps the margin wherever it can and still passes an opening the robot's body
+fits through; with ``LETHAL_ZONE_COST`` (``build``'s default) the zone is lethal. ``comfortable`` marks the cells outside the inflated zone (the follower cuts corners only
 across them).
 
 Building one is cheap when a costmap of a nearly identical map was built just before (the usual
