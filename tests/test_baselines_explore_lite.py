@@ -194,22 +194,25 @@ def test_a_centroid_on_its_frontier_is_kept() -> None:
     assert aim_point(g, f) == f.centroid
 
 
-def test_goals_come_from_the_planners_own_costmap() -> None:
-    # a 0.45 m gap: wide enough for the robot's 0.18 m radius, too narrow for the planner's 0.23 m
+@pytest.mark.parametrize("zone_cost", ["10", "1e9"])
+def test_goals_come_from_the_planners_own_costmap(zone_cost: str) -> None:
+    # a 0.45 m gap: wide enough for the robot's 0.18 m radius; a planner that kept 0.23 m as
+    # lethal (nav.inflation_cost 1e9) would not pass it, one that only prices the margin does
     d = np.zeros((60, 100), np.int8)
     d[:, 50:52] = 100
     d[26:35, 50:52] = 0
     g = grid(d)
-    cfg = make_config("default")
+    cfg = make_config("default", overrides=[f"nav.inflation_cost={zone_cost}"])
     pose = Pose(*g.cell_to_world(30, 20), 0.0)
     thin = traversable(g, cfg.sim.robot_radius_m)
-    assert thin[30, 51]  # the robot's own radius would pass ...
+    assert thin[30, 51]  # the robot's own radius passes
     field = plannable_field(g, pose, cfg)
-    assert np.isfinite(field[30, 20]) and not np.isfinite(field[30, 80])  # ... the planner does not
+    passes = zone_cost == "10"
+    assert np.isfinite(field[30, 20]) and bool(np.isfinite(field[30, 80])) is passes
     goal = reachable_goal(g, field, g.cell_to_world(30, 80))
-    assert goal is not None and goal[0] < g.cell_to_world(30, 50)[0]
-    cm = Costmap.build(g, cfg.sim.robot_radius_m, cfg.nav.inflation_m, cfg.nav.allow_unknown, cfg.nav.cost_near_wall)
-    assert Planner(cm).plan((pose.x, pose.y), g.world_to_cell(*goal)) is not None
+    assert goal is not None and (goal[0] > g.cell_to_world(30, 52)[0]) is passes
+    cm = Costmap.for_nav(g, cfg.sim.robot_radius_m, cfg.nav)
+    assert Planner(cm).plan((pose.x, pose.y), cm.nearest_traversable(*goal, 0.1)) is not None  # the planner agrees
 
 
 def test_stall_report_says_why_an_episode_ended_stuck(tmp_path: Path) -> None:
@@ -277,3 +280,30 @@ def test_a_goal_that_moves_a_little_at_every_plan_is_given_up(tmp_path: Path) ->
     reason, lines = run(0, 600)
     stops = [x for x in lines if x.get("event") == "stop"]
     assert reason == "complete" and stops and stops[0]["reason"] == "the map did not grow for 600 s"
+
+
+@pytest.mark.parametrize("retries", [0, 2])
+def test_goals_blacklisted_by_the_timeout_get_another_chance_once_the_map_grew(tmp_path: Path, retries: int) -> None:
+    cfg = make_config("default", overrides=[f"explore_lite.timeout_retries={retries}"])
+    el = ExploreLite(cfg, np.random.default_rng(0))
+    rec = EpisodeRecorder(out_dir=tmp_path)
+    rec.open()
+    el._add_blacklist(rec, (1.0, 1.0), "progress_timeout")
+    el._add_blacklist(rec, (2.0, 2.0), "aborted:no_path")
+    g = open_room_with_unknown_right()
+    retried = el._retry_timeouts(rec, g)
+    if retries == 0:
+        rec.close()
+        assert not retried and el.blacklist == [(1.0, 1.0), (2.0, 2.0)]  # the original: the episode ends
+        return
+    assert retried
+    assert el.blacklist == [(2.0, 2.0)]  # a failed drive stays blacklisted
+    el._add_blacklist(rec, (1.0, 1.0), "progress_timeout")
+    assert not el._retry_timeouts(rec, g)  # the map has not grown since: no second chance
+    grown = OccupancyGrid(g.data.copy(), g.resolution, g.origin)
+    grown.data[grown.data == -1] = 0
+    assert el._retry_timeouts(rec, grown) and el.retries_left == 0
+    el._add_blacklist(rec, (1.0, 1.0), "progress_timeout")
+    more = OccupancyGrid(np.zeros((grown.data.shape[0] + 2, grown.data.shape[1]), np.int8), g.resolution, g.origin)
+    assert not el._retry_timeouts(rec, more)  # all retries spent
+    rec.close()

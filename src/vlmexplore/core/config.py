@@ -270,6 +270,7 @@ class ExploreLiteConfig:
     progress_timeout: float = num(30.0, 0.1, 100000.0)  # s
     no_progress_timeout_s: float = num(60.0, 0.0, 1000000.0)  # departure: blacklist the goals pursued this long with no map growth and no approach; 0 = off
     no_growth_stop_s: float = num(600.0, 0.0, 1000000.0)  # departure: stop (no_frontiers, goals given up) when the map has not grown for this long, however the robot moved; 0 = off
+    timeout_retries: int = num(2, 0, 1000, zero_ok=True)  # departure: when every frontier is blacklisted, the progress timeout's goals get another chance this many times (if the map grew since); 0 = the original's stop
     potential_scale: float = num(3.0, 0.0, 1000000.0)  # explore.launch (code default 1e-3)
     gain_scale: float = num(1.0, 0.0, 1000000.0)
     min_frontier_size: float = num(0.75, 0.0, 1000.0)  # m (explore.launch)

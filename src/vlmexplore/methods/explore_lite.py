@@ -31,7 +31,9 @@ Departures, named options: a progress watch (``no_progress_timeout_s``,
 the map did not grow and the robot came no nearer to any of them: explore.cpp's progress timeout
 restarts whenever the goal changes, so a robot that swaps between two frontiers, each turning it
 round before it gets there, never blacklists either; and when the map has not grown for
-``no_growth_stop_s`` however the robot drove, it stops (its goals given up). The robot is sent to the frontier cell nearest the centroid when the
+``no_growth_stop_s`` however the robot drove, it stops (its goals given up); when every frontier
+is blacklisted, the goals only the progress timeout blacklisted get another chance
+(``timeout_retries``, once the map has grown since the last retry). The robot is sent to the frontier cell nearest the centroid when the
 centroid is off its frontier (:func:`aim_point`), and to the known free cell nearest that point
 which the planner can reach (:func:`~vlmexplore.nav.planner.plannable_field`). When the runner's
 stall rule ends an episode, a ``stuck`` event says what the method was doing
@@ -216,6 +218,9 @@ class ExploreLite:
         self.cfg = cfg
         self.p = cfg.explore_lite
         self.blacklist: list[tuple[float, float]] = []
+        self.blacklist_why: list[str] = []
+        self.retries_left = self.p.timeout_retries
+        self.known_at_retry = -1
         self.prev_goal: tuple[float, float] | None = None
         self.prev_distance = 0.0
         self.last_progress = 0.0
@@ -261,6 +266,8 @@ class ExploreLite:
             tol = self.p.blacklist_tolerance_cells * grid.resolution
             idx = next((i for i, f in enumerate(frontiers) if not on_blacklist(f.centroid, self.blacklist, tol)), -1)
             if idx < 0:
+                if self._retry_timeouts(rec, grid):
+                    continue
                 return _Plan("done", frontiers=frontiers)
             f = frontiers[idx]
             target = f.centroid
@@ -285,7 +292,27 @@ class ExploreLite:
 
     def _add_blacklist(self, rec: EpisodeRecorder, point: tuple[float, float], why: str) -> None:
         self.blacklist.append(point)
+        self.blacklist_why.append(why)
         record_blacklist(rec, self.name, point, why)
+
+    def _retry_timeouts(self, rec: EpisodeRecorder, grid: OccupancyGrid) -> bool:
+        """With every frontier blacklisted: give the goals that only the progress timeout
+        blacklisted one more chance (``timeout_retries`` times an episode, and only when the map
+        has grown since the last time), since the timeout blacklists a goal the robot was still
+        driving to (a slow passage, a long detour). True when some were taken off the blacklist."""
+        known = int(np.count_nonzero(grid.data != -1))
+        timed = [i for i, why in enumerate(self.blacklist_why) if why == "progress_timeout"]
+        if self.retries_left <= 0 or not timed or known <= self.known_at_retry:
+            return False
+        self.retries_left -= 1
+        self.known_at_retry = known
+        keep = [i for i in range(len(self.blacklist)) if i not in set(timed)]
+        self.blacklist = [self.blacklist[i] for i in keep]
+        self.blacklist_why = [self.blacklist_why[i] for i in keep]
+        self.prev_goal = None  # the retried goals get a fresh timeout from their next plan
+        rec.write(Stopped(method=self.name, reason="retry", detail={"unblacklisted": len(timed),
+                                                                    "retries_left": self.retries_left}))
+        return True
 
     # -- the node ------------------------------------------------------------------------
     def _run(self, robot: Robot, rec: EpisodeRecorder, stop: StopCheck) -> str:
