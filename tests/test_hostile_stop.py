@@ -96,11 +96,11 @@ def _limited(limit: int) -> object:
 
 @pytest.mark.parametrize(
     ("limit", "failing"),
-    [(1_000, "config.yaml"), (12_000, "decisions.jsonl"), (60_000, "trajectory.csv"), (125_000, "map.png")],
+    [(1_000, "config.yaml"), (12_000, "decisions.jsonl"), (60_000, "trajectory.csv"), (142_500, "map.png")],
 )
 def test_a_full_disk_is_one_line_naming_the_file(tmp_path: Path, limit: int, failing: str) -> None:
-    """Each limit lets the files before ``failing`` through (office: config.yaml 4 kB, decisions 22 kB,
-    trajectory 117 kB, map.png 133 kB)."""
+    """Each limit lets the files before ``failing`` through (office: config.yaml 5 kB, decisions 22 kB,
+    trajectory 140 kB, map.png 145 kB)."""
     out = tmp_path / "ep"
     proc = subprocess.run(_cli("explore", "--world", "office", "--out", str(out), "-q"), env=_env(),
                           capture_output=True, text=True, timeout=300, preexec_fn=_limited(limit))  # noqa: PLW1509
@@ -138,12 +138,12 @@ def test_force_removes_the_earlier_episode_and_keeps_the_users_files(tmp_path: P
 
 
 def test_a_full_disk_in_a_bench_fails_the_episode_in_one_line(tmp_path: Path) -> None:
-    """map.png (133 kB for office) does not fit: the episode is recorded failed with the file named,
+    """map.png (145 kB for office) does not fit: the episode is recorded failed with the file named,
     never published as whole; the bench goes on and says so."""
     out = tmp_path / "bench"
     proc = subprocess.run(_cli("bench", "--worlds", "office", "--seeds", "1", "--workers", "1", "--out", str(out),
                                "-q", "--no-report"), env=_env(), capture_output=True, text=True, timeout=300,
-                          preexec_fn=_limited(125_000))  # noqa: PLW1509
+                          preexec_fn=_limited(142_500))  # noqa: PLW1509
     assert proc.returncode == 1, proc.stderr[-2000:]
     assert "Traceback" not in proc.stderr
     failed = [line for line in proc.stderr.splitlines() if line.startswith("failed: ")]
