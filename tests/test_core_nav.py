@@ -169,27 +169,20 @@ class LateSightBase(PerfectBase):
     def map_version(self):
         return self.version
 
-    def drive(self, v, w, duration):
-        v = max(-0.28, min(0.28, v))
-        w = max(-0.6, min(0.6, w))
-        yaw = self.p.yaw + w * duration
-        nx = self.p.x + v * duration * math.cos(yaw)
-        ny = self.p.y + v * duration * math.sin(yaw)
-        self.t += duration
+    def blocked(self, x, y):
         res = self.grid.resolution
         rows, cols = np.nonzero(self.truth == 100)
-        dx = np.maximum(np.abs(nx - (cols + 0.5) * res) - res / 2, 0.0)
-        dy = np.maximum(np.abs(ny - (rows + 0.5) * res) - res / 2, 0.0)
+        dx = np.maximum(np.abs(x - (cols + 0.5) * res) - res / 2, 0.0)
+        dy = np.maximum(np.abs(y - (rows + 0.5) * res) - res / 2, 0.0)
         if np.hypot(dx, dy).min() < self.radius:
             self.bumps += 1
-            self.p = Pose(self.p.x, self.p.y, yaw)
-            return False
-        self.odo += math.hypot(nx - self.p.x, ny - self.p.y)
-        self.p = Pose(nx, ny, yaw)
-        if self.version == 0 and math.hypot(nx - self.box_xy[0], ny - self.box_xy[1]) < self.sight_m + 0.1:
-            self.grid = OccupancyGrid(self.truth.astype(np.int8), res)
+            return True
+        return False
+
+    def moved(self):
+        if self.version == 0 and math.hypot(self.p.x - self.box_xy[0], self.p.y - self.box_xy[1]) < self.sight_m + 0.1:
+            self.grid = OccupancyGrid(self.truth.astype(np.int8), self.grid.resolution)
             self.version = 1
-        return True
 
 
 def test_a_box_seen_late_on_the_path_is_driven_round_not_into():
