@@ -16,7 +16,8 @@ rules, path lengths, the final sweep) the loop asks :class:`~.frontier_departure
 which answers as the paper's code does when its rule is off (the ``paper`` preset); with
 ``loop.backtrack_to: sweep`` the robot goes straight to the sweep's nearest frontiers by path
 instead of back to a decision point. The loop stops as ``complete`` when no frontier is left on
-the map (or the final sweep found none reachable and worth the drive), and as ``frontiers_left``
+the map (or the final sweep found none reachable, or none worth the drive without
+``loop.sweep_leftovers``), and as ``frontiers_left``
 when it stops by its own rule with frontiers left that it never drove toward (none near the robot
 or a live decision point, and no final sweep: the ``paper`` preset).
 
@@ -207,8 +208,8 @@ class FrontierLoop:
 
     def _finished(self, rec: EpisodeRecorder, grid: OccupancyGrid, p: Pose) -> str:
         """No candidate and no decision point left: ``complete`` when no frontier is left on the
-        map either, or when the final sweep weighed those left (none reachable or worth the
-        drive); ``frontiers_left`` when frontiers are left that the loop never drove toward (no
+        map either, or when the final sweep weighed those left (none reachable, or none worth the
+        drive without ``loop.sweep_leftovers``); ``frontiers_left`` when frontiers are left that the loop never drove toward (no
         final sweep: the paper's code). ``frontiers_left`` in result.json counts them."""
         left = self.frontiers_left(grid, p)
         rec.extra["frontiers_left"] = left

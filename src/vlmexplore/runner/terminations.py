@@ -21,7 +21,7 @@ ERROR = "error"
 
 MEANINGS: dict[str, str] = {
     COMPLETE: "the paper's loop stopped by its own rule: no frontier and no decision point left (with "
-    "loop.final_sweep: none left that the sweep found reachable and worth the drive)",
+    "loop.final_sweep: none left that the sweep found reachable, and, without loop.sweep_leftovers, worth the drive)",
     FRONTIERS_LEFT: "the paper's loop stopped by its own rule with frontiers left on the map that it never "
     "drove toward: none within frontier.max_distance_m of the robot or of a live decision point, and no "
     "final sweep (the paper preset); result.json's frontiers_left counts them",
