@@ -285,7 +285,8 @@ class Navigator:
             tx, ty = path[j]
             # In the margin (a passage only the robot's own radius fits): no arcs, half speed, so
             # the body stays on the planned cells.
-            tight = not _segment_traversable(planner.cm, p.x, p.y, tx, ty)
+            # (a shortcut past idx was just checked: only the line to path[idx] itself is left)
+            tight = j == idx and not _segment_traversable(planner.cm, p.x, p.y, tx, ty)
             err = wrap_angle(math.atan2(ty - p.y, tx - p.x) - p.yaw)
             if collisions >= 3:
                 # Recovery: back off a little along the way we came, then try again.
