@@ -301,16 +301,16 @@ class ExploreLite:
         has grown since the last time), since the timeout blacklists a goal the robot was still
         driving to (a slow passage, a long detour). True when some were taken off the blacklist."""
         known = int(np.count_nonzero(grid.data != -1))
-        timed = [i for i, why in enumerate(self.blacklist_why) if why == "progress_timeout"]
+        timed = self.blacklist_why.count("progress_timeout")
         if self.retries_left <= 0 or not timed or known <= self.known_at_retry:
             return False
         self.retries_left -= 1
         self.known_at_retry = known
-        keep = [i for i in range(len(self.blacklist)) if i not in set(timed)]
-        self.blacklist = [self.blacklist[i] for i in keep]
-        self.blacklist_why = [self.blacklist_why[i] for i in keep]
+        kept = [(b, why) for b, why in zip(self.blacklist, self.blacklist_why, strict=True) if why != "progress_timeout"]
+        self.blacklist = [b for b, _ in kept]
+        self.blacklist_why = [why for _, why in kept]
         self.prev_goal = None  # the retried goals get a fresh timeout from their next plan
-        rec.write(Stopped(method=self.name, reason="retry", detail={"unblacklisted": len(timed),
+        rec.write(Stopped(method=self.name, reason="retry", detail={"unblacklisted": timed,
                                                                     "retries_left": self.retries_left}))
         return True
 
